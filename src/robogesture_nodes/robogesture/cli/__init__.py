@@ -1,0 +1,51 @@
+"""The offline ``robogesture`` command line: ``robogesture <subcommand> [options]``.
+
+Each subcommand is a module in this package exposing ``add_parser(subparsers)`` (which registers its
+parser and sets ``func``) and is listed in ``SUBCOMMANDS``. Modules are imported lazily so that
+``robogesture --help`` stays fast and one broken optional dependency does not break every command.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+# subcommand name -> module (relative to this package) defining add_parser(subparsers)
+SUBCOMMANDS: dict[str, str] = {
+    "bench": ".bench",
+    "render": ".render",
+}
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="robogesture", description="RoboGesture offline tools (synth, train, eval, bench, render, ...)"
+    )
+    sub = parser.add_subparsers(dest="command", metavar="<subcommand>")
+    sub.required = True
+    for name, module in SUBCOMMANDS.items():
+        try:
+            importlib.import_module(module, __name__).add_parser(sub)
+        except ImportError as exc:  # keep the other subcommands usable
+            p = sub.add_parser(name, help=f"(unavailable: {exc})")
+            p.set_defaults(func=lambda args, _e=exc: _unavailable(_e))
+    return parser
+
+
+def _unavailable(exc: Exception) -> int:
+    print(f"robogesture: this subcommand cannot run: {exc}", file=sys.stderr)
+    return 2
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,47 @@
+"""ament_python package: the RoboGesture library (robogesture), its nodes and CLI."""
+
+from pathlib import Path
+
+from setuptools import find_packages, setup
+
+PACKAGE = "robogesture_nodes"
+ROOT = Path(__file__).resolve().parents[2]  # repository root: config/ and models/ live there
+
+
+def tree(src: Path, dest: str) -> list[tuple[str, list[str]]]:
+    """data_files entries that install every file under src into share/<pkg>/<dest>/..."""
+    out = []
+    if not src.is_dir():
+        return out
+    for d in sorted(p for p in [src, *src.rglob("*")] if p.is_dir()):
+        files = [str(f) for f in sorted(d.iterdir()) if f.is_file()]
+        if files:
+            out.append((f"share/{PACKAGE}/{dest}/{d.relative_to(src)}".rstrip("/."), files))
+    return out
+
+
+# one executable per node module: robogesture_nodes/<name>_node.py -> lib/robogesture_nodes/<name>
+NODES = sorted(p.stem[: -len("_node")] for p in (Path(__file__).parent / PACKAGE).glob("*_node.py"))
+
+setup(
+    name=PACKAGE,
+    version="0.1.0",
+    packages=find_packages(exclude=["test"]),
+    data_files=[
+        ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
+        (f"share/{PACKAGE}", ["package.xml"]),
+        *tree(ROOT / "config", "config"),
+    ],
+    install_requires=["setuptools"],
+    zip_safe=False,
+    maintainer="RoboGesture developers",
+    maintainer_email="dev@robogesture.org",
+    description="RoboGesture pipeline stages, nodes and CLI",
+    license="Apache-2.0",
+    entry_points={
+        "console_scripts": [
+            "robogesture = robogesture.cli:main",
+            *[f"{n} = robogesture_nodes.{n}_node:main" for n in NODES],
+        ],
+    },
+)

@@ -1,0 +1,1 @@
+"""MuJoCo stand-in for the G1 upper body and its BrainCo hands."""
