@@ -90,10 +90,13 @@ if ! stamp_ok colcon "$SRC_HASH" || [ ! -f install/setup.bash ]; then
     . "$VENV/bin/activate"
     export CMAKE_PREFIX_PATH="$VENV" AMENT_PREFIX_PATH="$VENV"
     export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
+    set +e
     colcon --log-base log build --metas colcon.meta --event-handlers console_cohesion- \
       --cmake-args -DPython3_EXECUTABLE="$VENV/bin/python" -DBUILD_TESTING=OFF 2>&1 \
-      | grep -vE 'local_setup|^$' || true
-    test -f install/setup.bash
+      | grep -vE 'local_setup|byte-compiling is disabled|^---|^--- stderr|^$'
+    rc=${PIPESTATUS[0]}
+    set -e
+    [ "$rc" = 0 ] || { echo "[setup] colcon build failed (rc=$rc); see log/latest_build" >&2; exit 1; }
   )
   echo "$SRC_HASH" > "$STAMPS/colcon"
 fi

@@ -1,11 +1,13 @@
 """ament_python package: the RoboGesture library (robogesture), its nodes and CLI."""
 
+import os
 from pathlib import Path
 
 from setuptools import find_packages, setup
 
 PACKAGE = "robogesture_nodes"
-ROOT = Path(__file__).resolve().parents[2]  # repository root: config/ and models/ live there
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parents[1]  # repository root: config/ and models/ live there
 
 
 def tree(src: Path, dest: str) -> list[tuple[str, list[str]]]:
@@ -14,7 +16,7 @@ def tree(src: Path, dest: str) -> list[tuple[str, list[str]]]:
     if not src.is_dir():
         return out
     for d in sorted(p for p in [src, *src.rglob("*")] if p.is_dir()):
-        files = [str(f) for f in sorted(d.iterdir()) if f.is_file()]
+        files = [os.path.relpath(f, HERE) for f in sorted(d.iterdir()) if f.is_file()]
         if files:
             out.append((f"share/{PACKAGE}/{dest}/{d.relative_to(src)}".rstrip("/."), files))
     return out

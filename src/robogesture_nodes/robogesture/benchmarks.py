@@ -17,6 +17,11 @@ import time
 COMPONENTS: dict[str, str] = {
     "filter": "robogesture.safety.bench:bench_filter",
     "tokenizer": "robogesture.audio.bench:bench_tokenizers",
+    "aligner": "robogesture.models.bench:bench_aligner",
+    "generator": "robogesture.models.bench:bench_generator",
+    "stack": "robogesture.models.bench:bench_stack",
+    "render": "robogesture_sim.render:bench_render",
+    "collision": "robogesture.collision:bench_collision",
 }
 
 
