@@ -90,7 +90,6 @@ class CollisionModel:
         self.body2 = np.array([p.body2 for p in self.pairs], dtype=np.intp)
         self.groups = np.array([int(p.group) for p in self.pairs], dtype=np.intp)
         self._rsum = self.model.geom_rbound[self.geom1] + self.model.geom_rbound[self.geom2]
-        self._buf = np.zeros(6)
 
     # ------------------------------------------------------------------ pair set
     def _rigid_root(self, body: int) -> int:
@@ -169,17 +168,21 @@ class CollisionModel:
         """
         data = self.data if data is None else data
         xpos = data.geom_xpos
-        centre = np.linalg.norm(xpos[self.geom1] - xpos[self.geom2], axis=1)
+        diff = xpos[self.geom1] - xpos[self.geom2]
+        centre = np.sqrt(np.einsum("ij,ij->i", diff, diff))
         near = np.flatnonzero(centre - self._rsum < self.margin)
         dist = np.full(len(self.pairs), self.margin)
         fromto = np.full((len(self.pairs), 6), np.nan) if points else None
-        m, buf = self.model, self._buf
-        for k in near:
-            d = mujoco.mj_geomDistance(m, data, int(self.geom1[k]), int(self.geom2[k]), self.margin, buf)
-            if d < self.margin:
-                dist[k] = d
-                if points:
-                    fromto[k] = buf
+        m, margin, geom_distance = self.model, self.margin, mujoco.mj_geomDistance
+        # plain-list loop, one scratch row per call: this loop is the filter's main per-frame cost
+        pts = np.empty((near.size, 6)) if points else [None] * near.size
+        d = np.array([geom_distance(m, data, g1, g2, margin, pts[i])
+                      for i, (g1, g2) in enumerate(zip(self.geom1[near].tolist(), self.geom2[near].tolist()))])  # fmt: skip
+        if near.size:
+            hit = d < margin
+            dist[near[hit]] = d[hit]
+            if points:
+                fromto[near[hit]] = pts[hit]
         return (dist, fromto) if points else dist
 
     def distances_at(self, q: np.ndarray, points: bool = False):
