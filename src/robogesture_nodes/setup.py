@@ -33,6 +33,7 @@ setup(
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),
         *tree(ROOT / "config", "config"),
+        *tree(ROOT / "models", "models"),
     ],
     install_requires=["setuptools"],
     zip_safe=False,

@@ -14,7 +14,12 @@ import sys
 # subcommand name -> module (relative to this package) defining add_parser(subparsers)
 SUBCOMMANDS: dict[str, str] = {
     "bench": ".bench",
+    "gestures": ".gestures",
     "render": ".render",
+    "synth": ".synth",
+    "train": ".train",
+    "train-tokenizer": ".train_tokenizer",
+    "tts": ".tts",
 }
 
 
