@@ -66,7 +66,10 @@ def run(args) -> int:
                 from robogesture.data import load_sample_for_render
             except ImportError:
                 return _fail("--sample needs the data pipeline (robogesture.data.load_sample_for_render)")
-            Q, fps, sample_audio, label = load_sample_for_render(args.sample)
+            try:
+                Q, fps, sample_audio, label = load_sample_for_render(args.sample)
+            except (FileNotFoundError, KeyError) as exc:
+                return _fail(str(exc).strip("'\""))
             Q = np.asarray(Q, dtype=np.float64)
             args.fps = args.fps or fps
             args.label = args.label or label
@@ -116,7 +119,10 @@ def run(args) -> int:
                 r.save_png(clipped[0], args.out, label=args.label)
             else:
                 fps = args.fps or cfg.fps
-                labels = [args.label] * len(clipped) if args.label else None
+                if isinstance(args.label, (list, tuple)):  # per-frame labels (a corpus sample)
+                    labels = list(args.label)
+                else:
+                    labels = [args.label] * len(clipped) if args.label else None
                 r.render_trajectory(clipped, fps, args.out, audio=audio, labels=labels, progress=len(clipped) > 60)
     except (RenderError, ValueError) as exc:
         return _fail(str(exc))
