@@ -69,6 +69,6 @@ solver:
   adaptive_rho: true
   adaptive_rho_interval: 25
   check_termination: 5
-  polishing: true
+  polishing: false
   scaling: 10
   warm_starting: true

@@ -12,6 +12,7 @@ export CMAKE_PREFIX_PATH="$VIRTUAL_ENV${CMAKE_PREFIX_PATH:+:$CMAKE_PREFIX_PATH}"
 # shellcheck disable=SC1091
 . "$_rg_root/install/setup.bash"
 export ROBOGESTURE_ROOT="$_rg_root"
+export PATH="$_rg_root/install/bin:$PATH"   # the robogesture CLI
 # Never discover over the network: localhost only, and a domain of our own.
 export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
 export ROS_DOMAIN_ID="${ROS_DOMAIN_ID:-$(( (RANDOM % 100) + 101 ))}"

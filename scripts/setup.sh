@@ -98,6 +98,9 @@ if ! stamp_ok colcon "$SRC_HASH" || [ ! -f install/setup.bash ]; then
     set -e
     [ "$rc" = 0 ] || { echo "[setup] colcon build failed (rc=$rc); see log/latest_build" >&2; exit 1; }
   )
+  # the CLI lives in lib/robogesture_nodes/ (ament layout); env.sh puts install/bin on PATH
+  mkdir -p install/bin
+  ln -sf ../robogesture_nodes/lib/robogesture_nodes/robogesture install/bin/robogesture
   echo "$SRC_HASH" > "$STAMPS/colcon"
 fi
 log "ready: . scripts/env.sh  (venv + install/ + localhost-only DDS)"
