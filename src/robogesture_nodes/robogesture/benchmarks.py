@@ -22,6 +22,7 @@ COMPONENTS: dict[str, str] = {
     "stack": "robogesture.models.bench:bench_stack",
     "render": "robogesture_sim.render:bench_render",
     "collision": "robogesture.collision:bench_collision",
+    "sim_bridge": "robogesture_sim.sim:bench_sim_bridge",
 }
 
 

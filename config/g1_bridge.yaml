@@ -1,0 +1,29 @@
+# g1_bridge node parameters (robogesture_nodes/g1_bridge_node.py; docs/BRIDGE.md).
+# Start: install/robogesture_nodes/lib/robogesture_nodes/g1_bridge --ros-args --params-file config/g1_bridge.yaml
+g1_bridge:
+  ros__parameters:
+    backend: sim              # sim: robogesture_msgs/MotorCommand on /robot/motor_cmd. unitree: LowCmd_ on DDS
+                              # rt/arm_sdk + BrainCo hands; only ever used when set here or with -p backend:=unitree
+    control_rate: 0.0         # Hz; 0 = backend default (sim 200, unitree 50 as Unitree's arm_sdk examples)
+    interpolation: linear     # linear | cubic (Catmull-Rom) between the 30 fps command frames
+    delay: 0.0333             # s: commands are sampled at now - delay (one frame: there is always a next frame)
+    command_timeout: 0.2      # s without a command -> HOLD (6 frames at 30 fps)
+    hold_duration: 1.0        # s holding the last pose before ramping to rest
+    ramp_duration: 2.0        # s for the minimum-jerk ramp to the rest pose (config/robot.yaml rest)
+    resume_duration: 0.5      # s to blend from the held pose into a (re)starting command stream
+    estop_mode: hold          # hold: keep the pose with the normal gains | damp: kp 0, kd x damp_kd_scale
+    damp_kd_scale: 1.0
+    vel_scale: 1.0            # fraction of robot.yaml velocity limits the bridge's limiter allows
+    max_lead: 1.0             # s: commands stamped further in the future are rejected
+    gravity_ff: true          # sim backend: MotorCommand.tau = gravity torque at the target (MuJoCo qfrc_bias)
+    measured_timeout: 0.5     # s: older /joint_states do not count as a measured pose
+    robot_config: ""          # path of robot.yaml; "" = the project's config/robot.yaml
+    diagnostics_period: 1.0   # s
+    unitree:
+      dds_domain: 0           # Cyclone DDS domain of the robot (Unitree default 0)
+      interface: lo           # network interface for Cyclone DDS; lo = loopback only
+      allow_network: false    # must be true (on the robot's own network) for any interface but loopback
+      takeover_duration: 3.0  # s: arm_sdk blend weight motor_cmd[29].q ramps 0 -> 1
+      release_duration: 2.0   # s: and 1 -> 0 on shutdown
+      hand_speed: 1.0         # BrainCo dq (1.0 = maximum speed)
+      lowstate_timeout: 0.5   # s: older rt/lowstate counts as absent (no takeover without it)

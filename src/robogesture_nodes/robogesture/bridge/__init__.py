@@ -1,0 +1,26 @@
+"""The G1 bridge stage (ROS-free): joint commands in, per-joint PD targets out.
+
+- :mod:`.interpolation`: stamped command frames -> target at control time ``t``;
+- :mod:`.limiter`: position and velocity limits at the control rate;
+- :mod:`.watchdog`: ACTIVE / HOLD / RAMP_TO_REST / REST / ESTOP state machine;
+- :mod:`.bridge`: :class:`G1Bridge`, the stage combining them (``command``, ``tick``);
+- :mod:`.unitree`: the real robot's backend (LowCmd_ on ``rt/arm_sdk``, BrainCo hands), CRC.
+
+The ROS adapter is ``robogesture_nodes.g1_bridge_node``; docs/BRIDGE.md describes the whole.
+"""
+
+from robogesture.bridge.bridge import BridgeConfig, G1Bridge, GravityCompensation, MotorTargets
+from robogesture.bridge.interpolation import CommandBuffer
+from robogesture.bridge.limiter import Limiter
+from robogesture.bridge.watchdog import State, Watchdog
+
+__all__ = [
+    "BridgeConfig",
+    "CommandBuffer",
+    "G1Bridge",
+    "GravityCompensation",
+    "Limiter",
+    "MotorTargets",
+    "State",
+    "Watchdog",
+]

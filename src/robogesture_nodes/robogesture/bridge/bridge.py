@@ -1,0 +1,314 @@
+"""The G1 bridge stage: joint commands in, per-joint PD targets at the control rate out.
+
+``G1Bridge.command(stamp, q)`` buffers a stamped target (config order); ``G1Bridge.tick(now,
+q_measured)`` returns the :class:`MotorTargets` for control time ``now``:
+
+1. the watchdog decides the mode (ACTIVE, HOLD, RAMP_TO_REST, REST, ESTOP);
+2. ACTIVE samples the command buffer at ``now - delay`` (one frame of delay by default, so there is
+   always a next frame to interpolate towards), blending in from the held pose over
+   ``resume_duration`` when commands (re)start; HOLD keeps the pose the bridge last commanded;
+   RAMP_TO_REST moves from it to the rest pose on a minimum-jerk profile; ESTOP holds (or damps);
+3. the limiter clamps to the joint limits and velocity limits;
+4. the velocity target is the limited motion per tick; the feed-forward torque is gravity
+   compensation when a ``feedforward`` function is given (sim backend), else 0.
+
+The bridge starts from the measured pose (it returns ``None`` until it has one), holds it, then
+ramps to rest unless commands arrive. No ROS here: the node is a thin adapter.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import Counter
+from collections.abc import Callable
+from dataclasses import dataclass, fields
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from robogesture.bridge.interpolation import METHODS, CommandBuffer
+from robogesture.bridge.limiter import Limiter
+from robogesture.bridge.watchdog import State, Watchdog, min_jerk
+from robogesture.robot import RobotConfig
+
+if TYPE_CHECKING:  # pragma: no cover
+    from robogesture.robot import MujocoRobot
+
+ESTOP_MODES = ("hold", "damp")
+
+
+@dataclass(frozen=True)
+class BridgeConfig:
+    """Bridge settings (the ``g1_bridge`` node reads them from config/g1_bridge.yaml).
+
+    Attributes
+    ----------
+    control_rate:
+        Control ticks per second (Hz).
+    interpolation:
+        ``"linear"`` or ``"cubic"`` between command frames.
+    delay:
+        Commands are sampled at ``now - delay`` (s); one frame period (1/30 s) leaves a next frame
+        to interpolate towards. 0 follows the newest frame (zero-order hold).
+    command_timeout:
+        Seconds without a command before ACTIVE turns into HOLD.
+    hold_duration, ramp_duration:
+        Seconds to hold, then to ramp to the rest pose.
+    estop_mode:
+        ``"hold"`` (keep the pose at the e-stop with the normal gains) or ``"damp"`` (kp = 0,
+        kd = ``damp_kd_scale`` x kd, position target = measured).
+    resume_duration:
+        When commands (re)start after HOLD, REST or a cleared e-stop, the target blends from the
+        held pose into the command stream over this many seconds (minimum jerk), so a command far
+        from the current pose is approached smoothly instead of at the joints' top speed.
+    vel_scale:
+        Fraction of the joint velocity limits the limiter allows.
+    max_lead:
+        Commands stamped more than this far in the future (s) are rejected.
+    """
+
+    control_rate: float = 200.0
+    interpolation: str = "linear"
+    delay: float = 1.0 / 30.0
+    command_timeout: float = 0.2
+    hold_duration: float = 1.0
+    ramp_duration: float = 2.0
+    resume_duration: float = 0.5
+    estop_mode: str = "hold"
+    damp_kd_scale: float = 1.0
+    vel_scale: float = 1.0
+    max_lead: float = 1.0
+
+    def __post_init__(self) -> None:
+        numbers = {f.name: getattr(self, f.name) for f in fields(self) if f.type == "float"}
+        bad = [k for k, v in numbers.items() if not isinstance(v, (int, float)) or not math.isfinite(v)]
+        if bad:
+            raise ValueError(f"bridge settings must be finite numbers: {bad}")
+        if self.control_rate <= 0:
+            raise ValueError(f"control_rate must be positive, got {self.control_rate}")
+        if self.interpolation not in METHODS:
+            raise ValueError(f"interpolation must be one of {METHODS}, got {self.interpolation!r}")
+        if self.estop_mode not in ESTOP_MODES:
+            raise ValueError(f"estop_mode must be one of {ESTOP_MODES}, got {self.estop_mode!r}")
+        if min(self.delay, self.max_lead, self.damp_kd_scale, self.resume_duration) < 0:
+            raise ValueError("delay, max_lead, damp_kd_scale and resume_duration must be non-negative")
+        if not 0 < self.vel_scale <= 1:
+            raise ValueError(f"vel_scale must be in (0, 1], got {self.vel_scale}")
+        if self.command_timeout <= 0 or self.hold_duration < 0 or self.ramp_duration <= 0:
+            raise ValueError("need command_timeout > 0, hold_duration >= 0, ramp_duration > 0")
+
+    @classmethod
+    def from_mapping(cls, values: dict) -> BridgeConfig:
+        known = {f.name for f in fields(cls)}
+        unknown = sorted(set(values) - known)
+        if unknown:
+            raise ValueError(f"unknown bridge setting(s) {unknown}; known: {sorted(known)}")
+        return cls(**values)
+
+    @property
+    def dt(self) -> float:
+        return 1.0 / self.control_rate
+
+
+@dataclass(frozen=True)
+class MotorTargets:
+    """Per-joint PD targets in config order: ``tau_motor = kp (q - q_meas) + kd (dq - dq_meas) + tau``."""
+
+    stamp: float
+    q: np.ndarray
+    dq: np.ndarray
+    kp: np.ndarray
+    kd: np.ndarray
+    tau: np.ndarray
+    hold: bool
+    state: State
+
+
+class GravityCompensation:
+    """Joint torques that hold the robot still against gravity at a pose (MuJoCo ``qfrc_bias``, qvel = 0).
+
+    Parameters
+    ----------
+    robot:
+        A :class:`~robogesture.robot.MujocoRobot` (default: ``RobotConfig.load().mujoco_model()``).
+    """
+
+    def __init__(self, robot: MujocoRobot | None = None) -> None:
+        import mujoco
+
+        self._mj = mujoco
+        self.robot = robot or RobotConfig.load().mujoco_model()
+        self.model = self.robot.model
+        self.data = mujoco.MjData(self.model)
+        self._bias = np.zeros(self.model.nv)
+
+    def __call__(self, q: np.ndarray) -> np.ndarray:
+        mj, m, d = self._mj, self.model, self.data
+        self.robot.set_q(d, q)
+        d.qvel[:] = 0.0
+        mj.mj_kinematics(m, d)
+        mj.mj_comPos(m, d)
+        mj.mj_comVel(m, d)
+        mj.mj_rne(m, d, 0, self._bias)
+        return self._bias[self.robot.dof_index].copy()
+
+
+class G1Bridge:
+    """Command buffer + watchdog + limiter + gains: the robot-side stage of the pipeline.
+
+    Parameters
+    ----------
+    cfg:
+        Robot config (joint order, limits, velocity limits, gains, rest pose).
+    config:
+        Bridge settings.
+    feedforward:
+        ``f(q) -> tau`` (config order), e.g. :class:`GravityCompensation`; ``None`` sends tau = 0.
+    """
+
+    def __init__(
+        self,
+        cfg: RobotConfig | None = None,
+        config: BridgeConfig | None = None,
+        feedforward: Callable[[np.ndarray], np.ndarray] | None = None,
+    ) -> None:
+        self.cfg = cfg or RobotConfig.load()
+        self.config = config or BridgeConfig()
+        c = self.config
+        self.buffer = CommandBuffer(self.cfg.dim, c.interpolation)
+        self.limiter = Limiter(self.cfg.lower, self.cfg.upper, self.cfg.vel_limit, c.dt, c.vel_scale)
+        self.watchdog = Watchdog(c.command_timeout, c.hold_duration, c.ramp_duration)
+        self.feedforward = feedforward
+        self.accepted = 0
+        self.rejected: Counter[str] = Counter()
+        self.out_of_limits = 0  # accepted commands with a value outside the joint limits
+        self.ticks = 0
+        self.clamped_ticks = 0  # ticks where the limiter changed the target
+        self.timeouts = 0  # ACTIVE -> HOLD transitions (the command stream stopped or stalled)
+        self.last: MotorTargets | None = None
+        self._anchor: np.ndarray | None = None  # output when the current state began
+        self._state: State | None = None
+        self._entered = 0.0  # when the current state began
+        self._last_tick: float | None = None
+
+    # ------------------------------------------------------------------ inputs
+    @property
+    def initialized(self) -> bool:
+        return self.limiter.q is not None
+
+    @property
+    def state(self) -> State:
+        return self.watchdog.state
+
+    def command(self, stamp: float | None, q: np.ndarray, now: float | None = None) -> tuple[bool, str]:
+        """Buffer the target ``q`` (config order) for time ``stamp``, received at ``now``.
+
+        Returns ``(accepted, reason)``; rejected commands are counted in ``rejected[reason]`` and
+        change nothing. An unset stamp (None, 0) means "now". Values outside the joint limits are
+        accepted and clamped by the limiter.
+        """
+        if now is None:
+            now = stamp
+        if now is None or not math.isfinite(now):
+            return self._reject("bad_time")
+        q = np.asarray(q, dtype=np.float64)
+        if q.shape != (self.cfg.dim,):
+            return self._reject("bad_shape")
+        if not np.all(np.isfinite(q)):
+            return self._reject("non_finite")
+        if stamp is None or stamp <= 0 or not math.isfinite(stamp):
+            stamp = now
+        if stamp > now + self.config.max_lead:
+            return self._reject("future_stamp")
+        if stamp < now - self.config.delay - self.config.command_timeout:
+            return self._reject("stale_stamp")
+        if self.watchdog.state is State.ESTOP:
+            return self._reject("estop")
+        if np.any(q < self.cfg.lower) or np.any(q > self.cfg.upper):
+            self.out_of_limits += 1
+        self.buffer.push(stamp, q)
+        self.watchdog.command(now)
+        self.accepted += 1
+        return True, "ok"
+
+    def _reject(self, reason: str) -> tuple[bool, str]:
+        self.rejected[reason] += 1
+        return False, reason
+
+    def set_estop(self, engaged: bool, now: float) -> bool:
+        """Latch or clear the e-stop; returns True when the state changed (tick at once then)."""
+        changed = self.watchdog.estop(bool(engaged), now)
+        if changed and engaged:
+            self.buffer.clear()  # nothing queued before the e-stop may play after it
+        return changed
+
+    # ------------------------------------------------------------------ control
+    def tick(self, now: float, q_measured: np.ndarray | None = None) -> MotorTargets | None:
+        """Targets for control time ``now``; ``None`` until a measured pose has been seen."""
+        cfg, c = self.cfg, self.config
+        if q_measured is not None:
+            q_measured = np.asarray(q_measured, dtype=np.float64)
+            if q_measured.shape != (cfg.dim,) or not np.all(np.isfinite(q_measured)):
+                q_measured = None
+        if not self.initialized:
+            if q_measured is None:
+                return None
+            self._anchor = self.limiter.reset(q_measured)
+            self._last_tick = now
+        dt = now - self._last_tick if self._last_tick is not None else 0.0
+        dt = min(max(dt, 0.0), 2 * c.dt)
+        self._last_tick = max(now, self._last_tick)
+        state = self.watchdog.update(now)
+        if state is not self._state:
+            if self._state is State.ACTIVE and state is not State.ESTOP:
+                self.timeouts += 1
+            self._anchor = self.limiter.q.copy()
+            self._entered = now
+        self._state = state
+
+        prev = self.limiter.q.copy()
+        kp, kd = cfg.kp.copy(), cfg.kd.copy()
+        if state is State.ESTOP and c.estop_mode == "damp":
+            q_out = self.limiter.reset(q_measured if q_measured is not None else prev)
+            kp[:] = 0.0
+            kd = kd * c.damp_kd_scale
+            dq = np.zeros(cfg.dim)
+        else:
+            if state is State.ACTIVE:
+                t = now - c.delay
+                sample = self.buffer.sample(t)
+                self.buffer.prune(t)
+                target = sample[0] if sample is not None else self._anchor
+                if c.resume_duration > 0:
+                    s = min_jerk((now - self._entered) / c.resume_duration)
+                    target = self._anchor + s * (target - self._anchor)
+            elif state in (State.RAMP_TO_REST, State.REST):
+                s = self.watchdog.ramp_fraction(now)
+                target = self._anchor + s * (cfg.rest - self._anchor)
+            else:  # HOLD, ESTOP (hold)
+                target = self._anchor
+            q_out = self.limiter(target, dt)
+            dq = (q_out - prev) / dt if dt > 0 else np.zeros(cfg.dim)
+            if self.limiter.clamped.any():
+                self.clamped_ticks += 1
+        tau = np.zeros(cfg.dim)
+        if self.feedforward is not None:
+            tau = np.clip(np.asarray(self.feedforward(q_out), dtype=np.float64), -cfg.effort, cfg.effort)
+        self.ticks += 1
+        self.last = MotorTargets(now, q_out, dq, kp, kd, tau, state is not State.ACTIVE, state)
+        return self.last
+
+    def status(self) -> dict[str, object]:
+        """Counters for diagnostics."""
+        return {
+            "state": self.state.value,
+            "initialized": self.initialized,
+            "commands_accepted": self.accepted,
+            "commands_rejected": sum(self.rejected.values()),
+            **{f"rejected.{k}": v for k, v in sorted(self.rejected.items())},
+            "commands_out_of_limits": self.out_of_limits,
+            "buffered_frames": len(self.buffer),
+            "ticks": self.ticks,
+            "clamped_ticks": self.clamped_ticks,
+            "watchdog_timeouts": self.timeouts,
+        }

@@ -1,0 +1,242 @@
+"""g1_bridge: /robot/joint_cmd -> PD targets at the control rate (sim: /robot/motor_cmd; unitree: rt/arm_sdk).
+
+Thin adapter around :class:`robogesture.bridge.G1Bridge`. Subscribes /robot/joint_cmd
+(sensor_msgs/JointState), /robot/estop (std_msgs/Bool, latched) and /joint_states (measured pose);
+a timer ticks the bridge at ``control_rate``. Backend ``sim`` (default) publishes
+robogesture_msgs/MotorCommand with gravity feed-forward; backend ``unitree`` is used only when the
+parameter says so explicitly and publishes LowCmd_ on DDS ``rt/arm_sdk`` plus the BrainCo hand
+commands (see docs/BRIDGE.md). Parameters: config/g1_bridge.yaml.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+from rclpy.event_handler import SubscriptionEventCallbacks
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Bool
+
+from robogesture.bridge import BridgeConfig, G1Bridge, GravityCompensation, MotorTargets, State
+from robogesture.robot import RobotConfig
+from robogesture.timing import RollingStats
+from robogesture_msgs.msg import MotorCommand
+from robogesture_nodes.common import (
+    ERROR,
+    OK,
+    WARN,
+    DiagnosticsPublisher,
+    JointStateConverter,
+    declare,
+    now_sec,
+    pub_qos,
+    run_node,
+    sub_qos,
+    to_sec,
+    to_stamp,
+)
+
+BACKENDS = ("sim", "unitree")
+DEFAULT_RATE = {"sim": 200.0, "unitree": 50.0}  # Hz; unitree: arm_sdk runs at about 50 Hz (facts)
+BRIDGE_DEFAULTS = BridgeConfig()
+UNITREE_DEFAULTS = {
+    "dds_domain": 0, "interface": "lo", "allow_network": False, "takeover_duration": 3.0,
+    "release_duration": 2.0, "hand_speed": 1.0, "lowstate_timeout": 0.5,
+}  # fmt: skip
+
+
+class G1BridgeNode(Node):
+    def __init__(self) -> None:
+        super().__init__("g1_bridge")
+
+        def p(name, default):
+            return declare(self, name, default)
+
+        backend = p("backend", "sim")
+        if backend not in BACKENDS:
+            raise ValueError(f"parameter backend must be one of {BACKENDS}, got {backend!r}")
+        self.backend_name = backend
+        rate = p("control_rate", 0.0) or DEFAULT_RATE[backend]
+        settings = {"control_rate": rate}
+        for name in ("interpolation", "delay", "command_timeout", "hold_duration", "ramp_duration",
+                     "resume_duration", "estop_mode", "damp_kd_scale", "vel_scale", "max_lead"):  # fmt: skip
+            settings[name] = p(name, getattr(BRIDGE_DEFAULTS, name))
+        self.bridge_config = BridgeConfig.from_mapping(settings)
+        robot_yaml = p("robot_config", "")
+        self.cfg = RobotConfig.load(robot_yaml or None)
+        self.measured_timeout = p("measured_timeout", 0.5)
+        self.gravity_ff = p("gravity_ff", True) and backend == "sim"
+        feedforward = GravityCompensation(self.cfg.mujoco_model()) if self.gravity_ff else None
+        self.bridge = G1Bridge(self.cfg, self.bridge_config, feedforward=feedforward)
+        self.names = list(self.cfg.joint_names)
+        self.cmd_conv = JointStateConverter(self.names)
+        self.meas_conv = JointStateConverter(self.names)
+
+        self.unitree = None
+        self.motor_pub = None
+        if backend == "unitree":
+            from robogesture.bridge.unitree import UnitreeBackend, UnitreeSettings
+
+            values = {k: p(f"unitree.{k}", v) for k, v in UNITREE_DEFAULTS.items()}
+            self.unitree = UnitreeBackend(self.cfg, UnitreeSettings(**values))
+            self.get_logger().warn(
+                f"backend unitree: publishing LowCmd_ on rt/arm_sdk (DDS domain {values['dds_domain']}, "
+                f"interface {values['interface']}); blend weight ramps in over {values['takeover_duration']} s"
+            )
+        else:
+            self.motor_pub = self.create_publisher(MotorCommand, "/robot/motor_cmd", pub_qos("/robot/motor_cmd"))
+
+        self.q_meas: np.ndarray | None = None
+        self.meas_at: float | None = None
+        self.estop_latched_at: float | None = None
+        self.estop_qos_error = ""
+        self.estop_qos_error_at: float | None = None  # reported as ERROR for 30 s after the last event
+        self.tick_ms = RollingStats(400)
+        self._tick_times: list[float] = []
+        self._rate_window: tuple[float, int] = (time.monotonic(), 0)
+        self.measured_rate = 0.0
+
+        self.create_subscription(JointState, "/robot/joint_cmd", self._on_cmd, sub_qos("/robot/joint_cmd"))
+        self.create_subscription(JointState, "/joint_states", self._on_measured, sub_qos("/joint_states"))
+        self.create_subscription(
+            Bool, "/robot/estop", self._on_estop, sub_qos("/robot/estop"),
+            event_callbacks=SubscriptionEventCallbacks(incompatible_qos=self._on_estop_qos),
+        )  # fmt: skip
+        self.timer = self.create_timer(self.bridge_config.dt, lambda: self._tick(now_sec(self)))
+        self.diagnostics = DiagnosticsPublisher(self, self._status, p("diagnostics_period", 1.0))
+        self.get_logger().info(
+            f"g1_bridge: backend {backend}, {rate:g} Hz, {self.bridge_config.interpolation} interpolation, "
+            f"delay {self.bridge_config.delay * 1e3:.1f} ms, timeout {self.bridge_config.command_timeout} s, "
+            f"gravity feed-forward {'on' if self.gravity_ff else 'off'}"
+        )
+
+    # ------------------------------------------------------------------ callbacks
+    def _on_cmd(self, msg: JointState) -> None:
+        parsed = self.cmd_conv.from_msg(msg)
+        if parsed is None:
+            self.bridge.rejected["bad_message"] += 1
+            return
+        self.bridge.command(to_sec(msg.header.stamp), parsed[0], now=now_sec(self))
+
+    def _on_measured(self, msg: JointState) -> None:
+        parsed = self.meas_conv.from_msg(msg)
+        if parsed is not None:
+            self.q_meas = parsed[0]
+            self.meas_at = now_sec(self)
+
+    def _on_estop(self, msg: Bool) -> None:
+        now = now_sec(self)
+        if not self.bridge.set_estop(bool(msg.data), now):
+            return
+        self._tick(now)  # act at once, stamped with the e-stop's own time, not at the next timer tick
+        if msg.data:
+            self.estop_latched_at = now
+            self.get_logger().warn("e-stop latched: holding, commands ignored until /robot/estop false")
+        else:
+            self.estop_latched_at = None
+            self.get_logger().info("e-stop cleared: holding until the next command")
+
+    def _on_estop_qos(self, info) -> None:
+        self.estop_qos_error = (
+            f"a /robot/estop publisher has incompatible QoS (policy {info.last_policy_kind}): its e-stops "
+            "do not arrive; it must publish reliable + transient_local (robogesture_nodes.common.QOS_ESTOP)"
+        )
+        self.estop_qos_error_at = now_sec(self)
+        self.get_logger().error(self.estop_qos_error)
+
+    def _measured(self, now: float) -> np.ndarray | None:
+        if self.unitree is not None:  # the robot's own state only: no takeover without rt/lowstate
+            self.unitree.poll(now)
+            return self.unitree.measured_q(now)
+        if self.meas_at is not None and now - self.meas_at <= self.measured_timeout:
+            return self.q_meas
+        return None
+
+    def _tick(self, now: float) -> None:
+        t0 = time.perf_counter()
+        targets = self.bridge.tick(now, self._measured(now))
+        if targets is None:
+            return
+        if self.unitree is not None:
+            self.unitree.send(targets, now)
+        else:
+            self.motor_pub.publish(self._motor_msg(targets))
+        self.tick_ms.add((time.perf_counter() - t0) * 1e3)
+        start, count = self._rate_window
+        count += 1
+        elapsed = time.monotonic() - start
+        if elapsed >= 1.0:
+            self.measured_rate = count / elapsed
+            start, count = time.monotonic(), 0
+        self._rate_window = (start, count)
+
+    def _motor_msg(self, t: MotorTargets) -> MotorCommand:
+        msg = MotorCommand()
+        msg.header.stamp = to_stamp(t.stamp)
+        msg.joint_names = self.names
+        msg.q = t.q.astype(np.float32)
+        msg.dq = t.dq.astype(np.float32)
+        msg.kp = t.kp.astype(np.float32)
+        msg.kd = t.kd.astype(np.float32)
+        msg.tau = t.tau.astype(np.float32)
+        msg.hold = bool(t.hold)
+        return msg
+
+    # ------------------------------------------------------------------ diagnostics
+    def _status(self):
+        now = now_sec(self)
+        b = self.bridge
+        values: dict[str, object] = {
+            "backend": self.backend_name,
+            "control_rate_hz": self.measured_rate,
+            "control_rate_setting_hz": self.bridge_config.control_rate,
+            **b.status(),
+            "tick_ms_median": self.tick_ms.summary()["median"],
+            "tick_ms_p99": self.tick_ms.summary()["p99"],
+            "measured_age_s": (now - self.meas_at) if self.meas_at is not None else float("nan"),
+            "estop_latched_at": self.estop_latched_at if self.estop_latched_at is not None else "",
+            "joint_cmd_errors": self.cmd_conv.errors,
+            "joint_cmd_last_error": self.cmd_conv.last_error,
+            "gravity_ff": self.gravity_ff,
+        }
+        if self.unitree is not None:
+            values.update(self.unitree.status(now))
+        if self.estop_qos_error_at is not None and now - self.estop_qos_error_at < 30.0:
+            return ERROR, self.estop_qos_error, values
+        if not b.initialized:
+            source = "rt/lowstate" if self.unitree is not None else "/joint_states"
+            return WARN, f"waiting for the measured pose ({source})", values
+        if self.unitree is not None and not self.unitree.lowstate_fresh(now):
+            return WARN, "rt/lowstate is stale: commanding without a fresh measured pose", values
+        if b.state is State.ESTOP:
+            return WARN, "e-stop latched", values
+        if b.state is not State.ACTIVE:
+            return OK, f"no commands: {b.state.value}", values
+        return OK, "following /robot/joint_cmd", values
+
+    def destroy_node(self) -> None:
+        if self.unitree is not None:
+            self._release_unitree()
+        super().destroy_node()
+
+    def _release_unitree(self) -> None:
+        """Ramp the arm_sdk blend weight to 0 while holding, so Unitree's controller takes the arms back."""
+        u = self.unitree
+        held = self.bridge.last
+        if held is not None and u.last_lowcmd is not None:  # otherwise it never took over
+            u.begin_release()
+            deadline = time.monotonic() + u.settings.release_duration + 2.0
+            while not u.released and time.monotonic() < deadline:
+                u.send(held, time.time())
+                time.sleep(self.bridge_config.dt)
+        u.close()
+        self.unitree = None
+
+
+def main(args=None) -> int:
+    return run_node(G1BridgeNode, args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
