@@ -46,8 +46,10 @@ parse_args() {
 }
 
 ros_env() {
+  set +u   # colcon's setup.bash reads unset variables
   # shellcheck disable=SC1091
   . "$ROOT/scripts/env.sh" || die "not set up: run ./scripts/setup.sh"
+  set -u
   export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
   export ROBOGESTURE_READY_DIR="$RUN_DIR/ready"
   export PYTHONUNBUFFERED=1

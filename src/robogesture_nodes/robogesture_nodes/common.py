@@ -35,8 +35,10 @@ arrays, validated).
 from __future__ import annotations
 
 import math
+import os
 import sys
 from collections.abc import Callable, Sequence
+from pathlib import Path
 
 import numpy as np
 import rclpy
@@ -177,6 +179,21 @@ def declare(node: Node, name: str, default: bool | int | float | str, descriptio
 
 
 # ---------------------------------------------------------------------------------------------- main
+def mark_ready(node: Node) -> None:
+    """Tell the supervisor (scripts/graph.sh) that the node is up: $ROBOGESTURE_READY_DIR/<name>.ready.
+
+    Called once the node's constructor has returned (parameters read, models loaded, publishers and
+    subscriptions created). Without the environment variable (ros2 run, tests) it does nothing.
+    """
+    ready_dir = os.environ.get("ROBOGESTURE_READY_DIR")
+    if not ready_dir:
+        return
+    path = Path(ready_dir) / f"{node.get_name()}.ready"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(f"{os.getpid()}\n")
+    node.get_logger().info(f"ready ({path})")
+
+
 def run_node(node_cls: Callable[[], Node], args: Sequence[str] | None = None) -> int:
     """The Jazzy main(): init, spin until Ctrl-C / SIGTERM / shutdown, destroy, try_shutdown.
 
@@ -189,6 +206,7 @@ def run_node(node_cls: Callable[[], Node], args: Sequence[str] | None = None) ->
     code = 0
     try:
         node = node_cls()
+        mark_ready(node)
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass

@@ -14,6 +14,7 @@ import sys
 # subcommand name -> module (relative to this package) defining add_parser(subparsers)
 SUBCOMMANDS: dict[str, str] = {
     "bench": ".bench",
+    "eval": ".eval",
     "gestures": ".gestures",
     "render": ".render",
     "synth": ".synth",

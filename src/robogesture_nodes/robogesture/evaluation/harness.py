@@ -1,0 +1,428 @@
+"""The evaluation harness: ``evaluate(...)`` assembles the report of ``robogesture eval``.
+
+The JSON has the metric keys of the project's evaluation issue at the top level, exactly::
+
+    fgd, bc, bc_gt, div, mse, col_raw, col_filtered,
+    semantic {top1, top5, f1, top1_equiv, top5_equiv, classes},
+    semantic_hit_rate,
+    eclipse {audio_swap_mse, history_swap_mse, ratio, normal_fgd, shuffle_fgd, grad_hist, grad_audio}
+
+plus ``details`` (counts, secondary figures such as EMAGE's BC and the ground truth's own DIV, the
+protocol parameters) and ``meta`` (inputs, command, time). A figure that cannot be computed -- no
+trained generator yet, no FGD encoder, no corpus -- is the string ``"unavailable: <reason>"``,
+never a made-up number, NaN or Inf.
+
+Protocol (docs/EVAL.md): every utterance of the test split is generated chunk by chunk by the
+streaming stages from the rest pose, then passed through the MPC safety filter; FGD, BC, DIV, MSE
+and the hit rate are measured on the filtered motion (what the robot executes), Col before and
+after the filter. The eclipse probes use validation chunks with a full ground-truth history.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from robogesture.evaluation import eclipse as ecl
+from robogesture.evaluation import motion_metrics as mm
+from robogesture.evaluation import semantic_metrics as sm
+
+METRIC_KEYS = ("fgd", "bc", "bc_gt", "div", "mse", "col_raw", "col_filtered", "semantic", "semantic_hit_rate",
+               "eclipse")  # fmt: skip
+SEMANTIC_KEYS = ("top1", "top5", "f1", "top1_equiv", "top5_equiv", "classes")
+ECLIPSE_KEYS = ("audio_swap_mse", "history_swap_mse", "ratio", "normal_fgd", "shuffle_fgd", "grad_hist", "grad_audio")
+PREFIX = "unavailable: "
+
+
+def unavailable(reason: str) -> str:
+    return PREFIX + reason
+
+
+def is_unavailable(value: Any) -> bool:
+    return isinstance(value, str) and value.startswith(PREFIX)
+
+
+def _num(x: Any, reason: str) -> float | str:
+    """A finite float, or the unavailable string (NaN / Inf / None never reach the JSON)."""
+    if x is None:
+        return unavailable(reason)
+    x = float(x)
+    return x if math.isfinite(x) else unavailable(reason)
+
+
+def _clean(obj: Any, reason: str = "not a finite number") -> Any:
+    """Recursively replace NaN / Inf floats in nested dicts and lists."""
+    if isinstance(obj, dict):
+        return {k: _clean(v, reason) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_clean(v, reason) for v in obj]
+    if isinstance(obj, (float, np.floating)):
+        return float(obj) if math.isfinite(float(obj)) else unavailable(reason)
+    if isinstance(obj, np.integer):
+        return int(obj)
+    return obj
+
+
+@dataclass
+class EvalConfig:
+    split: str = "test"
+    eclipse_split: str = "val"
+    max_utterances: int | None = None  # None: the whole split
+    fgd_stride: int = 30  # frames between FGD clip starts (overlapping 4 s clips)
+    div_samples: int = 500  # clips sampled for DIV (fixed seed)
+    eclipse_samples: int = 64  # validation chunks for the swap and gradient probes (paper: 50)
+    shuffle_samples: int = 512  # validation chunks for the audio-shuffle FGD (needs more than the feature dims)
+    grad_batch_size: int = 16
+    hit_stride: int = 5  # frames between motion classifier windows
+    use_filter: bool = True
+    seed: int = 0
+    num_threads: int = 2  # torch threads of the model stages
+
+    def __post_init__(self) -> None:
+        for name in ("fgd_stride", "div_samples", "eclipse_samples", "shuffle_samples", "grad_batch_size", "hit_stride",
+                     "num_threads"):
+            if int(getattr(self, name)) < 1:
+                raise ValueError(f"EvalConfig.{name} must be positive")
+        if self.max_utterances is not None and self.max_utterances < 1:
+            raise ValueError("EvalConfig.max_utterances must be positive")
+
+
+@dataclass
+class _Utt:
+    entry: dict
+    audio: np.ndarray
+    gt: np.ndarray
+    labels: np.ndarray
+    onsets: np.ndarray
+    raw: np.ndarray | None = None
+    filtered: np.ndarray | None = None
+    probs: np.ndarray | None = None
+
+
+def _load(what: str, loader: Callable[[Path], Any], path: str | Path | None, notes: dict) -> Any:
+    if path is None:
+        notes[what] = "not given"
+        return None
+    try:
+        obj = loader(Path(path))
+        notes[what] = str(path)
+        return obj
+    except (FileNotFoundError, ValueError, KeyError, OSError, RuntimeError) as exc:
+        notes[what] = unavailable(f"{path}: {exc}")
+        return None
+
+
+def _made_by(path: str | Path | None, sub: str = "") -> str | None:
+    """The command recorded in a saved model's config.json ``meta`` (None when there is none)."""
+    import json
+
+    try:
+        meta = json.loads((Path(path) / sub / "config.json").read_text()).get("meta") or {}
+    except (OSError, ValueError, TypeError):
+        return None
+    cmd = meta.get("command")
+    return str(cmd) if cmd else None
+
+
+def _why(inputs: dict, key: str) -> str:
+    v = str(inputs.get(key, "not given"))
+    return v[len(PREFIX):] if v.startswith(PREFIX) else v
+
+
+def _skeleton(reason: str) -> dict:
+    out: dict[str, Any] = {k: unavailable(reason) for k in METRIC_KEYS}
+    out["semantic"] = {k: unavailable(reason) for k in SEMANTIC_KEYS}
+    out["eclipse"] = {k: unavailable(reason) for k in ECLIPSE_KEYS}
+    return out
+
+
+def evaluate(corpus: str | Path | None = None, model_dir: str | Path | None = None,
+             fgd_encoder: str | Path | None = None, classifier: str | Path | None = None,
+             config: EvalConfig | None = None, backend: Any = None, progress: bool = True,
+             log: Callable[[str], None] = lambda m: None, command: str | None = None) -> dict:  # fmt: skip
+    """Run the evaluation and return the report dict (see the module docstring).
+
+    ``corpus``: a corpus folder with ``test`` (and ``val``) utterances; ``model_dir``: the folder
+    holding the trained ``aligner/`` and ``generator/`` (or pass a ready ``backend``);
+    ``fgd_encoder`` / ``classifier``: the shipped evaluation models.
+    """
+    from tqdm import tqdm
+
+    from robogesture.evaluation.backend import ModelBackend
+    from robogesture.evaluation.motion_classifier import load_classifier
+    from robogesture.evaluation.motion_encoder import cut_clips, load_motion_encoder
+
+    cfg = config or EvalConfig()
+    t_start = time.perf_counter()
+    inputs: dict[str, Any] = {}
+    out = _skeleton("not computed")
+    details: dict[str, Any] = {"protocol": asdict(cfg)}
+    report = {**out, "details": details, "meta": {"inputs": inputs, "command": command,
+                                                   "created": time.strftime("%Y-%m-%d %H:%M:%S")}}  # fmt: skip
+
+    def finish() -> dict:
+        report["meta"]["wall_s"] = round(time.perf_counter() - t_start, 1)
+        return _clean(report)
+
+    from robogesture.data.corpus import Corpus
+
+    corp = _load("corpus", Corpus, corpus, inputs)
+    encoder = _load("fgd_encoder", load_motion_encoder, fgd_encoder, inputs)
+    clf = _load("classifier", load_classifier, classifier, inputs)
+    if backend is None:
+        backend = _load("model", lambda p: ModelBackend(p, num_threads=cfg.num_threads), model_dir, inputs)
+    else:
+        inputs["model"] = type(backend).__name__
+    made_by = report["meta"]["made_by"] = {}
+    if corp is not None and corp.meta.get("command"):
+        made_by["corpus"] = corp.meta["command"]
+    for key, path in (("fgd_encoder", fgd_encoder), ("classifier", classifier), ("model", model_dir)):
+        for sub in (("",) if key != "model" else ("aligner", "generator")):
+            cmd = _made_by(path, sub) if inputs.get(key) == str(path) else None
+            if cmd:
+                made_by[f"{key}/{sub}" if sub else key] = cmd
+    no_model = "no trained gesture model (" + _why(inputs, "model") + ")"
+    no_encoder = "no FGD motion encoder (" + _why(inputs, "fgd_encoder") + ")"
+    if corp is None:
+        report.update(_skeleton("no corpus (" + _why(inputs, "corpus") + ")"))
+        return finish()
+
+    # ---------------------------------------------------------------- the test utterances
+    from robogesture.audio.onset import onset_times
+
+    entries = corp.split(cfg.split)
+    if cfg.max_utterances is not None and len(entries) > cfg.max_utterances:
+        pick = np.sort(np.random.default_rng(cfg.seed).choice(len(entries), cfg.max_utterances, replace=False))
+        entries = [entries[i] for i in pick]
+    if not entries:
+        report.update(_skeleton(f"the corpus has no {cfg.split!r} utterances"))
+        return finish()
+    fps, sr = corp.fps, corp.sample_rate
+    utts = []
+    for e in tqdm(entries, desc="load + onsets", disable=not progress, leave=False):
+        s = corp.load(e["id"])
+        utts.append(_Utt(e, s.audio, s.motion.astype(np.float64), s.labels, onset_times(s.audio, sr)))
+    details["utterances"] = len(utts)
+    details["frames"] = int(sum(len(u.gt) for u in utts))
+
+    bc_gt = mm.BeatConsistency(fps=fps)
+    for u in utts:
+        bc_gt.add(u.gt, u.onsets)
+    out["bc_gt"] = _num(bc_gt.score, "no motion beat and onset in the ground truth")
+    details["bc_gt"] = bc_gt.summary()
+
+    meta_classes = corp.meta.get("classes", {})
+    names = list(meta_classes.get("names", []))
+    family_ids = list(meta_classes.get("family_ids", [])) or None
+    gt_clips = cut_clips([u.gt for u in utts], 120 if encoder is None else encoder.cfg.clip_frames)
+    details["div_gt"] = _num(mm.diversity(gt_clips, num_samples=cfg.div_samples, seed=cfg.seed)
+                             if len(gt_clips) >= 2 else None, "fewer than 2 clips")  # fmt: skip
+
+    real_features = None
+    if encoder is not None:
+        real_clips = cut_clips([u.gt for u in utts], encoder.cfg.clip_frames, cfg.fgd_stride)
+        real_features = encoder.features(real_clips)
+        details["fgd_clips"] = int(len(real_clips))
+
+    # classifier on the ground truth: how well the judge itself recognises the authored gestures
+    if clf is not None and clf.cfg.num_outputs != len(names):
+        why = f"classifier has {clf.cfg.num_outputs} outputs, the corpus {len(names)} classes"
+        inputs["classifier"] = unavailable(why)
+        clf = None
+    no_clf = "no motion classifier (" + _why(inputs, "classifier") + ")"
+    if clf is not None:
+        details["semantic_hit_rate_gt"] = _hit_rates(clf, utts, [u.gt for u in utts], family_ids, names, cfg)
+
+    model_keys = ("fgd", "bc", "div", "mse", "col_raw", "col_filtered", "semantic_hit_rate")
+
+    def without_model(reason: str) -> dict:
+        for k in model_keys:
+            out[k] = unavailable(reason)
+        out["semantic"] = {k: unavailable(reason) for k in SEMANTIC_KEYS}
+        out["eclipse"] = {k: unavailable(reason) for k in ECLIPSE_KEYS}
+        if clf is None:
+            out["semantic_hit_rate"] = unavailable(f"{reason}; {no_clf}")
+        report.update(out)
+        return finish()
+
+    if backend is None:
+        return without_model(no_model)
+    if backend.num_joints != gt_clips.shape[2]:
+        return without_model(f"the generator produces {backend.num_joints} joints, the corpus has {gt_clips.shape[2]}")
+
+    # ---------------------------------------------------------------- generation + filter
+    filt = None
+    if cfg.use_filter:
+        from robogesture.safety import SafetyFilter
+
+        filt = SafetyFilter()
+    try:
+        for u in tqdm(utts, desc="generate + filter", disable=not progress, leave=False):
+            run = backend.utterance(u.audio, sr)
+            n = min(len(run.raw), len(u.gt))
+            u.raw = run.raw[:n]
+            u.probs = run.probs
+            u.filtered = filt.filter_trajectory(u.raw)[0] if filt is not None else u.raw
+    except (ValueError, RuntimeError) as exc:  # a model that cannot run on this corpus: say why
+        return without_model(f"generation failed: {exc}")
+    log(f"generated {len(utts)} utterances")
+
+    gen = [u.filtered for u in utts]
+    if real_features is not None:
+        gen_features = encoder.features(cut_clips(gen, encoder.cfg.clip_frames, cfg.fgd_stride))
+        out["fgd"] = _num(mm.fgd(real_features, gen_features), "FGD not finite")
+    else:
+        out["fgd"] = unavailable(no_encoder)
+    bc = mm.BeatConsistency(fps=fps)
+    for u in utts:
+        bc.add(u.filtered, u.onsets)
+    out["bc"] = _num(bc.score, "no motion beat and onset in the generated motion")
+    details["bc"] = bc.summary()
+    gen_clips = cut_clips(gen, 120 if encoder is None else encoder.cfg.clip_frames)
+    out["div"] = _num(mm.diversity(gen_clips, num_samples=cfg.div_samples, seed=cfg.seed)
+                      if len(gen_clips) >= 2 else None, "fewer than 2 clips")  # fmt: skip
+    out["mse"] = _num(mm.mse(gen, [u.gt for u in utts]), "no paired frames")
+    col_raw, hits_raw, frames = mm.collision_rate([u.raw for u in utts])
+    out["col_raw"] = col_raw
+    if filt is not None:
+        col_f, hits_f, _ = mm.collision_rate(gen)
+        out["col_filtered"] = col_f
+    else:
+        hits_f = None
+        out["col_filtered"] = unavailable("run without the safety filter")
+    details["col"] = {"frames": frames, "colliding_raw": hits_raw, "colliding_filtered": hits_f}
+
+    # semantic head: per-chunk probabilities against the corpus chunk labels
+    probs, labels = [], []
+    for u in utts:
+        cl = list(u.entry.get("chunk_labels", []))
+        k = min(len(cl), len(u.probs))
+        probs.extend(u.probs[:k])
+        labels.extend(cl[:k])
+    if probs and np.asarray(probs).shape[1] == len(names):
+        s = sm.semantic_scores(np.asarray(probs), np.asarray(labels), family_ids, names)
+        out["semantic"] = {k: s[k] for k in SEMANTIC_KEYS}
+        details["semantic"] = {"chunks": s["samples"], "k": s["k"]}
+    else:
+        out["semantic"] = {k: unavailable("the semantic head's classes do not match the corpus classes")
+                           for k in SEMANTIC_KEYS}  # fmt: skip
+
+    if clf is not None:
+        hits = _hit_rates(clf, utts, gen, family_ids, names, cfg)
+        details["semantic_hit_rate"] = hits
+        out["semantic_hit_rate"] = _num(hits["rate"], "no tagged keyword in the test utterances")
+    else:
+        out["semantic_hit_rate"] = unavailable(no_clf)
+
+    # ---------------------------------------------------------------- modality eclipse
+    try:
+        out["eclipse"] = _eclipse(corp, backend, encoder, cfg, details, progress, no_encoder)
+    except (ValueError, RuntimeError) as exc:
+        out["eclipse"] = {k: unavailable(f"eclipse probes failed: {exc}") for k in ECLIPSE_KEYS}
+    report.update(out)
+    return finish()
+
+
+def _tags(entry: dict) -> list[sm.KeywordTag]:
+    return [sm.KeywordTag(int(iv["class_id"]), float(iv["keyword_start"])) for iv in entry.get("semantic", [])]
+
+
+def _hit_rates(clf, utts: list[_Utt], motions: list[np.ndarray], family_ids, names, cfg: EvalConfig) -> dict:
+    """Hit rate of ``motions`` against their own utterance's tags, and the chance level: the same tags
+    scored against the motion of another utterance (a seeded derangement)."""
+    preds = [clf.predict_windows(m, stride=cfg.hit_stride) for m in motions]
+    own = sm.HitRate(family_ids=family_ids)
+    for u, (times, probs) in zip(utts, preds):
+        if _tags(u.entry):
+            own.add(_tags(u.entry), times, probs.argmax(axis=1))
+    out = own.summary(names)
+    if len(utts) >= 2:
+        other = sm.HitRate(family_ids=family_ids)
+        for u, j in zip(utts, ecl.derangement(len(utts), cfg.seed)):
+            times, probs = preds[int(j)]
+            tags = [t for t in _tags(u.entry) if t.time <= times[-1] + 1.0]  # keywords the other clip covers
+            if tags:
+                other.add(tags, times, probs.argmax(axis=1))
+        out["chance_rate"] = other.rate
+    return out
+
+
+def _eclipse(corp, backend, encoder, cfg: EvalConfig, details: dict, progress: bool, no_encoder: str) -> dict:
+    from tqdm import tqdm
+
+    from robogesture.evaluation.backend import ChunkSample
+
+    res: dict[str, Any] = {}
+    T, H = backend.chunk_frames, backend.history_frames
+    clip = encoder.cfg.clip_frames if encoder is not None else H + T
+    first = max(int(math.ceil(H / T)), int(math.ceil((clip - T) / T)))  # full history (and FGD context)
+    entries = [e for e in corp.split(cfg.eclipse_split) if e["num_frames"] // T > first]
+    if not entries:
+        return {k: unavailable(f"no {cfg.eclipse_split!r} utterance longer than {first + 1} chunks")
+                for k in ECLIPSE_KEYS}  # fmt: skip
+    rng = np.random.default_rng(cfg.seed)
+    candidates = [(i, k) for i, e in enumerate(entries) for k in range(first, e["num_frames"] // T)]
+    wanted = max(cfg.eclipse_samples, cfg.shuffle_samples if encoder is not None else 0)
+    pick = rng.choice(len(candidates), size=min(wanted, len(candidates)), replace=False)
+    chosen = [candidates[j] for j in pick]  # random order: the first eclipse_samples are a random subset
+    cache: dict[int, tuple] = {}
+    samples: list[ChunkSample] = []
+    for i, k in tqdm(chosen, desc="eclipse samples", disable=not progress, leave=False):
+        if i not in cache:
+            s = corp.load(entries[i]["id"])
+            codes = backend.codes(s.audio, corp.sample_rate)
+            cache[i] = (codes, s.motion.astype(np.float64), s.labels, backend.features(codes))
+        codes, motion, labels, feats = cache[i]
+        if k >= len(feats):
+            continue
+        samples.append(ChunkSample(codes, motion, labels, k, feats[k]))
+    if len(samples) < 2:
+        return {k: unavailable("fewer than 2 validation chunks") for k in ECLIPSE_KEYS}
+    all_samples = samples
+    samples = all_samples[: cfg.eclipse_samples]
+    hist = np.stack([s.motion[s.chunk * T - H : s.chunk * T] for s in samples])
+    feats = [s.features for s in samples]
+    swap = ecl.swap_sensitivity(backend.generate_chunks, hist, feats, seed=cfg.seed)
+    res["audio_swap_mse"] = swap.audio_swap_mse
+    res["history_swap_mse"] = swap.history_swap_mse
+    res["ratio"] = _num(swap.ratio, "the audio swap changes nothing (the output ignores the audio)")
+    details["eclipse"] = {"samples": len(samples), "split": cfg.eclipse_split, "noise_floor_mse": swap.noise_floor_mse}
+
+    if encoder is not None:
+        # clip = ground-truth context (clip - T frames, ending at the chunk start) + the generated
+        # chunk; the real clips carry the ground-truth chunk instead
+        context = clip - T
+        sh = all_samples[: cfg.shuffle_samples]
+        sh_hist = np.stack([s.motion[s.chunk * T - H : s.chunk * T] for s in sh])
+
+        def generate_clips(order: np.ndarray) -> list[np.ndarray]:
+            chunks = backend.generate_chunks(sh_hist, [sh[int(j)].features for j in order])
+            return [np.vstack([s.motion[s.chunk * T - context : s.chunk * T], c]) for s, c in zip(sh, chunks)]
+
+        if len(sh) > encoder.cfg.latent_dim:
+            real = encoder.features(np.stack([s.motion[s.chunk * T - context : s.chunk * T + T] for s in sh]))
+            shuf = ecl.audio_shuffle_fgd(generate_clips, len(sh), real, encoder.features, seed=cfg.seed)
+            res["normal_fgd"], res["shuffle_fgd"] = shuf.normal_fgd, shuf.shuffle_fgd
+            details["eclipse"]["shuffle_fgd_delta"] = shuf.delta
+            details["eclipse"]["shuffle_samples"] = len(sh)
+        else:
+            reason = f"{len(sh)} validation chunks, need more than the {encoder.cfg.latent_dim} FGD feature dims"
+            res["normal_fgd"] = res["shuffle_fgd"] = unavailable(reason)
+    else:
+        res["normal_fgd"] = res["shuffle_fgd"] = unavailable(no_encoder)
+
+    try:
+        batches = [samples[i : i + cfg.grad_batch_size] for i in range(0, len(samples), cfg.grad_batch_size)]
+        g = ecl.gradient_ratio(lambda b: backend.grad_norms(b, seed=cfg.seed), batches)
+        res["grad_hist"] = g.grad_hist
+        res["grad_audio"] = _num(g.grad_audio, "the generator has no audio input (Only-DiT)")
+        details["eclipse"]["grad_ratio"] = g.ratio
+    except (AttributeError, NotImplementedError) as exc:
+        res["grad_hist"] = res["grad_audio"] = unavailable(f"the backend has no gradient diagnostic: {exc}")
+    return {k: res.get(k, unavailable("not computed")) for k in ECLIPSE_KEYS}
