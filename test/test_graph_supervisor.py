@@ -1,0 +1,97 @@
+"""scripts/graph.sh: starts nodes in order, waits for readiness, restarts a dead node, stops cleanly."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import time
+from pathlib import Path
+
+import pytest
+
+pytestmark = pytest.mark.ros
+REPO = Path(__file__).resolve().parents[1]
+GRAPH = REPO / "scripts" / "graph.sh"
+
+
+def graph(*args: str, timeout: float = 120) -> subprocess.CompletedProcess:
+    return subprocess.run(["bash", str(GRAPH), *args], capture_output=True, text=True, timeout=timeout,
+                          env=os.environ.copy())
+
+
+def alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    # a zombie still answers kill 0; treat it as gone
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().split()[2] != "Z"
+    except FileNotFoundError:
+        return False
+
+
+def wait_for(cond, timeout: float, what: str) -> None:
+    deadline = time.monotonic() + timeout
+    while not cond():
+        assert time.monotonic() < deadline, f"timed out waiting for {what}"
+        time.sleep(0.1)
+
+
+def node_pids(run: Path) -> dict[str, int]:
+    return {p.stem: int(p.read_text()) for p in run.glob("*.pid") if p.stem != "supervisor"}
+
+
+def test_up_status_restart_down_leaves_nothing_behind(tmp_path):
+    run = tmp_path / "graph"
+    up = graph("up", "--profile", "bridge", "--run-dir", str(run))
+    assert up.returncode == 0, up.stderr
+    try:
+        status = graph("status", "--run-dir", str(run))
+        assert status.returncode == 0
+        assert "sim" in status.stdout and "g1_bridge" in status.stdout and "running" in status.stdout
+        pids = node_pids(run)
+        assert set(pids) == {"sim", "g1_bridge"} and all(alive(p) for p in pids.values())
+        # nodes started in order and each reported ready
+        assert (run / "ready" / "sim.ready").is_file() and (run / "ready" / "g1_bridge.ready").is_file()
+        log = (run / "supervisor.log").read_text()
+        assert log.index("sim ready") < log.index("g1_bridge ready")
+
+        # a node that dies is restarted (with backoff) and counted
+        os.kill(pids["g1_bridge"], signal.SIGKILL)
+        wait_for(lambda: (run / "g1_bridge.restarts").read_text().strip() == "1"
+                 and alive(int((run / "g1_bridge.pid").read_text())), 20, "g1_bridge restart")
+        new_pid = int((run / "g1_bridge.pid").read_text())
+        assert new_pid != pids["g1_bridge"]
+        wait_for(lambda: (run / "ready" / "g1_bridge.ready").is_file(), 30, "restarted g1_bridge ready")
+        all_pids = [*pids.values(), new_pid]
+    finally:
+        down = graph("down", "--run-dir", str(run))
+    assert down.returncode == 0
+    wait_for(lambda: not any(alive(p) for p in all_pids), 15, "all nodes to exit")
+    assert graph("status", "--run-dir", str(run)).returncode != 0  # nothing running
+
+
+def test_sigint_to_foreground_supervisor_stops_every_node(tmp_path):
+    run = tmp_path / "graph"
+    sup = subprocess.Popen(["bash", str(GRAPH), "up", "--profile", "bridge", "--run-dir", str(run), "--foreground"],
+                           stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=os.environ.copy())
+    try:
+        wait_for(lambda: (run / "graph.ready").is_file() or sup.poll() is not None, 120, "graph ready")
+        assert sup.poll() is None, sup.stdout.read()
+        pids = node_pids(run)
+        assert len(pids) == 2
+        sup.send_signal(signal.SIGINT)
+        assert sup.wait(timeout=30) == 0
+    finally:
+        if sup.poll() is None:
+            sup.kill()
+    assert not any(alive(p) for p in pids.values())
+    assert all((run / f"{n}.state").read_text().strip() == "stopped" for n in pids)
+
+
+def test_unknown_profile_is_a_clear_error(tmp_path):
+    res = graph("up", "--profile", "nope", "--run-dir", str(tmp_path / "g"), "--foreground")
+    assert res.returncode == 2
+    assert "unknown profile" in res.stderr
