@@ -1,0 +1,8 @@
+"""Gesture models: the semantic-acoustic aligner, the streaming DiT generator (conditional flow
+matching), their losses, checkpoints, streaming inference stages, training loop and benchmarks.
+
+Modules by concept: ``config`` (dataclass configs), ``batch`` (the data contract),
+``aligner``, ``dit`` (generator), ``flow`` (path, sampler, guidance), ``losses``, ``model``
+(both networks + objectives), ``checkpoint``, ``inference`` (stages), ``train``, ``bench``,
+``synthetic`` (a small synthetic task for tests).
+"""

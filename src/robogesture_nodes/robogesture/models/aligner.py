@@ -1,0 +1,161 @@
+"""Hierarchical semantic-acoustic aligner.
+
+A transformer over the tokenizer's codes of one audio window (current chunk + 2 s history).
+Input: the sum of one embedding per codebook plus a learned position (counted from the window end).
+Every layer attends over the whole window (the window holds only audio that has already arrived,
+so no causal mask is needed; padding before an utterance start is masked out).
+
+Outputs (:class:`AlignerOutput`), all resampled by linear interpolation along time from the token
+frame rate to the motion frame rate, so the generator sees one feature per motion frame whatever
+the tokenizer is:
+
+- ``first``   output of layer ``first_layer`` (injected into the generator's first block),
+- ``shallow`` output of layer ``shallow_layer`` -> beat head: B_hat (T x 2) for the current chunk,
+- ``deep``    final layer -> attention-pooled over the current chunk -> semantic head logits
+  (gesture classes + "none") and the compressed global semantic vector (the generator's FiLM input).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+from .attention import EncoderLayer
+from .config import AlignerConfig
+
+TIME_EPS = 1e-6
+
+
+def window_resample_matrix(
+    num_tokens: int, frame_rate: float, num_motion: int, fps: float, token_end_offset: float = 0.0
+) -> np.ndarray:
+    """Linear-interpolation matrix R (num_motion, num_tokens): motion_feats = R @ token_feats.
+
+    Times are measured from the motion window's end. Token ``i`` covers
+    ``[offset - (L - i) / frame_rate, offset - (L - i - 1) / frame_rate)`` (``offset`` =
+    ``token_end_offset``, >= 0 when the last token reaches past the window end), motion frame ``j``
+    covers ``[-(M - j) / fps, -(M - j - 1) / fps)``; values are taken at the interval centres and
+    held constant beyond the first/last token.
+    """
+    if num_tokens < 1 or num_motion < 1:
+        raise ValueError("window_resample_matrix: need at least one token and one motion frame")
+    t0 = token_end_offset - (num_tokens - 0.5) / frame_rate  # centre of token 0
+    s = -(num_motion - np.arange(num_motion) - 0.5) / fps  # motion frame centres
+    u = np.clip((s - t0) * frame_rate, 0.0, num_tokens - 1)
+    i0 = np.floor(u).astype(int)
+    w = u - i0
+    i1 = np.minimum(i0 + 1, num_tokens - 1)
+    R = np.zeros((num_motion, num_tokens), dtype=np.float32)
+    rows = np.arange(num_motion)
+    np.add.at(R, (rows, i0), 1.0 - w)
+    np.add.at(R, (rows, i1), w)
+    return R
+
+
+def chunk_code_window(cfg: AlignerConfig, k: int) -> tuple[int, int, float]:
+    """Token frames of chunk ``k``'s audio window: (first index, end index (exclusive), offset in s).
+
+    Indices count token frames from the utterance start (negative = before it, i.e. padding);
+    ``offset`` is how far the last token frame reaches past the chunk end (0 when a chunk is a
+    whole number of token frames). Training windows must be cut the same way.
+    """
+    fr = cfg.frame_rate
+    end_t = (k + 1) * cfg.chunk_frames / cfg.fps
+    start_t = end_t - cfg.window_seconds
+    i_end = int(math.ceil(end_t * fr - TIME_EPS))
+    i_start = int(math.floor(start_t * fr + TIME_EPS))
+    return i_start, i_end, i_end / fr - end_t
+
+
+@dataclass
+class AlignerOutput:
+    first: torch.Tensor  # (B, H + T, d) per motion frame of the window
+    shallow: torch.Tensor  # (B, H + T, d)
+    deep: torch.Tensor  # (B, H + T, d)
+    beat: torch.Tensor  # (B, T, 2) in [0, 1]
+    logits: torch.Tensor  # (B, num_classes + 1)
+    global_semantic: torch.Tensor  # (B, semantic_dim)
+
+
+class Aligner(nn.Module):
+    def __init__(self, cfg: AlignerConfig) -> None:
+        super().__init__()
+        self.cfg = cfg
+        d, K, V = cfg.d_model, cfg.num_codebooks, cfg.codebook_size
+        # one table holds every codebook's embeddings (and a padding row each): sum over codebooks
+        self.embed = nn.Embedding(K * (V + 1), d)
+        self.register_buffer("code_offsets", torch.arange(K) * (V + 1), persistent=False)
+        self.max_tokens = cfg.window_frames + 2  # room for the phase of fractional frame rates
+        self.pos = nn.Parameter(torch.zeros(1, self.max_tokens, d))
+        self.layers = nn.ModuleList(
+            EncoderLayer(d, cfg.num_heads, cfg.ff_mult, cfg.dropout) for _ in range(cfg.num_layers)
+        )
+        self.norm_first = nn.LayerNorm(d)
+        self.norm_shallow = nn.LayerNorm(d)
+        self.norm_deep = nn.LayerNorm(d)
+        self.beat_head = nn.Sequential(nn.Linear(d, d // 2), nn.GELU(), nn.Linear(d // 2, 2))
+        self.pool_query = nn.Parameter(torch.zeros(d))
+        self.pool_key = nn.Linear(d, d)
+        self.semantic_head = nn.Sequential(
+            nn.Linear(d, d), nn.GELU(), nn.Dropout(cfg.dropout), nn.Linear(d, cfg.num_outputs)
+        )
+        self.semantic_proj = nn.Linear(d + cfg.num_outputs, cfg.semantic_dim)
+        R = window_resample_matrix(cfg.window_frames, cfg.frame_rate, cfg.window_motion_frames, cfg.fps)
+        self.register_buffer("default_resample", torch.from_numpy(R), persistent=False)
+        self._init_weights()
+
+    def _init_weights(self) -> None:
+        nn.init.normal_(self.embed.weight, std=0.02 / math.sqrt(self.cfg.num_codebooks))
+        nn.init.normal_(self.pos, std=0.02)
+        nn.init.normal_(self.pool_query, std=0.02)
+        for m in self.modules():
+            if isinstance(m, nn.Linear):
+                nn.init.xavier_uniform_(m.weight)
+                nn.init.zeros_(m.bias)
+
+    def forward(
+        self, codes: torch.Tensor, code_pad: torch.Tensor | None = None, resample: torch.Tensor | None = None
+    ) -> AlignerOutput:
+        """``codes`` (B, L, K) int; ``code_pad`` (B, L) bool (True = padding); ``resample`` (M, L) or
+        (B, M, L), default: the matrix for a window of exactly ``cfg.window_frames`` tokens."""
+        cfg = self.cfg
+        B, L, K = codes.shape
+        if K != cfg.num_codebooks:
+            raise ValueError(f"aligner expects {cfg.num_codebooks} codebooks, got {K}")
+        if L > self.max_tokens:
+            raise ValueError(f"aligner window holds at most {self.max_tokens} token frames, got {L}")
+        idx = codes.long().clamp(0, cfg.codebook_size - 1)
+        if code_pad is not None:
+            idx = torch.where(code_pad[..., None], torch.full_like(idx, cfg.codebook_size), idx)
+        x = self.embed(idx + self.code_offsets).sum(dim=2) + self.pos[:, self.max_tokens - L :]
+        key_mask = None
+        if code_pad is not None:
+            valid = ~code_pad
+            # a window that is all padding attends to everything rather than producing NaN
+            key_mask = valid | ~valid.any(dim=1, keepdim=True)
+        hidden = []
+        for layer in self.layers:
+            x = layer(x, key_mask)
+            hidden.append(x)
+        if resample is None:
+            if L != cfg.window_frames:
+                raise ValueError(
+                    f"window of {L} token frames needs an explicit resample matrix (default is for {cfg.window_frames})"
+                )
+            resample = self.default_resample
+        first = resample @ self.norm_first(hidden[cfg.first_layer - 1])
+        shallow = resample @ self.norm_shallow(hidden[cfg.shallow_layer - 1])
+        deep = resample @ self.norm_deep(x)
+        T = cfg.chunk_frames
+        beat = torch.sigmoid(self.beat_head(shallow[:, -T:]))
+        current = deep[:, -T:]
+        scores = (self.pool_key(current) @ self.pool_query) / math.sqrt(cfg.d_model)
+        pooled = (F.softmax(scores, dim=1)[..., None] * current).sum(dim=1)
+        logits = self.semantic_head(pooled)
+        global_semantic = self.semantic_proj(torch.cat([pooled, F.softmax(logits, dim=-1)], dim=-1))
+        return AlignerOutput(first, shallow, deep, beat, logits, global_semantic)

@@ -1,0 +1,315 @@
+"""Streaming conditional motion generator: a DiT over one motion chunk (one token per frame).
+
+Conditioning paths (paper, "Streaming Conditional Motion Generator" and supplementary):
+
+- Global macro-modulation: adaLN-Zero (FiLM on the normalised features, scale/shift/gate per
+  sub-layer, zero-initialised so every block starts as the identity) from the flow-time embedding
+  plus the aligner's compressed global semantic vector.
+- Framewise micro-alignment: cross-attention whose K/V are the per-frame shallow + deep aligner
+  features of the 3T window, and -- in the later blocks only (delayed history injection) -- the
+  projected past motion (H frames). ``reversed_history_injection`` moves it to the early blocks.
+- The first-layer audio features of the current chunk are added to the first block's input.
+- Anti-Inertia masking: a history-dropped sample sees a learned null token at every history
+  position instead of the projected past motion (no information about it remains).
+
+Motion is predicted in a normalised joint space (per-joint mean/std buffers stored in the
+checkpoint); :meth:`Generator.normalize` / :meth:`Generator.denormalize` map to and from radians.
+The conditioning K/V are computed once per chunk by :meth:`Generator.encode` and reused at every
+ODE step by :meth:`Generator.velocity`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import torch
+from torch import nn
+
+from .attention import MLP, CrossAttention, SelfAttention, head_slopes, temporal_bias
+from .config import GeneratorConfig
+
+
+def _sinusoid(length: int, dim: int) -> torch.Tensor:
+    pos = torch.arange(length, dtype=torch.float32)[:, None]
+    freq = torch.exp(-math.log(10000.0) * torch.arange(0, dim, 2, dtype=torch.float32) / dim)
+    pe = torch.zeros(length, dim)
+    pe[:, 0::2] = torch.sin(pos * freq)
+    pe[:, 1::2] = torch.cos(pos * freq[: dim // 2])
+    return pe
+
+
+def _modulate(x: torch.Tensor, shift: torch.Tensor, scale: torch.Tensor) -> torch.Tensor:
+    return x * (1.0 + scale[:, None]) + shift[:, None]
+
+
+class TimestepEmbedder(nn.Module):
+    def __init__(self, freq_dim: int, dim: int) -> None:
+        super().__init__()
+        self.freq_dim = freq_dim
+        self.mlp = nn.Sequential(nn.Linear(freq_dim, dim), nn.SiLU(), nn.Linear(dim, dim))
+        half = freq_dim // 2
+        self.register_buffer(
+            "freqs", torch.exp(-math.log(10000.0) * torch.arange(half, dtype=torch.float32) / half), persistent=False
+        )
+
+    def forward(self, tau: torch.Tensor) -> torch.Tensor:
+        args = (tau.float() * 1000.0)[:, None] * self.freqs[None]
+        return self.mlp(torch.cat([torch.cos(args), torch.sin(args)], dim=-1))
+
+
+class DiTBlock(nn.Module):
+    """Self-attention, cross-attention and MLP, each pre-normalised, modulated and gated (adaLN-Zero)."""
+
+    MODS = 9  # (shift, scale, gate) x (self-attn, cross-attn, mlp)
+
+    def __init__(
+        self, dim: int, heads: int, mlp_mult: float, dropout: float, has_memory: bool, mixed_memory: bool = False
+    ) -> None:
+        super().__init__()
+        self.norm1 = nn.LayerNorm(dim, elementwise_affine=False, eps=1e-6)
+        self.attn = SelfAttention(dim, heads, dropout)
+        self.has_memory = has_memory
+        if has_memory:
+            self.norm2 = nn.LayerNorm(dim, elementwise_affine=False, eps=1e-6)
+            self.cross = CrossAttention(dim, heads, dropout)
+        self.norm3 = nn.LayerNorm(dim, elementwise_affine=False, eps=1e-6)
+        self.mlp = MLP(dim, mlp_mult, dropout)
+        # per-head attention offset of the history keys relative to the audio keys (blocks whose
+        # memory holds both): lets each head pick its source without learning it through dot products
+        self.history_logit = nn.Parameter(torch.zeros(heads)) if mixed_memory else None
+
+    def forward(
+        self,
+        x: torch.Tensor,
+        mod: torch.Tensor,
+        kv: tuple[torch.Tensor, torch.Tensor] | None,
+        self_bias: torch.Tensor | None = None,
+        cross_bias: torch.Tensor | None = None,
+    ) -> torch.Tensor:
+        s1, c1, g1, s2, c2, g2, s3, c3, g3 = mod.chunk(self.MODS, dim=-1)
+        x = x + g1[:, None] * self.attn(_modulate(self.norm1(x), s1, c1), bias=self_bias)
+        if kv is not None:
+            x = x + g2[:, None] * self.cross(_modulate(self.norm2(x), s2, c2), kv, cross_bias)
+        return x + g3[:, None] * self.mlp(_modulate(self.norm3(x), s3, c3))
+
+
+@dataclass
+class GeneratorInputs:
+    """What the generator is conditioned on, for a batch of chunks."""
+
+    history: torch.Tensor  # (B, H, D) past motion, NORMALISED joint space
+    first: torch.Tensor | None = None  # (B, H + T, da) aligner first-layer features
+    shallow: torch.Tensor | None = None  # (B, H + T, da)
+    deep: torch.Tensor | None = None  # (B, H + T, da)
+    global_semantic: torch.Tensor | None = None  # (B, g)
+
+    def repeat(self, n: int) -> GeneratorInputs:
+        rep = lambda t: None if t is None else t.repeat(n, *([1] * (t.dim() - 1)))  # noqa: E731
+        return GeneratorInputs(
+            rep(self.history), rep(self.first), rep(self.shallow), rep(self.deep), rep(self.global_semantic)
+        )
+
+
+@dataclass
+class Conditioning:
+    """Per-chunk cache: cross-attention K/V per block, the first block's input bias, the FiLM vector."""
+
+    kv: list[tuple[torch.Tensor, torch.Tensor] | None]
+    cross_bias: list[torch.Tensor | None]  # per block: additive attention bias (heads, T, S)
+    x_bias: torch.Tensor  # (B, T, d)
+    semantic: torch.Tensor | None  # (B, d)
+
+
+class Generator(nn.Module):
+    def __init__(self, cfg: GeneratorConfig) -> None:
+        super().__init__()
+        self.cfg = cfg
+        d, D, H, T = cfg.d_model, cfg.num_joints, cfg.history_frames, cfg.chunk_frames
+        self.register_buffer("joint_mean", torch.zeros(D))
+        self.register_buffer("joint_std", torch.ones(D))
+        self.register_buffer("rest_pose", torch.zeros(D))  # radians; the default initial history
+        self.x_in = nn.Linear(D, d)
+        self.pos = nn.Parameter(_sinusoid(H + T, d)[None] * 0.1)
+        # each history token sees its frame and the frame-to-frame change (the kinematic state)
+        self.hist_in = nn.Linear(2 * D, d)
+        self.hist_null = nn.Parameter(torch.zeros(1, 1, d))
+        self.memory_type = nn.Parameter(torch.zeros(2, d))  # 0: audio tokens, 1: history tokens
+        if cfg.use_audio:
+            self.audio_in = nn.Linear(2 * cfg.audio_dim, d)
+            self.first_in = nn.Linear(cfg.audio_dim, d)
+            self.audio_null = nn.Parameter(torch.zeros(1, 1, d))
+        if cfg.use_film:
+            self.semantic_in = nn.Sequential(nn.Linear(cfg.semantic_dim, d), nn.SiLU(), nn.Linear(d, d))
+        self.t_embed = TimestepEmbedder(cfg.time_freq_dim, d)
+        self.history_blocks = frozenset(cfg.blocks_with_history())
+        self.blocks = nn.ModuleList(
+            DiTBlock(
+                d,
+                cfg.num_heads,
+                cfg.mlp_mult,
+                cfg.dropout,
+                has_memory=cfg.use_audio or i in self.history_blocks,
+                mixed_memory=cfg.use_audio and i in self.history_blocks,
+            )
+            for i in range(cfg.num_blocks)
+        )
+        self._register_biases()
+        self.modulation = nn.Sequential(nn.SiLU(), nn.Linear(d, cfg.num_blocks * DiTBlock.MODS * d + 2 * d))
+        self.final_norm = nn.LayerNorm(d, elementwise_affine=False, eps=1e-6)
+        self.out = nn.Linear(d, D)
+        self._init_weights()
+
+    def _register_biases(self) -> None:
+        """Temporal attention biases (ALiBi-style, see :func:`temporal_bias`), one per memory layout."""
+        cfg = self.cfg
+        H, T = cfg.history_frames, cfg.chunk_frames
+        self._cross_layout: list[str | None] = []
+        if not cfg.temporal_bias:
+            self.self_bias = None
+            self._cross_layout = [None] * cfg.num_blocks
+            return
+        slopes = head_slopes(cfg.num_heads)
+        q = torch.arange(H, H + T)
+        audio, hist = torch.arange(H + T), torch.arange(H)
+        self.register_buffer("self_bias", temporal_bias(q, q, slopes), persistent=False)
+        self.register_buffer("bias_audio", temporal_bias(q, audio, slopes), persistent=False)
+        self.register_buffer("bias_audio_hist", temporal_bias(q, torch.cat([audio, hist]), slopes), persistent=False)
+        self.register_buffer("bias_hist", temporal_bias(q, hist, slopes), persistent=False)
+        for i in range(cfg.num_blocks):
+            has_hist = i in self.history_blocks
+            if cfg.use_audio:
+                self._cross_layout.append("bias_audio_hist" if has_hist else "bias_audio")
+            else:
+                self._cross_layout.append("bias_hist" if has_hist else None)
+
+    def _cross_bias(self, i: int) -> torch.Tensor | None:
+        name = self._cross_layout[i]
+        bias = None if name is None else getattr(self, name)
+        if name == "bias_audio_hist":
+            A = self.cfg.history_frames + self.cfg.chunk_frames  # audio keys first, then history keys
+            bias = torch.cat([bias[..., :A], bias[..., A:] + self.blocks[i].history_logit[:, None, None]], dim=-1)
+        return bias
+
+    def _init_weights(self) -> None:
+        for m in self.modules():
+            if isinstance(m, nn.Linear):
+                nn.init.xavier_uniform_(m.weight)
+                nn.init.zeros_(m.bias)
+        nn.init.normal_(self.hist_null, std=0.02)
+        nn.init.normal_(self.memory_type, std=0.02)
+        if self.cfg.use_audio:
+            nn.init.normal_(self.audio_null, std=0.02)
+        for lin in self.t_embed.mlp:
+            if isinstance(lin, nn.Linear):
+                nn.init.normal_(lin.weight, std=0.02)
+        # adaLN-Zero: every block (and the output layer) starts as the identity / zero
+        nn.init.zeros_(self.modulation[-1].weight)
+        nn.init.zeros_(self.modulation[-1].bias)
+        nn.init.zeros_(self.out.weight)
+        nn.init.zeros_(self.out.bias)
+
+    # ----- joint-space normalisation -------------------------------------------------------
+    def set_normalization(
+        self, mean: torch.Tensor, std: torch.Tensor, rest_pose: torch.Tensor | None = None, min_std: float = 1e-3
+    ) -> None:
+        with torch.no_grad():
+            self.joint_mean.copy_(torch.as_tensor(mean, dtype=torch.float32))
+            self.joint_std.copy_(torch.as_tensor(std, dtype=torch.float32).clamp_min(min_std))
+            self.rest_pose.copy_(torch.as_tensor(mean if rest_pose is None else rest_pose, dtype=torch.float32))
+
+    def normalize(self, q: torch.Tensor) -> torch.Tensor:
+        return (q - self.joint_mean) / self.joint_std
+
+    def denormalize(self, m: torch.Tensor) -> torch.Tensor:
+        return m * self.joint_std + self.joint_mean
+
+    # ----- conditioning (once per chunk) ---------------------------------------------------
+    HISTORY_VELOCITY_SCALE = 10.0  # brings normalised per-frame changes to about unit size
+
+    def history_features(self, history: torch.Tensor) -> torch.Tensor:
+        """(B, H, 2D): the normalised past motion and its first difference (0 for the first frame)."""
+        delta = torch.diff(history, dim=1, prepend=history[:, :1])
+        return torch.cat([history, self.HISTORY_VELOCITY_SCALE * delta], dim=-1)
+
+    def embed_conditions(
+        self, inputs: GeneratorInputs, history_drop: torch.Tensor | None = None, audio_drop: torch.Tensor | None = None
+    ) -> tuple[torch.Tensor | None, torch.Tensor, torch.Tensor | None, torch.Tensor | None]:
+        """Token embeddings of the conditions: (audio tokens, history tokens, first-block bias, FiLM vector)."""
+        cfg = self.cfg
+        H = cfg.history_frames
+        hist_pos = self.pos[:, :H] + self.memory_type[1]
+        hist = self.hist_in(self.history_features(inputs.history)) + hist_pos
+        if history_drop is not None:
+            hist = torch.where(history_drop[:, None, None], (self.hist_null + hist_pos).expand_as(hist), hist)
+        audio = first = semantic = None
+        if cfg.use_audio:
+            if inputs.shallow is None or inputs.deep is None or inputs.first is None:
+                raise ValueError(
+                    "this generator is conditioned on aligner features: first, shallow and deep are required"
+                )
+            audio_pos = self.pos + self.memory_type[0]
+            audio = self.audio_in(torch.cat([inputs.shallow, inputs.deep], dim=-1)) + audio_pos
+            first = self.first_in(inputs.first[:, H:])
+            if audio_drop is not None:
+                audio = torch.where(audio_drop[:, None, None], (self.audio_null + audio_pos).expand_as(audio), audio)
+                first = torch.where(audio_drop[:, None, None], torch.zeros_like(first), first)
+        if cfg.use_film:
+            if inputs.global_semantic is None:
+                raise ValueError("this generator uses FiLM: global_semantic is required")
+            semantic = self.semantic_in(inputs.global_semantic)
+            if audio_drop is not None:
+                semantic = torch.where(audio_drop[:, None], torch.zeros_like(semantic), semantic)
+        return audio, hist, first, semantic
+
+    def encode_embeddings(
+        self, audio: torch.Tensor | None, hist: torch.Tensor, first: torch.Tensor | None, semantic: torch.Tensor | None
+    ) -> Conditioning:
+        kv: list[tuple[torch.Tensor, torch.Tensor] | None] = []
+        for i, block in enumerate(self.blocks):
+            if not block.has_memory:
+                kv.append(None)
+                continue
+            parts = []
+            if audio is not None:
+                parts.append(block.cross.project_kv(audio))
+            if i in self.history_blocks:
+                parts.append(block.cross.project_kv(hist))
+            if len(parts) == 1:
+                kv.append(parts[0])
+            else:
+                kv.append((torch.cat([p[0] for p in parts], dim=2), torch.cat([p[1] for p in parts], dim=2)))
+        x_bias = self.pos[:, self.cfg.history_frames :].expand(hist.shape[0], -1, -1)
+        if first is not None:
+            x_bias = x_bias + first
+        return Conditioning(kv, [self._cross_bias(i) for i in range(len(self.blocks))], x_bias, semantic)
+
+    def encode(
+        self, inputs: GeneratorInputs, history_drop: torch.Tensor | None = None, audio_drop: torch.Tensor | None = None
+    ) -> Conditioning:
+        return self.encode_embeddings(*self.embed_conditions(inputs, history_drop, audio_drop))
+
+    # ----- velocity (every ODE step) -------------------------------------------------------
+    def velocity(self, x: torch.Tensor, tau: torch.Tensor, cond: Conditioning) -> torch.Tensor:
+        """v_theta(M_tau, tau, C): ``x`` (B, T, D) normalised, ``tau`` (B,)."""
+        d = self.cfg.d_model
+        h = self.x_in(x) + cond.x_bias
+        c = self.t_embed(tau)
+        if cond.semantic is not None:
+            c = c + cond.semantic
+        mods = self.modulation(c)
+        step = DiTBlock.MODS * d
+        for i, block in enumerate(self.blocks):
+            h = block(h, mods[:, i * step : (i + 1) * step], cond.kv[i], self.self_bias, cond.cross_bias[i])
+        shift, scale = mods[:, len(self.blocks) * step :].chunk(2, dim=-1)
+        return self.out(_modulate(self.final_norm(h), shift, scale))
+
+    def forward(
+        self,
+        x: torch.Tensor,
+        tau: torch.Tensor,
+        inputs: GeneratorInputs,
+        history_drop: torch.Tensor | None = None,
+        audio_drop: torch.Tensor | None = None,
+    ) -> torch.Tensor:
+        return self.velocity(x, tau, self.encode(inputs, history_drop, audio_drop))

@@ -1,0 +1,94 @@
+"""The joint space the generator predicts in: names (config order), limits, which dims are hands.
+
+The robot config (config/robot.yaml) is the one source of truth; the training run copies its joint
+names, limits and hand mask into a :class:`JointSpace` that is stored with the generator's
+checkpoint, so a shipped generator always says which joint order it produces.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class JointSpace:
+    names: tuple[str, ...]
+    lower: tuple[float, ...]
+    upper: tuple[float, ...]
+    hand: tuple[bool, ...]  # True for hand (finger) joints: spatial loss weight W_s
+
+    def __post_init__(self) -> None:
+        n = len(self.names)
+        if n == 0:
+            raise ValueError("JointSpace needs at least one joint")
+        if not (len(self.lower) == len(self.upper) == len(self.hand) == n):
+            raise ValueError(
+                f"JointSpace: {n} names but {len(self.lower)} lower, {len(self.upper)} upper, "
+                f"{len(self.hand)} hand flags"
+            )
+        if len(set(self.names)) != n:
+            raise ValueError("JointSpace: joint names must be unique")
+        lo, hi = np.asarray(self.lower, float), np.asarray(self.upper, float)
+        if not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi)) and np.all(lo <= hi)):
+            raise ValueError("JointSpace: limits must be finite with lower <= upper")
+
+    @property
+    def dim(self) -> int:
+        return len(self.names)
+
+    @classmethod
+    def create(
+        cls, names: Sequence[str], lower: Sequence[float], upper: Sequence[float], hand: Sequence[bool]
+    ) -> JointSpace:
+        return cls(
+            tuple(str(n) for n in names),
+            tuple(float(x) for x in lower),
+            tuple(float(x) for x in upper),
+            tuple(bool(h) for h in hand),
+        )
+
+    @classmethod
+    def placeholder(cls, num_body: int = 17, num_hand: int = 24, limit: float = 3.0) -> JointSpace:
+        """Generic names and symmetric limits, for random-weight benchmarks and tests only."""
+        names = [f"body_{i:02d}" for i in range(num_body)] + [f"hand_{i:02d}" for i in range(num_hand)]
+        n = num_body + num_hand
+        return cls.create(names, [-limit] * n, [limit] * n, [False] * num_body + [True] * num_hand)
+
+    @classmethod
+    def from_robot(cls, robot: Any) -> JointSpace:
+        """From a :class:`robogesture.robot.RobotConfig` (joint order, limits, hand groups)."""
+        hand = set(int(i) for i in robot.hand_indices)
+        return cls.create(robot.joint_names, robot.lower, robot.upper, [i in hand for i in range(robot.dim)])
+
+    @classmethod
+    def from_robot_config(cls, path: str | None = None) -> JointSpace:
+        """Load config/robot.yaml (or ``path``) and build the joint space from it."""
+        from robogesture.robot import RobotConfig
+
+        return cls.from_robot(RobotConfig.load(path))
+
+    def limit_violations(self, positions: np.ndarray, tol: float = 0.0) -> int:
+        """Number of values of a (frames, D) array outside [lower - tol, upper + tol]."""
+        q = np.asarray(positions, dtype=np.float64)
+        lo = np.asarray(self.lower) - tol
+        hi = np.asarray(self.upper) + tol
+        return int(np.count_nonzero((q < lo) | (q > hi)))
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "names": list(self.names),
+            "lower": list(self.lower),
+            "upper": list(self.upper),
+            "hand": list(self.hand),
+        }
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> JointSpace:
+        try:
+            return cls.create(data["names"], data["lower"], data["upper"], data["hand"])
+        except KeyError as exc:
+            raise ValueError(f"JointSpace dict lacks {exc}") from exc

@@ -1,0 +1,167 @@
+"""The aligner and the generator together: the two training objectives and the eclipse diagnostic."""
+
+from __future__ import annotations
+
+import math
+
+import torch
+from torch import nn
+
+from . import flow, losses
+from .aligner import Aligner, AlignerOutput
+from .batch import GestureBatch
+from .config import AlignerConfig, GeneratorConfig, LossConfig, TrainConfig
+from .dit import Generator, GeneratorInputs
+from .joints import JointSpace
+
+
+def _f(t: torch.Tensor) -> float:
+    return float(t.detach())
+
+
+def generator_inputs(features: AlignerOutput | None, history_norm: torch.Tensor) -> GeneratorInputs:
+    if features is None:
+        return GeneratorInputs(history_norm)
+    return GeneratorInputs(history_norm, features.first, features.shallow, features.deep, features.global_semantic)
+
+
+class GestureModel(nn.Module):
+    """Aligner + generator. ``generator_cfg`` must already carry the ablations (``with_ablations``)."""
+
+    def __init__(self, aligner_cfg: AlignerConfig, generator_cfg: GeneratorConfig, joints: JointSpace) -> None:
+        super().__init__()
+        if joints.dim != generator_cfg.num_joints:
+            raise ValueError(f"joint space has {joints.dim} joints, generator expects {generator_cfg.num_joints}")
+        if generator_cfg.audio_dim != aligner_cfg.d_model or generator_cfg.semantic_dim != aligner_cfg.semantic_dim:
+            raise ValueError("generator audio_dim/semantic_dim must match the aligner's d_model/semantic_dim")
+        if (generator_cfg.chunk_frames, generator_cfg.history_frames) != (
+            aligner_cfg.chunk_frames,
+            aligner_cfg.history_frames,
+        ):
+            raise ValueError("generator and aligner disagree on chunk/history frames")
+        self.aligner = Aligner(aligner_cfg)
+        self.generator = Generator(generator_cfg)
+        self.joints = joints
+        self.register_buffer("hand_mask", torch.tensor(joints.hand, dtype=torch.bool), persistent=False)
+
+    @property
+    def uses_aligner_in_generator(self) -> bool:
+        return self.generator.cfg.use_audio or self.generator.cfg.use_film
+
+    # ----- stage 1 -----------------------------------------------------------------------
+    def stage1_loss(self, batch: GestureBatch, cfg: TrainConfig) -> tuple[torch.Tensor, dict[str, float]]:
+        out = self.aligner(batch.codes, batch.code_pad)
+        l_beat = losses.beat_loss(out.beat, batch.beat)
+        l_cls = losses.semantic_loss(out.logits, batch.label)
+        w_cls = 0.0 if cfg.ablations.no_semantic_cls else cfg.losses.lambda_cls
+        loss = cfg.losses.lambda_beat * l_beat + w_cls * l_cls
+        return loss, {
+            "loss": _f(loss),
+            "beat_mse": _f(l_beat),
+            "ce": _f(l_cls),
+            "top1": losses.topk_accuracy(out.logits, batch.label, 1),
+            "top5": losses.topk_accuracy(out.logits, batch.label, 5),
+        }
+
+    # ----- stage 2 -----------------------------------------------------------------------
+    def _aligner_for_stage2(self, batch: GestureBatch, cfg: TrainConfig) -> AlignerOutput | None:
+        need_features = self.uses_aligner_in_generator
+        need_heads = cfg.effective_lambda_sem > 0 or cfg.losses.stage2_lambda_beat > 0
+        if not (need_features or need_heads):
+            return None
+        if cfg.freeze_aligner:
+            with torch.no_grad():
+                return self.aligner(batch.codes, batch.code_pad)
+        return self.aligner(batch.codes, batch.code_pad)
+
+    def stage2_loss(
+        self, batch: GestureBatch, cfg: TrainConfig, rng: torch.Generator | None = None
+    ) -> tuple[torch.Tensor, dict[str, float]]:
+        gen = self.generator
+        H = gen.cfg.history_frames
+        B = batch.size
+        lc: LossConfig = cfg.losses
+        out = self._aligner_for_stage2(batch, cfg)
+        m_hist = gen.normalize(batch.motion[:, :H].float())
+        m1 = gen.normalize(batch.motion[:, H:].float())
+        m0 = torch.randn(m1.shape, generator=rng)
+        tau = flow.sample_tau(B, rng, lc.tau_sampling)
+        m_tau = flow.interpolate(m0, m1, tau)
+        hist_drop = torch.rand(B, generator=rng) < cfg.effective_p_history_drop
+        if batch.history_valid is not None:
+            hist_drop = hist_drop | ~batch.history_valid
+        audio_drop = torch.rand(B, generator=rng) < cfg.p_audio_drop if cfg.p_audio_drop > 0 else None
+        features = out if self.uses_aligner_in_generator else None
+        v = gen(m_tau, tau, generator_inputs(features, m_hist), hist_drop, audio_drop)
+        w_t = losses.temporal_weights(batch.semantic_mask, lc.semantic_frame_weight)
+        w_s = losses.spatial_weights(self.hand_mask, lc.hand_weight)
+        l_vel = losses.velocity_loss(v, flow.velocity_target(m0, m1), w_t, w_s)
+        loss = l_vel
+        metrics = {"vel": _f(l_vel)}
+        lam_kin = cfg.effective_lambda_kin
+        if lam_kin > 0:
+            l_kin = losses.kinetic_loss(flow.predicted_clean(m_tau, tau, v), m1, w_t, w_s, tau, lc.kin_tau_min)
+            loss = loss + lam_kin * l_kin
+            metrics["kin"] = _f(l_kin)
+        if out is not None:
+            lam_sem = cfg.effective_lambda_sem
+            l_ce = losses.semantic_loss(out.logits, batch.label)
+            metrics["ce"] = _f(l_ce)
+            metrics["top1"] = losses.topk_accuracy(out.logits, batch.label, 1)
+            if lam_sem > 0:
+                loss = loss + lam_sem * l_ce
+            if lc.stage2_lambda_beat > 0:
+                l_beat = losses.beat_loss(out.beat, batch.beat)
+                loss = loss + lc.stage2_lambda_beat * l_beat
+                metrics["beat_mse"] = _f(l_beat)
+        metrics["loss"] = _f(loss)
+        metrics["hist_drop_frac"] = float(hist_drop.float().mean())
+        return loss, metrics
+
+    # ----- modality-eclipse diagnostic ---------------------------------------------------
+    def conditioning_grad_norms(
+        self, batch: GestureBatch, cfg: LossConfig | None = None, seed: int = 0
+    ) -> dict[str, float]:
+        """G_hist = |dL/dE_hist| and G_audio = |dL/dE_audio| for the velocity loss L.
+
+        E_hist / E_audio are the generator's history and audio token embeddings (the cross-attention
+        memory before the K/V projections). Per-sample L2 norms of the gradient, averaged over the
+        batch; L is summed over samples so the figures do not depend on the batch size. Noise and
+        flow times come from ``seed``; no history masking. For an ``only_dit`` generator G_audio and
+        the ratio are NaN (it has no audio input).
+        """
+        cfg = cfg or LossConfig()
+        gen = self.generator
+        H = gen.cfg.history_frames
+        was_training = self.training
+        self.eval()
+        try:
+            rng = torch.Generator().manual_seed(seed)
+            with torch.no_grad():
+                out = self.aligner(batch.codes, batch.code_pad) if self.uses_aligner_in_generator else None
+                m_hist = gen.normalize(batch.motion[:, :H].float())
+                m1 = gen.normalize(batch.motion[:, H:].float())
+            m0 = torch.randn(m1.shape, generator=rng)
+            tau = flow.sample_tau(batch.size, rng, cfg.tau_sampling)
+            m_tau = flow.interpolate(m0, m1, tau)
+            with torch.enable_grad():
+                audio, hist, first, semantic = gen.embed_conditions(generator_inputs(out, m_hist))
+                hist = hist.detach().requires_grad_(True)
+                leaves = [hist]
+                if audio is not None:
+                    audio = audio.detach().requires_grad_(True)
+                    leaves.append(audio)
+                first = None if first is None else first.detach()
+                semantic = None if semantic is None else semantic.detach()
+                v = gen.velocity(m_tau, tau, gen.encode_embeddings(audio, hist, first, semantic))
+                w_t = losses.temporal_weights(batch.semantic_mask, cfg.semantic_frame_weight)
+                w_s = losses.spatial_weights(self.hand_mask, cfg.hand_weight)
+                err = (v - flow.velocity_target(m0, m1)).square() * w_t[:, :, None] * w_s
+                loss = err.mean(dim=(1, 2)).sum()
+                grads = torch.autograd.grad(loss, leaves)
+        finally:
+            self.train(was_training)
+        g_hist = float(grads[0].flatten(1).norm(dim=1).mean())
+        g_audio = float(grads[1].flatten(1).norm(dim=1).mean()) if audio is not None else math.nan
+        ratio = g_hist / g_audio if audio is not None and g_audio > 0 else math.nan
+        return {"G_hist": g_hist, "G_audio": g_audio, "ratio": ratio}

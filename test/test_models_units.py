@@ -1,0 +1,355 @@
+"""Unit tests of the gesture models: configs, shapes, masks, delayed injection, flow, guidance, losses."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import re
+
+import numpy as np
+import pytest
+import torch
+from robogesture.models import flow, losses
+from robogesture.models.aligner import Aligner, chunk_code_window, window_resample_matrix
+from robogesture.models.config import (
+    Ablations,
+    AlignerConfig,
+    GeneratorConfig,
+    InferenceConfig,
+    LossConfig,
+    ModelConfig,
+    TrainConfig,
+    apply_tokenizer_config,
+    from_dict,
+    load_model_config,
+    read_tokenizer_fields,
+)
+from robogesture.models.dit import Generator, GeneratorInputs
+from robogesture.models.joints import JointSpace
+from robogesture.models.model import GestureModel
+from robogesture.models.synthetic import SyntheticGestureData, tiny_model_config
+
+torch.set_num_threads(1)
+
+
+@pytest.fixture
+def tiny() -> ModelConfig:
+    return tiny_model_config()
+
+
+def _randomize(module: torch.nn.Module, seed: int = 0, std: float = 0.2) -> None:
+    """Give every parameter (incl. the zero-initialised adaLN gates) a non-zero random value."""
+    g = torch.Generator().manual_seed(seed)
+    with torch.no_grad():
+        for p in module.parameters():
+            p.copy_(torch.randn(p.shape, generator=g) * std)
+
+
+def _inputs(cfg: GeneratorConfig, B: int, seed: int = 0) -> GeneratorInputs:
+    g = torch.Generator().manual_seed(seed)
+    M = cfg.history_frames + cfg.chunk_frames
+    r = lambda *s: torch.randn(*s, generator=g)  # noqa: E731
+    return GeneratorInputs(
+        r(B, cfg.history_frames, cfg.num_joints),
+        r(B, M, cfg.audio_dim),
+        r(B, M, cfg.audio_dim),
+        r(B, M, cfg.audio_dim),
+        r(B, cfg.semantic_dim),
+    )
+
+
+# ----- configs ------------------------------------------------------------------------------
+def test_config_validation_rejects_bad_values():
+    with pytest.raises(ValueError, match="divisible"):
+        AlignerConfig(d_model=30, num_heads=4)
+    with pytest.raises(ValueError, match="shallow_layer"):
+        AlignerConfig(num_layers=2, shallow_layer=3)
+    with pytest.raises(ValueError, match="solver"):
+        InferenceConfig(solver="rk4")
+    with pytest.raises(ValueError, match="p_history_drop"):
+        TrainConfig(p_history_drop=1.5)
+    with pytest.raises(ValueError, match="unknown key"):
+        from_dict(TrainConfig, {"lr": 1e-3, "learning_rate": 1e-3})
+    with pytest.raises(ValueError, match="unknown key"):
+        from_dict(TrainConfig, {"ablations": {"no_flim": True}})
+    cfg = from_dict(TrainConfig, {"stage": 2, "losses": {"hand_weight": 2.0}, "ablations": {"no_film": True}})
+    assert cfg.losses.hand_weight == 2.0 and cfg.ablations.no_film
+
+
+def test_window_frames_follow_the_tokenizer_frame_rate():
+    assert AlignerConfig(frame_rate=50.0).window_frames == 150
+    assert AlignerConfig(frame_rate=12.5).window_frames == 38  # Mimi: ceil(37.5)
+    assert AlignerConfig(frame_rate=25.0).window_frames == 75
+
+
+def test_model_yaml_loads_and_tokenizer_fields_come_from_the_tokenizer_config(repo_root, tmp_path):
+    cfg = load_model_config(repo_root / "config" / "model.yaml", root=repo_root)
+    assert cfg.generator.audio_dim == cfg.aligner.d_model
+    assert cfg.generator.num_joints == 41
+    tok = tmp_path / "tok.json"
+    tok.write_text('{"name": "rvq_mel", "num_codebooks": 5, "codebook_size": 512, "frame_rate": 40.0}')
+    fields = read_tokenizer_fields(tok)
+    a = apply_tokenizer_config(cfg.aligner, fields)
+    assert (a.num_codebooks, a.codebook_size, a.frame_rate, a.window_frames) == (5, 512, 40.0, 120)
+    yaml_path = tmp_path / "model.yaml"
+    text = (repo_root / "config" / "model.yaml").read_text()
+    yaml_path.write_text(re.sub(r"(?m)^tokenizer_config: .*$", f"tokenizer_config: {tok}", text))
+    loaded = load_model_config(yaml_path)
+    assert (loaded.aligner.num_codebooks, loaded.aligner.codebook_size) == (5, 512)
+    # the project's tokenizer selector (config/tokenizer.yaml) gives the configured backend's geometry
+    from robogesture.audio.tokenizer import tokenizer_spec
+
+    spec = tokenizer_spec(repo_root / "config" / "tokenizer.yaml")
+    assert (cfg.aligner.num_codebooks, cfg.aligner.codebook_size, cfg.aligner.frame_rate) == (
+        spec.num_codebooks,
+        spec.codebook_size,
+        spec.frame_rate,
+    )
+    bad = tmp_path / "bad.json"
+    bad.write_text('{"num_codebooks": 5}')
+    with pytest.raises(ValueError, match="lacks"):
+        read_tokenizer_fields(bad)
+
+
+# ----- aligner ------------------------------------------------------------------------------
+def test_resample_matrix_interpolates_linearly_and_rows_sum_to_one():
+    R = window_resample_matrix(150, 50.0, 90, 30.0)
+    assert R.shape == (90, 150)
+    np.testing.assert_allclose(R.sum(axis=1), 1.0, atol=1e-6)
+    # a linear ramp over token time is resampled to the same ramp at motion-frame times
+    t_tok = -(150 - np.arange(150) - 0.5) / 50.0
+    t_mot = -(90 - np.arange(90) - 0.5) / 30.0
+    inside = (t_mot >= t_tok[0]) & (t_mot <= t_tok[-1])
+    np.testing.assert_allclose((R @ t_tok)[inside], t_mot[inside], atol=1e-6)
+
+
+def test_chunk_code_window_for_integer_and_fractional_frame_rates():
+    assert chunk_code_window(AlignerConfig(frame_rate=50.0), 0) == (-100, 50, 0.0)
+    assert chunk_code_window(AlignerConfig(frame_rate=50.0), 3) == (50, 200, 0.0)
+    i0, i1, off = chunk_code_window(AlignerConfig(frame_rate=12.5), 0)
+    assert (i0, i1) == (-25, 13) and off == pytest.approx(0.04)
+
+
+def test_aligner_shapes_and_padding_mask(tiny):
+    a = Aligner(tiny.aligner).eval()
+    cfg = tiny.aligner
+    B, L = 3, cfg.window_frames
+    codes = torch.randint(0, cfg.codebook_size, (B, L, cfg.num_codebooks), generator=torch.Generator().manual_seed(0))
+    out = a(codes)
+    M, T = cfg.window_motion_frames, cfg.chunk_frames
+    assert out.shallow.shape == out.deep.shape == out.first.shape == (B, M, cfg.d_model)
+    assert out.beat.shape == (B, T, 2) and bool(((out.beat >= 0) & (out.beat <= 1)).all())
+    assert out.logits.shape == (B, cfg.num_classes + 1)
+    assert out.global_semantic.shape == (B, cfg.semantic_dim)
+    # padded code frames are masked: changing their values changes nothing
+    pad = torch.zeros(B, L, dtype=torch.bool)
+    pad[:, :20] = True
+    other = codes.clone()
+    other[:, :20] = (codes[:, :20] + 7) % cfg.codebook_size
+    o1, o2 = a(codes, pad), a(other, pad)
+    torch.testing.assert_close(o1.logits, o2.logits)
+    torch.testing.assert_close(o1.deep, o2.deep)
+    # an all-padding window does not produce NaN
+    assert torch.isfinite(a(codes, torch.ones(B, L, dtype=torch.bool)).logits).all()
+    with pytest.raises(ValueError, match="codebooks"):
+        a(codes[..., :2])
+
+
+# ----- generator ----------------------------------------------------------------------------
+def _generator(tiny: ModelConfig, ab: Ablations | None = None, blocks: int = 4) -> Generator:
+    cfg = dataclasses.replace(tiny.generator, num_blocks=blocks)
+    cfg = dataclasses.replace(cfg, audio_dim=tiny.aligner.d_model, semantic_dim=tiny.aligner.semantic_dim)
+    g = Generator(cfg.with_ablations(ab or Ablations()))
+    _randomize(g)
+    return g.eval()
+
+
+def test_generator_output_shape_and_zero_init_identity(tiny):
+    g = Generator(tiny.generator)  # fresh: adaLN-Zero and the output layer start at zero
+    inp = _inputs(g.cfg, 2)
+    x = torch.randn(2, g.cfg.chunk_frames, g.cfg.num_joints)
+    with torch.no_grad():
+        v = g(x, torch.rand(2), inp)
+    assert v.shape == x.shape
+    assert float(v.abs().max()) == 0.0
+    g2 = _generator(tiny)
+    with torch.no_grad():
+        assert float(g2(x, torch.rand(2), _inputs(g2.cfg, 2)).abs().max()) > 0
+
+
+@torch.no_grad()
+def test_history_masking_removes_all_history_information(tiny):
+    g = _generator(tiny)
+    inp_a, inp_b = _inputs(g.cfg, 2, seed=1), _inputs(g.cfg, 2, seed=1)
+    inp_b.history = torch.randn(inp_b.history.shape, generator=torch.Generator().manual_seed(9)) * 3
+    x, t = torch.randn(2, g.cfg.chunk_frames, g.cfg.num_joints), torch.tensor([0.3, 0.7])
+    drop = torch.tensor([True, False])
+    va, vb = g(x, t, inp_a, drop), g(x, t, inp_b, drop)
+    assert torch.equal(va[0], vb[0])  # masked sample: identical output whatever the history was
+    assert float((va[1] - vb[1]).abs().max()) > 1e-3  # unmasked sample: the history matters
+
+
+def _block_outputs(g: Generator, inp: GeneratorInputs, x: torch.Tensor, t: torch.Tensor) -> list[torch.Tensor]:
+    outs = []
+    hooks = [b.register_forward_hook(lambda m, i, o: outs.append(o.detach().clone())) for b in g.blocks]
+    try:
+        g(x, t, inp)
+    finally:
+        for h in hooks:
+            h.remove()
+    return outs
+
+
+@pytest.mark.parametrize("reversed_injection", [False, True])
+def test_delayed_history_injection_blocks(tiny, reversed_injection):
+    g = _generator(tiny, Ablations(reversed_history_injection=reversed_injection), blocks=4)
+    expected = [0, 1] if reversed_injection else [2, 3]
+    assert g.cfg.blocks_with_history() == expected
+    inp_a = _inputs(g.cfg, 1, seed=2)
+    inp_b = _inputs(g.cfg, 1, seed=2)
+    inp_b.history = inp_b.history + 1.0
+    x, t = torch.randn(1, g.cfg.chunk_frames, g.cfg.num_joints), torch.tensor([0.5])
+    oa, ob = _block_outputs(g, inp_a, x, t), _block_outputs(g, inp_b, x, t)
+    changed = [i for i in range(4) if not torch.allclose(oa[i], ob[i])]
+    # the first block that attends to the history is the first whose output changes
+    assert changed[0] == expected[0]
+
+
+def test_first_layer_audio_features_enter_the_first_block_and_only_dit_ignores_audio(tiny):
+    g = _generator(tiny)
+    inp_a, inp_b = _inputs(g.cfg, 1, seed=3), _inputs(g.cfg, 1, seed=3)
+    inp_b.first = inp_b.first + 1.0
+    x, t = torch.randn(1, g.cfg.chunk_frames, g.cfg.num_joints), torch.tensor([0.5])
+    g.blocks[0].register_forward_pre_hook(lambda m, args: seen.append(args[0].detach().clone()))
+    seen: list[torch.Tensor] = []
+    g(x, t, inp_a)
+    g(x, t, inp_b)
+    assert not torch.allclose(seen[0], seen[1])
+    only = _generator(tiny, Ablations(only_dit=True))
+    assert not only.cfg.use_audio and only.cfg.blocks_with_history() == list(range(4))
+    v1 = only(x, t, _inputs(only.cfg, 1, seed=3))
+    other = _inputs(only.cfg, 1, seed=3)
+    other.shallow, other.deep, other.first, other.global_semantic = (
+        t * 0 + 5 for t in (other.shallow, other.deep, other.first, other.global_semantic)
+    )
+    torch.testing.assert_close(v1, only(x, t, other))
+
+
+def test_no_film_makes_the_output_independent_of_the_semantic_vector(tiny):
+    x, t = torch.randn(1, 30, tiny.generator.num_joints), torch.tensor([0.4])
+    for no_film, expect_same in ((True, True), (False, False)):
+        g = _generator(tiny, Ablations(no_film=no_film))
+        a, b = _inputs(g.cfg, 1, seed=4), _inputs(g.cfg, 1, seed=4)
+        b.global_semantic = b.global_semantic + 2.0
+        same = torch.allclose(g(x, t, a), g(x, t, b))
+        assert same == expect_same
+
+
+def test_cached_conditioning_equals_the_plain_forward(tiny):
+    g = _generator(tiny)
+    inp = _inputs(g.cfg, 2)
+    x, t = torch.randn(2, 30, g.cfg.num_joints), torch.tensor([0.1, 0.9])
+    cond = g.encode(inp)
+    torch.testing.assert_close(g.velocity(x, t, cond), g(x, t, inp))
+    torch.testing.assert_close(g.velocity(x, t * 0.5, cond), g(x, t * 0.5, inp))
+
+
+# ----- flow and guidance --------------------------------------------------------------------
+def test_linear_path_and_velocity_target():
+    m0, m1 = torch.randn(4, 30, 3), torch.randn(4, 30, 3)
+    tau = torch.tensor([0.0, 0.25, 0.5, 1.0])
+    mt = flow.interpolate(m0, m1, tau)
+    torch.testing.assert_close(mt[0], m0[0])
+    torch.testing.assert_close(mt[3], m1[3])
+    torch.testing.assert_close(flow.predicted_clean(mt, tau, flow.velocity_target(m0, m1)), m1)
+
+
+def test_ode_solvers_on_an_analytic_field():
+    # dx/dtau = x  ->  x(1) = e * x(0); midpoint is second order, Euler first order
+    x0 = torch.ones(1, 2, 2)
+    f = lambda x, t: x  # noqa: E731
+    e4 = float(flow.integrate(f, x0, 4, "euler")[0, 0, 0])
+    m4 = float(flow.integrate(f, x0, 4, "midpoint")[0, 0, 0])
+    assert e4 == pytest.approx(1.25**4)
+    assert abs(m4 - math.e) < abs(e4 - math.e) / 5
+    # the exact field of a linear path is integrated exactly by one Euler step
+    m0, m1 = torch.randn(1, 30, 3), torch.randn(1, 30, 3)
+    torch.testing.assert_close(flow.integrate(lambda x, t: m1 - m0, m0, 1), m1)
+
+
+@torch.no_grad()
+def test_guidance_combination_and_batched_passes(tiny):
+    v = torch.arange(3 * 2, dtype=torch.float32).view(3, 2, 1, 1).expand(3, 2, 1, 1).reshape(6, 1, 1)
+    g = flow.Guidance("history", history_scale=2.0)
+    full, nohist = v[:2], v[2:4]
+    torch.testing.assert_close(g.combine(v[:4]), nohist + 2.0 * (full - nohist))
+    h, a = flow.Guidance("history_audio", 1.5, 3.0).drop_flags(2)
+    assert h.tolist() == [False, False, True, True, True, True] and a.tolist() == [False] * 4 + [True] * 2
+    ga = flow.Guidance("history_audio", history_scale=1.5, audio_scale=3.0)
+    full, nohist, null = v[:2], v[2:4], v[4:]
+    torch.testing.assert_close(ga.combine(v), null + 3.0 * (nohist - null) + 1.5 * (full - nohist))
+    # one batched forward of [full, no-history] equals two separate forwards
+    gen = _generator(tiny)
+    inp = _inputs(gen.cfg, 1)
+    x, t = torch.randn(1, 30, gen.cfg.num_joints), torch.tensor([0.3])
+    hd, _ = g.drop_flags(1)
+    batched = gen(x.expand(2, -1, -1), t.expand(2), inp.repeat(2), hd)
+    scale = float(batched.abs().max())
+    torch.testing.assert_close(batched[:1], gen(x, t, inp, torch.tensor([False])), atol=1e-5 * scale, rtol=1e-4)
+    torch.testing.assert_close(batched[1:], gen(x, t, inp, torch.tensor([True])), atol=1e-5 * scale, rtol=1e-4)
+
+
+# ----- losses -------------------------------------------------------------------------------
+def test_loss_weights_follow_the_paper():
+    hand = torch.tensor([False, False, True])
+    np.testing.assert_allclose(losses.spatial_weights(hand, 4.0).numpy(), [1, 1, 4])
+    mask = torch.tensor([[False, True, True, False]])
+    np.testing.assert_allclose(losses.temporal_weights(mask, 5.0).numpy(), [[1, 5, 5, 1]])
+    v, u = torch.zeros(1, 4, 3), torch.zeros(1, 4, 3)
+    v[0, 1, 2] = 1.0  # an error on a hand joint inside the semantic interval counts 4 * 5
+    w_t, w_s = losses.temporal_weights(mask, 5.0), losses.spatial_weights(hand, 4.0)
+    assert float(losses.velocity_loss(v, u, w_t, w_s)) == pytest.approx(20.0 / 12)
+    # kinetic loss: a constant offset has no first-difference error; a step does
+    m1 = torch.randn(2, 4, 3)
+    assert float(losses.kinetic_loss(m1 + 1.0, m1, w_t.expand(2, -1), w_s)) == pytest.approx(0.0, abs=1e-9)
+    jump = m1.clone()
+    jump[:, 2:] += 1.0
+    assert float(losses.kinetic_loss(jump, m1, w_t.expand(2, -1), w_s)) > 0
+    # gating by tau: samples below kin_tau_min are left out
+    per = losses.kinetic_loss(jump[:1], m1[:1], w_t, w_s)
+    gated = losses.kinetic_loss(
+        jump, torch.cat([m1[:1], jump[1:]]), w_t.expand(2, -1), w_s, tau=torch.tensor([0.5, 0.1]), tau_min=0.3
+    )
+    assert float(gated) == pytest.approx(float(per))
+
+
+# ----- batch contract -----------------------------------------------------------------------
+def test_gesture_batch_validation_reports_bad_input(tiny):
+    joints = JointSpace.placeholder(4, 2)
+    data = SyntheticGestureData(tiny.aligner, joints, utterances=2, seconds=4.0, batch_size=4)
+    batch = next(data(0))
+    batch.validate(tiny.aligner, 6)
+    bad = dataclasses.replace(batch, motion=batch.motion.clone())
+    bad.motion[0, 0, 0] = float("nan")
+    with pytest.raises(ValueError, match="NaN"):
+        bad.validate(tiny.aligner, 6)
+    with pytest.raises(ValueError, match="codes"):
+        dataclasses.replace(batch, codes=batch.codes[:, :10]).validate(tiny.aligner, 6)
+    with pytest.raises(ValueError, match="class ids"):
+        dataclasses.replace(batch, label=batch.label + 100).validate(tiny.aligner, 6)
+    with pytest.raises(ValueError, match="motion"):
+        batch.validate(tiny.aligner, 41)
+
+
+def test_gesture_model_rejects_mismatched_parts(tiny):
+    with pytest.raises(ValueError, match="joints"):
+        GestureModel(tiny.aligner, tiny.generator, JointSpace.placeholder(4, 4))
+    with pytest.raises(ValueError, match="audio_dim"):
+        GestureModel(tiny.aligner, dataclasses.replace(tiny.generator, audio_dim=99), JointSpace.placeholder(4, 2))
+
+
+def test_train_config_effective_ablations():
+    assert TrainConfig(ablations=Ablations(no_history_mask=True)).effective_p_history_drop == 0.0
+    assert TrainConfig(ablations=Ablations(no_kinetic_loss=True)).effective_lambda_kin == 0.0
+    assert TrainConfig(ablations=Ablations(no_semantic_cls=True)).effective_lambda_sem == 0.0
+    assert TrainConfig(losses=LossConfig(lambda_sem=0.3)).effective_lambda_sem == 0.3
