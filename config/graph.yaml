@@ -10,9 +10,10 @@ nodes:
   tokenizer:  {package: robogesture_nodes, executable: tokenizer,  params: tokenizer_node.yaml}
   listener:   {package: robogesture_nodes, executable: listener,   params: listener.yaml}
   responder:  {package: robogesture_nodes, executable: responder,  params: responder.yaml}
+  recorder:   {package: robogesture_nodes, executable: recorder,   params: recorder.yaml}
 
 profiles:
-  sim:      [sim, g1_bridge, mpc_filter, generator, aligner, tokenizer]
+  sim:      [recorder, sim, g1_bridge, mpc_filter, generator, aligner, tokenizer]   # recorder first: it sees every topic from its start
   robot:    [g1_bridge, mpc_filter, generator, aligner, tokenizer]   # g1_bridge with backend:=unitree
-  converse: [sim, g1_bridge, mpc_filter, generator, aligner, tokenizer, responder, listener]
+  converse: [recorder, sim, g1_bridge, mpc_filter, generator, aligner, tokenizer, responder, listener]
   bridge:   [sim, g1_bridge]                                         # robot side only (tests, tuning)

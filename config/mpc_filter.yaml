@@ -1,0 +1,33 @@
+# mpc_filter node parameters (robogesture_nodes/mpc_filter_node.py; docs/GRAPH.md).
+# Start: install/robogesture_nodes/lib/robogesture_nodes/mpc_filter --ros-args --params-file config/mpc_filter.yaml
+# The filter's own settings (weights, distances, OSQP) are in config/filter.yaml; joints, limits,
+# fps and the collision pairs in config/robot.yaml.
+mpc_filter:
+  ros__parameters:
+    playout_delay: 1.5        # s: frame k of a chunk stamped with audio time a is commanded at
+                              # a + k / fps + playout_delay. Must exceed the chunk length (1 s: a chunk
+                              # can only be generated once its audio is complete) plus the processing
+                              # time (tokenizer + aligner + generator + filter); speaker playback uses
+                              # the same delay (tokenizer_node.yaml)
+    late_policy: drop_late_frames   # drop_late_frames: skip the frames of a late chunk already more than
+                              # max_lag past, play the rest on time | drop_chunk: drop a late chunk.
+                              # Either way late chunks are reported on /diagnostics and never shifted
+    max_lag: 0.0333           # s: frames of an arriving chunk more than this past their playout time are
+                              # late and skipped (one frame = the g1_bridge's interpolation delay)
+    stale_after: 0.2          # s: a due frame is published however late the playout thread wakes (jitter
+                              # keeps its stamp) unless it is older than this (the bridge's command
+                              # timeout: it would discard it); then it is dropped and counted as stale
+    playout_priority: 0       # SCHED_FIFO priority of the playout thread (1-99; it sleeps between frames);
+                              # 0 = normal scheduling. Needs CAP_SYS_NICE (root, or rtprio in
+                              # limits.conf); without it the node warns and runs at normal priority
+    max_lead: 30.0            # s: a chunk whose frame 0 would play further ahead is rejected (bad stamp)
+    reset_pose: measured      # at a new utterance the filter restarts from: measured = /joint_states if
+                              # fresh, else the last commanded frame, else rest | rest = robot.yaml rest
+    measured_timeout: 0.5     # s: older /joint_states do not count as a measured pose
+    count_prevented: true     # also run the Col metric on the raw chunk (~10 ms / chunk) for the
+                              # collision_frames_prevented diagnostic
+    gil_switch_interval: 0.001  # s (sys.setswitchinterval): lets the playout thread in within ~1 ms while
+                              # a chunk is being filtered (Python default 0.005); 0 = leave the default
+    robot_config: ""          # path of robot.yaml; "" = the project's config/robot.yaml
+    filter_config: ""         # path of filter.yaml; "" = the project's config/filter.yaml
+    diagnostics_period: 1.0   # s

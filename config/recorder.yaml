@@ -1,0 +1,23 @@
+# recorder node parameters (robogesture_nodes/recorder_node.py; docs/GRAPH.md).
+# Start: install/robogesture_nodes/lib/robogesture_nodes/recorder --ros-args --params-file config/recorder.yaml
+# Writes a rosbag2 with the rosbags library: raw CDR as received, full message definitions in the bag.
+recorder:
+  ros__parameters:
+    topics:                   # each is subscribed once it has a publisher (type and QoS from the graph)
+      - /audio/chunk
+      - /audio/tokens
+      - /gesture/features
+      - /gesture/motion_raw
+      - /robot/joint_cmd
+      - /robot/motor_cmd
+      - /joint_states
+      - /robot/estop
+      - /diagnostics
+      - /pipeline/timing
+    output: ""                # bag directory (must not exist: a _1, _2 ... suffix is added if it does);
+                              # "" = out/bags/<YYYYmmdd-HHMMSS>
+    storage: mcap             # mcap | sqlite3
+    bag_version: 9            # rosbag2 metadata version (9: Jazzy; 8: Humble/Iron readers)
+    depth: 100                # subscription history per topic (keep_last)
+    discovery_period: 0.5     # s between checks for topics that have no publisher yet
+    diagnostics_period: 1.0   # s

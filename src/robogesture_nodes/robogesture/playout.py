@@ -1,0 +1,280 @@
+"""Timed playout of safe motion chunks on the audio timeline (ROS-free; used by the mpc_filter node).
+
+A motion chunk is stamped with the audio time ``a`` of its frame 0; frame ``k`` is commanded at its
+*playout time* ``a + k / fps + playout_delay``, so speech played with the same delay stays in sync.
+:class:`PlayoutScheduler` queues the frames of each (already safety-filtered) chunk and hands out
+the frames whose playout time has come (:meth:`PlayoutScheduler.pop_due`), given ``now`` on the same
+clock. It never moves a frame in time:
+
+- **Late chunks.** A chunk whose frame 0 playout time is already past when it is pushed is *late*:
+  it is counted and its lateness (``now`` minus that time) reported. ``late_policy``
+  ``drop_late_frames`` (default) skips the frames that are more than ``max_lag`` past and plays the
+  rest at their own times; ``drop_chunk`` drops the whole chunk when its frame 0 is more than
+  ``max_lag`` past. Either way no stamp is ever shifted.
+- **Gaps.** When no frame is due (the next chunk has not come), nothing is emitted: no held or
+  extrapolated frames. The robot side (the g1_bridge watchdog) decides what a gap means.
+- **Monotonic stamps.** Emitted stamps strictly increase, at least ``0.5 / fps`` apart: frames of a
+  chunk that fall at or before the last queued (or emitted) frame are dropped as ``overlap``.
+- **Utterances.** A chunk of a new utterance (other ``utterance_id``, or after an
+  ``end_of_utterance`` chunk) preempts the queued frames of the previous one from its own frame 0
+  on (``preempted``); earlier queued frames still play.
+- **Stale frames.** A due frame is emitted however late the caller polls (scheduling jitter is not
+  lateness: the frame keeps its stamp), unless it is more than ``stale_after`` past (the caller
+  stalled; a consumer would discard so old a command): then it is dropped as ``stale``.
+
+Velocities of emitted frames are backward differences to the previously emitted frame of the same
+utterance when that frame is at most 1.5 frame periods earlier (the velocity of the segment a
+linearly interpolating consumer follows towards this frame), else zero.
+
+The class is not thread-safe; a node that pushes from one thread and pops from another holds a lock.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from .timing import RollingStats
+
+LATE_POLICIES = ("drop_late_frames", "drop_chunk")
+
+
+@dataclass(frozen=True)
+class PlayoutFrame:
+    """One frame to command at ``stamp`` (its playout time)."""
+
+    stamp: float
+    q: np.ndarray
+    dq: np.ndarray | None  # filled in by pop_due
+    utterance_id: str
+    chunk_seq: int
+    index: int  # frame index within its chunk
+    end_of_utterance: bool = False
+
+
+@dataclass(frozen=True)
+class PushResult:
+    """What :meth:`PlayoutScheduler.push` did with one chunk."""
+
+    chunk_seq: int
+    utterance_id: str
+    frames: int
+    first_stamp: float  # playout time of frame 0 (nan for an empty chunk)
+    lateness: float  # s: now - first_stamp (<= 0: on time)
+    queued: int
+    late_frames: int
+    overlap_frames: int
+    preempted_frames: int
+    new_utterance: bool
+
+    @property
+    def late(self) -> bool:
+        return self.frames > 0 and self.lateness > 0.0
+
+    @property
+    def dropped(self) -> bool:
+        return self.frames > 0 and self.queued == 0
+
+
+class PlayoutScheduler:
+    """Queue of playout frames; see the module docstring for the timing rules.
+
+    Parameters
+    ----------
+    fps:
+        Motion frame rate (frames per second).
+    playout_delay:
+        Seconds added to the audio time of each frame (>= 0).
+    late_policy:
+        ``drop_late_frames`` or ``drop_chunk``.
+    max_lag:
+        Seconds past its playout time a frame of a pushed chunk may be and still be queued (default
+        one frame period); older frames of a late chunk are dropped, never shifted.
+    stale_after:
+        Seconds past its playout time a due frame may be and still be emitted by :meth:`pop_due`
+        (default 0.2 s, the g1_bridge's command timeout).
+    """
+
+    def __init__(
+        self,
+        fps: float,
+        playout_delay: float,
+        late_policy: str = "drop_late_frames",
+        max_lag: float | None = None,
+        stale_after: float = 0.2,
+    ) -> None:
+        if not (math.isfinite(fps) and fps > 0):
+            raise ValueError(f"fps must be positive, got {fps!r}")
+        if not (math.isfinite(playout_delay) and playout_delay >= 0):
+            raise ValueError(f"playout_delay must be >= 0 s, got {playout_delay!r}")
+        if late_policy not in LATE_POLICIES:
+            raise ValueError(f"late_policy must be one of {LATE_POLICIES}, got {late_policy!r}")
+        max_lag = 1.0 / fps if max_lag is None else float(max_lag)
+        if not (math.isfinite(max_lag) and max_lag >= 0):
+            raise ValueError(f"max_lag must be >= 0 s, got {max_lag!r}")
+        if not (math.isfinite(stale_after) and stale_after >= 0):
+            raise ValueError(f"stale_after must be >= 0 s, got {stale_after!r}")
+        self.fps = float(fps)
+        self.dt = 1.0 / self.fps
+        self.playout_delay = float(playout_delay)
+        self.late_policy = late_policy
+        self.max_lag = max_lag
+        self.stale_after = float(stale_after)
+        self._queue: deque[PlayoutFrame] = deque()
+        self._utterance: str | None = None
+        self._open = False  # an utterance is in progress (no end_of_utterance seen yet)
+        self._last_queued: float = -math.inf
+        self._last_emitted: PlayoutFrame | None = None
+        self.lateness_ms = RollingStats(200)  # lateness of the late chunks
+        self.stats: dict[str, float] = {
+            "chunks": 0, "frames_in": 0, "frames_queued": 0, "frames_emitted": 0, "late_chunks": 0,
+            "late_frames": 0, "dropped_chunks": 0, "overlap_frames": 0, "preempted_frames": 0,
+            "stale_frames": 0, "utterances": 0, "max_lateness_ms": 0.0, "last_lateness_ms": 0.0,
+        }  # fmt: skip
+
+    # ------------------------------------------------------------------ time
+    def playout_time(self, audio_stamp: float, k: int | np.ndarray = 0):
+        """Playout time of frame ``k`` of a chunk whose frame 0 has audio time ``audio_stamp``."""
+        return audio_stamp + k * self.dt + self.playout_delay
+
+    def is_new_utterance(self, utterance_id: str) -> bool:
+        """Whether a chunk with this id starts a new utterance (the filter resets then)."""
+        return not self._open or utterance_id != self._utterance
+
+    # ------------------------------------------------------------------ input
+    def push(
+        self,
+        audio_stamp: float,
+        frames: np.ndarray,
+        now: float,
+        utterance_id: str = "",
+        seq: int = 0,
+        end_of_utterance: bool = False,
+    ) -> PushResult:
+        """Queue the frames ``(T, D)`` of one chunk whose frame 0 has audio time ``audio_stamp``.
+
+        ``T`` may be 0 for a bare end-of-utterance marker. Raises ``ValueError`` for a non-finite
+        stamp or frames that are not a finite 2-D array (the caller validates first).
+        """
+        Q = np.asarray(frames, dtype=np.float64)
+        if Q.ndim != 2:
+            raise ValueError(f"frames must be (T, D), got shape {Q.shape}")
+        if not (math.isfinite(audio_stamp) and math.isfinite(now)):
+            raise ValueError("audio_stamp and now must be finite")
+        if Q.size and not np.all(np.isfinite(Q)):
+            raise ValueError("frames contain NaN/Inf")
+        n = Q.shape[0]
+        s = self.stats
+        s["chunks"] += 1
+        s["frames_in"] += n
+        new = self.is_new_utterance(utterance_id)
+        first = self.playout_time(audio_stamp, 0) if n else math.nan
+        preempted = 0
+        if new:
+            s["utterances"] += 1
+            self._utterance, self._open = utterance_id, True
+            if n:
+                preempted = self._preempt(first)
+        stamps = self.playout_time(audio_stamp, np.arange(n)) if n else np.zeros(0)
+        lateness = now - first if n else 0.0
+        keep = np.ones(n, dtype=bool)
+        late_frames = overlap = 0
+        if n:
+            floor = max(self._last_queued, self._last_emitted.stamp if self._last_emitted else -math.inf)
+            is_overlap = stamps < floor + 0.5 * self.dt
+            overlap = int(is_overlap.sum())
+            keep &= ~is_overlap
+            too_late = stamps < now - self.max_lag
+            if self.late_policy == "drop_chunk" and lateness > self.max_lag:
+                too_late[:] = True
+            late_frames = int((too_late & keep).sum())
+            keep &= ~too_late
+            if lateness > 0:
+                s["late_chunks"] += 1
+                ms = lateness * 1e3
+                self.lateness_ms.add(ms)
+                s["last_lateness_ms"] = ms
+                s["max_lateness_ms"] = max(s["max_lateness_ms"], ms)
+        idx = np.flatnonzero(keep)
+        for j, k in enumerate(idx):
+            last = end_of_utterance and j == idx.size - 1
+            self._queue.append(PlayoutFrame(float(stamps[k]), Q[k].copy(), None, utterance_id, int(seq), int(k), last))
+        if idx.size:
+            self._last_queued = float(stamps[idx[-1]])
+        if end_of_utterance:
+            self._open = False
+        s["frames_queued"] += idx.size
+        s["late_frames"] += late_frames
+        s["overlap_frames"] += overlap
+        if n and not idx.size:
+            s["dropped_chunks"] += 1
+        return PushResult(int(seq), utterance_id, n, first, lateness, int(idx.size), late_frames, overlap,
+                          preempted, new)  # fmt: skip
+
+    def _preempt(self, from_stamp: float) -> int:
+        """Drop queued frames at or after ``from_stamp`` (a new utterance takes over from there)."""
+        kept = [f for f in self._queue if f.stamp < from_stamp]
+        dropped = len(self._queue) - len(kept)
+        if dropped:
+            self._queue = deque(kept)
+            self._last_queued = kept[-1].stamp if kept else -math.inf
+            self.stats["preempted_frames"] += dropped
+        return dropped
+
+    # ------------------------------------------------------------------ output
+    def next_due(self) -> float | None:
+        """Playout time of the next queued frame (None when nothing is queued)."""
+        return self._queue[0].stamp if self._queue else None
+
+    def pop_due(self, now: float) -> list[PlayoutFrame]:
+        """The frames whose playout time is <= ``now``, in order, with velocities filled in."""
+        out: list[PlayoutFrame] = []
+        while self._queue and self._queue[0].stamp <= now:
+            f = self._queue.popleft()
+            if f.stamp < now - self.stale_after:
+                self.stats["stale_frames"] += 1
+                continue
+            prev = self._last_emitted
+            gap = f.stamp - prev.stamp if prev is not None else math.inf
+            if prev is not None and prev.utterance_id == f.utterance_id and 0 < gap <= 1.5 * self.dt:
+                # stamps near the epoch carry ~0.2 us of rounding: one frame apart means exactly dt
+                dq = (f.q - prev.q) / (self.dt if abs(gap - self.dt) < 1e-6 else gap)
+            else:
+                dq = np.zeros_like(f.q)
+            f = replace(f, dq=dq)
+            self._last_emitted = f
+            out.append(f)
+        self.stats["frames_emitted"] += len(out)
+        return out
+
+    # ------------------------------------------------------------------ state
+    @property
+    def pending(self) -> int:
+        """Frames queued and not yet emitted."""
+        return len(self._queue)
+
+    @property
+    def pending_until(self) -> float | None:
+        """Playout time of the last queued frame."""
+        return self._queue[-1].stamp if self._queue else None
+
+    @property
+    def last_emitted(self) -> PlayoutFrame | None:
+        return self._last_emitted
+
+    def clear(self) -> int:
+        """Drop every queued frame (e.g. on shutdown); returns how many."""
+        n = len(self._queue)
+        self._queue.clear()
+        self._last_queued = -math.inf
+        self._open = False
+        return n
+
+    def diagnostics(self) -> dict[str, float]:
+        d = dict(self.stats)
+        lat = self.lateness_ms.summary()
+        d.update(lateness_ms_median=lat["median"], lateness_ms_p99=lat["p99"], pending_frames=self.pending)
+        return d

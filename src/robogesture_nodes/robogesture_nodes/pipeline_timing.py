@@ -1,0 +1,67 @@
+"""/pipeline/timing: when each tokenizer frame's audio reached the pipeline (for the processing latency).
+
+The tokenizer node publishes one ``sensor_msgs/TimeReference`` per tokenizer frame:
+
+- ``header.stamp``: audio time of the END of the frame (first sample + frame duration), i.e. the
+  audio timeline instant up to which audio had arrived;
+- ``time_ref``: wall-clock (system) time at which the tokenizer node received the audio block that
+  completed the frame;
+- ``source``: the utterance id.
+
+The mpc_filter node keeps these in an :class:`AudioArrivalLog` and, for each motion chunk covering
+audio ``[a, a + T / fps)``, looks up when the audio at ``a + T / fps`` (its last sample) had arrived:
+processing latency = wall time the chunk's safe frames are ready - that arrival time. Wall-clock
+times on both sides: the latency stays real with ``use_sim_time``; nodes on different machines need
+synchronised clocks (chrony / PTP).
+
+QoS (not in ``common.TOPIC_QOS``): reliable, keep_last 100 (2 s at 50 Hz), volatile: a consumer that
+stalls for a chunk's filtering still gets every entry.
+"""
+
+from __future__ import annotations
+
+import bisect
+from collections import deque
+
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+TOPIC = "/pipeline/timing"
+QOS_TIMING = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=100,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
+
+
+class AudioArrivalLog:
+    """(audio end time, wall arrival time) pairs, in audio-time order, with a bounded history.
+
+    :meth:`arrival` returns the wall time at which the audio up to ``audio_time`` had arrived: that
+    of the first logged frame ending at or after it (within ``max_frame`` seconds), else None.
+    """
+
+    def __init__(self, max_entries: int = 3000, max_frame: float = 0.25) -> None:
+        self._ends: deque[float] = deque(maxlen=max_entries)
+        self._walls: deque[float] = deque(maxlen=max_entries)
+        self.max_frame = max_frame
+        self.out_of_order = 0
+
+    def __len__(self) -> int:
+        return len(self._ends)
+
+    def add(self, audio_end: float, wall: float) -> None:
+        if self._ends and audio_end <= self._ends[-1]:
+            # a new utterance never starts before the previous one ended on the shared timeline;
+            # anything else is a replay or a clock reset: start afresh
+            self.out_of_order += 1
+            self._ends.clear()
+            self._walls.clear()
+        self._ends.append(float(audio_end))
+        self._walls.append(float(wall))
+
+    def arrival(self, audio_time: float, tolerance: float = 1e-4) -> float | None:
+        i = bisect.bisect_left(self._ends, audio_time - tolerance)
+        if i >= len(self._ends) or self._ends[i] - audio_time > self.max_frame:
+            return None
+        return self._walls[i]
