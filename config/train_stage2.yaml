@@ -7,9 +7,17 @@ out_dir: out/train/stage2
 data:
   kind: loader
   loader: robogesture.data.training:gesture_data
-  options:
+  options:                  # see src/robogesture_nodes/robogesture/data/training.py
+    # corpus folder per source; null = $ROBOGESTURE_DATA/corpus/<source> (ROBOGESTURE_DATA defaults
+    # to ~/.cache/robogesture); relative paths are taken from the repository root
+    corpora: {semantic: null, beat: null}
     split_train: train
-    split_val: val
+    split_val: val          # null: no validation
+    cache_dir: null         # whole-utterance codes + beat targets; null = out/cache/training_data
+    std_floor: 0.02         # rad: floor of the per-joint std of the motion normalisation
+    beat_percentile: 95     # beat target: per utterance, x / max(p95(x), floor) clipped to [0, 1]
+    speed_floor: 0.1        # rad/s, floor of the joint-speed scale
+    onset_floor: 0.05       # floor of the onset-strength scale
   synthetic_options: {utterances: 64, val_utterances: 8, seconds: 6.0}
 
 train:

@@ -94,7 +94,10 @@ class CorpusWriter:
             a_off += len(s.audio)
             f_off += len(s.motion)
         tmp = self.root / "shards" / (name + ".tmp")
-        save_file({"audio": audio, "motion": motion, "labels": labels}, str(tmp), metadata={"format": str(FORMAT_VERSION)})
+        arrays = {"audio": audio, "motion": motion, "labels": labels}
+        # safetensors writes the raw buffer: a non-C-contiguous array would be stored scrambled
+        arrays = {k: np.ascontiguousarray(v) for k, v in arrays.items()}
+        save_file(arrays, str(tmp), metadata={"format": str(FORMAT_VERSION)})
         tmp.replace(self.root / "shards" / name)
         self._index.flush()
         self.count += len(self._buf)
