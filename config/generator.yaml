@@ -1,0 +1,21 @@
+# generator node parameters (robogesture_nodes/generator_node.py; docs/GRAPH.md, docs/MODELS.md).
+# Start: install/robogesture_nodes/lib/robogesture_nodes/generator --ros-args --params-file config/generator.yaml
+# Inference defaults (steps, guidance, noise, blending, seed) come from the checkpoint's config.json
+# (config/model.yaml's `inference:` at training time); the values below override them when set.
+generator:
+  ros__parameters:
+    checkpoint: models/generator  # checkpoint directory (config.json + model.safetensors); relative paths
+                              # are taken from the project root. Use the generator exported together
+                              # with the aligner the aligner node runs (its aligner_sha256 is on /diagnostics)
+    steps: 0                  # ODE steps per chunk; 0 = the checkpoint's (default 4)
+    guidance: ""              # none | history | history_audio; "" = the checkpoint's (default history)
+    history_scale: -1.0       # v = v_nohist + s (v_full - v_nohist); < 0 = the checkpoint's (default 0.8)
+    audio_scale: -1.0         # history_audio guidance scale; < 0 = the checkpoint's
+    noise_scale: 0.0          # std of the initial noise; 0 = the checkpoint's (default 1.0)
+    blend_frames: -1          # first frames of a chunk cross-faded from the previous one; < 0 = the checkpoint's
+    seed: -1                  # noise seed (chunk k draws from seed and k: streaming = offline); < 0 = the checkpoint's
+    threads: 1                # torch threads; 1 on 2 shared cores
+    reset_pose: rest          # history at a new utterance: rest (the checkpoint's initial history: rest
+                              # pose, or its null history) | last (the last produced pose, held)
+    robot_config: ""          # robot.yaml (joint order, fps); "" = the project's config/robot.yaml
+    diagnostics_period: 1.0   # s

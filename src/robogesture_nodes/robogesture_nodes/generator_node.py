@@ -1,0 +1,304 @@
+"""generator: /gesture/features -> streaming DiT (flow matching) -> /gesture/motion_raw (one chunk each).
+
+Thin adapter around :class:`robogesture.models.inference.GeneratorStage`, which keeps its own
+history (the last 60 frames it produced) and integrates the flow ODE with the checkpoint's
+inference settings unless a parameter overrides them:
+
+1. each AlignerFeatures is checked (frames = T, every flattened array matches its shape, beat
+   T x 2, finite values; the stage checks the dimensions against the network); a bad message is
+   counted with its reason on /diagnostics and ignored, the stream goes on;
+2. a new utterance (another ``utterance_id``, or any message after an ``end_of_utterance``) resets
+   the history to the rest pose (``reset_pose: rest``; or ``last``: the last produced pose, held);
+   within an utterance a ``chunk_seq`` that does not increase is dropped;
+3. one MotionChunk per features message: header.stamp = the features' stamp (audio time of frame
+   0), seq = chunk_seq, fps, joint names in config order, frames x D positions (radians). Values
+   outside the joint limits are counted, not clamped (mpc_filter clamps). An empty
+   end-of-utterance marker from the aligner is forwarded as an empty MotionChunk with
+   ``end_of_utterance``.
+
+Parameters: config/generator.yaml; topics and timing: docs/GRAPH.md.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+
+import numpy as np
+from rclpy.node import Node
+
+from robogesture.models.checkpoint import load_generator, read_config
+from robogesture.models.config import GUIDANCE_MODES, InferenceConfig
+from robogesture.models.inference import AlignerFeatures as StageFeatures
+from robogesture.models.inference import GeneratorStage
+from robogesture.robot import RobotConfig
+from robogesture.timing import RollingStats
+from robogesture_msgs.msg import AlignerFeatures, MotionChunk
+from robogesture_nodes.aligner_node import resolve_checkpoint
+from robogesture_nodes.common import (
+    ERROR,
+    OK,
+    WARN,
+    DiagnosticsPublisher,
+    declare,
+    now_sec,
+    pub_qos,
+    run_node,
+    sub_qos,
+    to_sec,
+)
+
+RESET_POSES = ("rest", "last")
+
+
+class Rejected(ValueError):
+    def __init__(self, reason: str, detail: str) -> None:
+        super().__init__(detail)
+        self.reason = reason
+
+
+def inference_overrides(
+    steps: int, guidance: str, history_scale: float, audio_scale: float, noise_scale: float,
+    blend_frames: int, seed: int, threads: int,
+) -> dict[str, object]:  # fmt: skip
+    """The InferenceConfig fields the node parameters set; "unset" values keep the checkpoint's."""
+    out: dict[str, object] = {"num_threads": threads}
+    if steps > 0:
+        out["steps"] = steps
+    if guidance:
+        if guidance not in GUIDANCE_MODES:
+            raise ValueError(f"parameter guidance must be one of {GUIDANCE_MODES} or '', got {guidance!r}")
+        out["guidance"] = guidance
+    if history_scale >= 0:
+        out["history_scale"] = history_scale
+    if audio_scale >= 0:
+        out["audio_scale"] = audio_scale
+    if noise_scale > 0:
+        out["noise_scale"] = noise_scale
+    if blend_frames >= 0:
+        out["blend_frames"] = blend_frames
+    if seed >= 0:
+        out["seed"] = seed
+    return out
+
+
+class GeneratorNode(Node):
+    def __init__(self) -> None:
+        super().__init__("generator")
+
+        def p(name, default, description=""):
+            return declare(self, name, default, description)
+
+        ckpt = resolve_checkpoint(p("checkpoint", "models/generator", "generator checkpoint directory"), "generator")
+        overrides = inference_overrides(
+            p("steps", 0, "ODE steps per chunk; 0 = the checkpoint's"),
+            p("guidance", "", "none | history | history_audio; '' = the checkpoint's"),
+            p("history_scale", -1.0, "history guidance scale; < 0 = the checkpoint's"),
+            p("audio_scale", -1.0, "audio guidance scale; < 0 = the checkpoint's"),
+            p("noise_scale", 0.0, "std of the initial noise; 0 = the checkpoint's"),
+            p("blend_frames", -1, "frames cross-faded at a chunk start; < 0 = the checkpoint's"),
+            p("seed", -1, "noise seed (chunk k uses seed and k); < 0 = the checkpoint's"),
+            p("threads", 1, "torch threads"),
+        )
+        self.reset_pose = p("reset_pose", "rest", "history at a new utterance: rest | last")
+        if self.reset_pose not in RESET_POSES:
+            raise ValueError(f"parameter reset_pose must be one of {RESET_POSES}, got {self.reset_pose!r}")
+        robot = RobotConfig.load(p("robot_config", "", "robot.yaml path; '' = the project's") or None)
+        try:
+            data = read_config(ckpt, "generator")
+            generator, joints, inference = load_generator(ckpt)
+        except (OSError, ValueError, KeyError, TypeError, RuntimeError) as exc:
+            raise ValueError(f"parameter checkpoint: cannot load the generator from {ckpt}: {exc}") from None
+        try:
+            inference = dataclasses.replace(inference, **overrides)
+        except ValueError as exc:
+            raise ValueError(f"inference parameters: {exc}") from None
+        if list(joints.names) != list(robot.joint_names):
+            raise ValueError(
+                f"parameter checkpoint: the generator at {ckpt} predicts {joints.dim} joints that are not "
+                f"config/robot.yaml's {len(robot.joint_names)} in its order (first: {list(joints.names[:3])})"
+            )
+        self.stage = GeneratorStage(generator, joints, inference)
+        self.checkpoint = ckpt
+        self.aligner_sha = str(data.get("aligner_sha256") or "")[:16]
+        self.T = generator.cfg.chunk_frames
+        self.fps = float(robot.fps)
+        self.inference: InferenceConfig = self.stage.cfg
+        self.joint_names = list(joints.names)
+
+        self.stats = {"features_received": 0, "rejected": 0, "chunks_published": 0, "markers_published": 0,
+                      "utterances": 0, "limit_violations": 0, "chunks_with_violations": 0,
+                      "invalid_outputs": 0, "missing_chunks": 0, "generation_errors": 0}  # fmt: skip
+        self.rejected_by: dict[str, int] = {}
+        self.last_reject = ""
+        self.last_violations = 0
+        self.gen_ms = RollingStats(100)
+        self.audio_lag_ms = RollingStats(100)  # publish (ROS clock) - audio time of the chunk's end
+        self._prev = {"rejected": 0, "invalid_outputs": 0, "generation_errors": 0}
+        self._utt: str | None = None
+        self._ended = True
+        self._last_seq: int | None = None
+
+        self.pub = self.create_publisher(MotionChunk, "/gesture/motion_raw", pub_qos("/gesture/motion_raw"))
+        self.create_subscription(AlignerFeatures, "/gesture/features", self._on_features, sub_qos("/gesture/features"))
+        self.diagnostics = DiagnosticsPublisher(self, self._status, p("diagnostics_period", 1.0))
+        inf = self.inference
+        self.get_logger().info(
+            f"generator: {ckpt}, {len(self.joint_names)} joints, chunk {self.T} frames at {self.fps:g} fps, "
+            f"{inf.steps} {inf.solver} step(s), guidance {self.stage.guidance.mode} (history {inf.history_scale:g}, "
+            f"audio {inf.audio_scale:g}), noise {inf.noise_scale:g}, blend {inf.blend_frames}, seed {inf.seed}, "
+            f"{inf.num_threads} thread(s), reset to {self.reset_pose}"
+        )
+
+    # ------------------------------------------------------------------ input
+    def _features(self, msg: AlignerFeatures) -> StageFeatures:
+        """The message as the stage's features, or :class:`Rejected`."""
+        if int(msg.frames) != self.T:
+            raise Rejected("frames", f"{msg.frames} frames, the generator makes chunks of {self.T}")
+        arrays = {}
+        for name in ("first", "shallow", "deep"):
+            shape = tuple(int(v) for v in getattr(msg, f"{name}_shape"))
+            a = np.asarray(getattr(msg, name), dtype=np.float32)
+            if a.size != shape[0] * shape[1]:
+                raise Rejected("shape", f"{name}: {a.size} values for shape {list(shape)}")
+            arrays[name] = a.reshape(shape)
+        beat = np.asarray(msg.beat, dtype=np.float32)
+        if beat.size != self.T * 2:
+            raise Rejected("shape", f"beat: {beat.size} values, expected {self.T} x 2")
+        glob = np.asarray(msg.global_semantic, dtype=np.float32)
+        for name, a in (*arrays.items(), ("beat", beat), ("global_semantic", glob)):
+            if not np.all(np.isfinite(a)):
+                raise Rejected("nonfinite", f"{name} contains NaN or Inf")
+        return StageFeatures(
+            chunk_index=int(msg.chunk_seq), beat=beat.reshape(self.T, 2), probs=np.zeros(0, np.float32),
+            global_semantic=glob, class_id=int(msg.semantic_class), confidence=float(msg.semantic_confidence),
+            topk_ids=np.asarray(msg.topk_ids, np.int32), topk_probs=np.asarray(msg.topk_probs, np.float32),
+            end_of_utterance=bool(msg.end_of_utterance), **arrays,
+        )  # fmt: skip
+
+    def _reject(self, reason: str, detail: str, msg: AlignerFeatures) -> None:
+        self.stats["rejected"] += 1
+        self.rejected_by[reason] = self.rejected_by.get(reason, 0) + 1
+        self.last_reject = f"chunk_seq {msg.chunk_seq} ({msg.utterance_id!r}): {reason}: {detail}"
+        self.get_logger().warn(f"AlignerFeatures ignored: {self.last_reject}", throttle_duration_sec=1.0)
+
+    def _on_features(self, msg: AlignerFeatures) -> None:
+        self.stats["features_received"] += 1
+        try:
+            self._handle(msg)
+        except Exception as exc:  # noqa: BLE001 - external input must never take the node down
+            self.stats["generation_errors"] += 1
+            self._reject("processing_error", repr(exc), msg)
+            self._ended = True  # the utterance state is unknown: the next message starts afresh
+
+    def _handle(self, msg: AlignerFeatures) -> None:
+        utt, seq = str(msg.utterance_id), int(msg.chunk_seq)
+        marker = int(msg.frames) == 0 and msg.end_of_utterance
+        try:
+            feats = None if marker else self._features(msg)
+        except Rejected as exc:
+            self._reject(exc.reason, str(exc), msg)
+            return
+        new = utt != self._utt or self._ended
+        if not new and self._last_seq is not None and seq <= self._last_seq:
+            self._reject("out_of_order", f"chunk_seq {seq} after {self._last_seq}", msg)
+            return
+        if marker:
+            if not new:  # the end of the utterance in progress; a marker of nothing is dropped
+                self._publish(msg, None)
+                self._ended, self._last_seq = True, seq
+            return
+        if new:
+            last = self.stage.history[-1] if self.reset_pose == "last" and self.stats["chunks_published"] else None
+            self.stage.reset(last)
+            self._utt, self._ended, self._last_seq = utt, False, None
+            self.stats["utterances"] += 1
+        expected = 0 if self._last_seq is None else self._last_seq + 1
+        if seq > expected:
+            self.stats["missing_chunks"] += seq - expected
+        t = time.perf_counter()
+        try:
+            chunk = self.stage.step(feats)
+        except ValueError as exc:  # the features do not fit this network (dimensions)
+            self._reject("shape", str(exc), msg)
+            return
+        except Exception as exc:  # noqa: BLE001 - a model failure must not take the node down
+            self.stats["generation_errors"] += 1
+            self._reject("generation_error", repr(exc), msg)
+            return
+        self.gen_ms.add((time.perf_counter() - t) * 1e3)
+        self._last_seq = seq
+        self._ended = bool(msg.end_of_utterance)
+        self.last_violations = int(chunk.limit_violations)
+        self.stats["limit_violations"] += self.last_violations
+        self.stats["chunks_with_violations"] += int(self.last_violations > 0)
+        if not chunk.valid:
+            self.stats["invalid_outputs"] += 1
+            self.get_logger().error(f"chunk_seq {seq} ({utt!r}): non-finite network output, last pose held")
+        self._publish(msg, chunk.positions)
+
+    # ------------------------------------------------------------------ output
+    def _publish(self, src: AlignerFeatures, positions: np.ndarray | None) -> None:
+        out = MotionChunk()
+        out.header.stamp = src.header.stamp
+        out.seq = int(src.chunk_seq)
+        out.utterance_id = src.utterance_id
+        out.fps = self.fps
+        out.joint_names = self.joint_names
+        if positions is None:
+            out.frames = 0
+            self.stats["markers_published"] += 1
+        else:
+            out.frames = int(positions.shape[0])
+            out.positions = np.ascontiguousarray(positions, dtype=np.float32).ravel()
+            self.stats["chunks_published"] += 1
+            end = to_sec(src.header.stamp) + out.frames / self.fps
+            self.audio_lag_ms.add((now_sec(self) - end) * 1e3)
+        out.end_of_utterance = bool(src.end_of_utterance)
+        self.pub.publish(out)
+
+    # ------------------------------------------------------------------ diagnostics
+    def _status(self):
+        s = dict(self.stats)
+        ms, lag = self.gen_ms.summary(), self.audio_lag_ms.summary()
+        inf = self.inference
+        values: dict[str, object] = {
+            **s,
+            "last_limit_violations": self.last_violations,
+            "rejected_by_reason": ",".join(f"{k}:{v}" for k, v in sorted(self.rejected_by.items())),
+            "last_reject": self.last_reject,
+            "generation_ms_median": ms["median"],
+            "generation_ms_p99": ms["p99"],
+            "generation_ms_n": ms["n"],
+            "audio_lag_ms_median": lag["median"],
+            "audio_lag_ms_p99": lag["p99"],
+            "utterance_id": self._utt or "",
+            "steps": inf.steps,
+            "solver": inf.solver,
+            "guidance": self.stage.guidance.mode,
+            "history_scale": inf.history_scale,
+            "audio_scale": inf.audio_scale,
+            "noise_scale": inf.noise_scale,
+            "seed": inf.seed,
+            "threads": inf.num_threads,
+            "checkpoint": str(self.checkpoint),
+            "aligner_sha256_expected": self.aligner_sha,
+        }
+        prev = self._prev
+        self._prev = {k: s[k] for k in prev}
+        if s["generation_errors"] > prev["generation_errors"] or s["invalid_outputs"] > prev["invalid_outputs"]:
+            return ERROR, "generation failed or produced NaN/Inf since the last report", values
+        if s["rejected"] > prev["rejected"]:
+            return WARN, f"{s['rejected'] - prev['rejected']} AlignerFeatures ignored since the last report", values
+        if math.isfinite(ms["median"]) and not self._ended:
+            return OK, f"generating {self._utt}", values
+        return OK, "idle: waiting for /gesture/features", values
+
+
+def main(args=None) -> int:
+    return run_node(GeneratorNode, args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
