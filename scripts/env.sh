@@ -9,8 +9,11 @@ export VIRTUAL_ENV="$_rg_root/.venv"
 export PATH="$VIRTUAL_ENV/bin:$PATH"
 export AMENT_PREFIX_PATH="$VIRTUAL_ENV${AMENT_PREFIX_PATH:+:$AMENT_PREFIX_PATH}"
 export CMAKE_PREFIX_PATH="$VIRTUAL_ENV${CMAKE_PREFIX_PATH:+:$CMAKE_PREFIX_PATH}"
+# colcon's setup.bash reads unset variables: allow that even when the caller runs with `set -u`
+case $- in *u*) _rg_nounset=1; set +u ;; *) _rg_nounset= ;; esac
 # shellcheck disable=SC1091
 . "$_rg_root/install/setup.bash"
+[ -n "$_rg_nounset" ] && set -u
 export ROBOGESTURE_ROOT="$_rg_root"
 export PATH="$_rg_root/install/bin:$PATH"   # the robogesture CLI
 # Never discover over the network: localhost only, and a domain of our own.
@@ -19,4 +22,4 @@ export ROS_DOMAIN_ID="${ROS_DOMAIN_ID:-$(( (RANDOM % 100) + 101 ))}"
 export MUJOCO_GL="${MUJOCO_GL:-egl}"
 export PYOPENGL_PLATFORM="${PYOPENGL_PLATFORM:-$MUJOCO_GL}"
 export OMP_NUM_THREADS="${OMP_NUM_THREADS:-2}"
-unset _rg_root
+unset _rg_root _rg_nounset
