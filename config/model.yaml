@@ -10,7 +10,7 @@ aligner:
   num_codebooks: 8          # from tokenizer_config
   codebook_size: 256        # from tokenizer_config
   frame_rate: 50.0          # from tokenizer_config (Hz)
-  num_classes: 300          # gesture classes of the library, without "none" (class id 0)
+  num_classes: 138          # gesture classes of the library (config/gestures), without "none" (class id 0)
   d_model: 160
   num_layers: 4
   num_heads: 4
