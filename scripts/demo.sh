@@ -10,9 +10,10 @@ cd "$ROOT"
 . scripts/env.sh
 OUT="${ROBOGESTURE_DEMO_OUT:-$ROOT/out/demo}"
 mkdir -p "$OUT"
-if [ -x scripts/graph.sh ] && [ -f src/robogesture_nodes/robogesture_nodes/generator_node.py ]; then
+if [ -f models/aligner/config.json ] && [ -f models/generator/config.json ]; then
   exec ./scripts/graph.sh demo --out "$OUT"
 fi
+echo "[demo] no trained models yet (models/aligner, models/generator): rendering only; the full graph demo needs them"
 echo "[demo] rendering the robot model to $OUT"
 robogesture render --pose rest --out "$OUT/rest.png"
 if robogesture gestures --help >/dev/null 2>&1; then

@@ -5,6 +5,7 @@
 #                         [--run-dir DIR] [--foreground] [--set NODE:PARAM:=VALUE ...]
 #   ./scripts/graph.sh down   [--run-dir DIR]
 #   ./scripts/graph.sh status [--run-dir DIR]
+#   ./scripts/graph.sh demo   [--out DIR] [--text "..." | --audio FILE] [--timeout S] [--set NODE:PARAM:=VALUE ...]
 #
 # `up` starts the profile's nodes in order (config/graph.yaml), waits for each to report ready, logs
 # each node to RUN_DIR/logs/<node>.log, restarts a node that dies (exponential backoff, counted in
@@ -12,6 +13,9 @@
 # then SIGKILL) so that no process is left behind. Without --foreground, `up` returns once the graph
 # is ready and the supervisor keeps running in the background.
 # Discovery is always localhost-only; ROS_DOMAIN_ID is kept if set, else chosen per run.
+# `demo` speaks the text (or takes FILE), runs the `sim` profile on it with the recorder writing
+# DIR/bag (MCAP), waits until the speech has been played out as motion, stops the graph and writes
+# DIR/summary.json, DIR/details.json, DIR/resources.json (CPU / RSS per node) and DIR/demo.mp4.
 set -uo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$ROOT"
@@ -39,17 +43,15 @@ parse_args() {
       --run-dir) RUN_DIR="$(realpath -m "$2")"; shift 2 ;;
       --foreground) FOREGROUND=1; shift ;;
       --set) EXTRA+=("$2"); shift 2 ;;
-      -h|--help) sed -n '2,16p' "${BASH_SOURCE[0]}"; exit 0 ;;
+      -h|--help) sed -n '2,20p' "${BASH_SOURCE[0]}"; exit 0 ;;
       *) die "unknown argument: $1 (see --help)" ;;
     esac
   done
 }
 
 ros_env() {
-  set +u   # colcon's setup.bash reads unset variables
   # shellcheck disable=SC1091
   . "$ROOT/scripts/env.sh" || die "not set up: run ./scripts/setup.sh"
-  set -u
   export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
   export ROBOGESTURE_READY_DIR="$RUN_DIR/ready"
   export PYTHONUNBUFFERED=1
@@ -227,10 +229,111 @@ cmd_status() {
   supervisor_alive
 }
 
+# ----------------------------------------------------------------------------------------------
+DEMO_TEXT="Hello! I am a robot that moves its hands while it talks. Look over there, on the left. \
+This one is big, and that one is small. Thank you for listening, goodbye!"
+
+# The demo is over when the tokenizer has streamed everything and mpc_filter has played out every
+# queued frame (read from /diagnostics), or at the timeout.
+wait_played_out() {  # wait_played_out TIMEOUT_S
+  python - "$1" "$RUN_DIR" <<'PY'
+import sys, time
+from pathlib import Path
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+from robogesture_nodes.common import QOS_DIAGNOSTICS, diagnostic_values
+timeout, run = float(sys.argv[1]), Path(sys.argv[2])
+rclpy.init()
+node = rclpy.create_node("graph_demo_wait")
+last: dict[str, dict] = {}
+node.create_subscription(DiagnosticArray, "/diagnostics",
+                         lambda m: last.update({s.name: diagnostic_values(s) for s in m.status}), QOS_DIAGNOSTICS)
+deadline, done_since = time.monotonic() + timeout, None
+while time.monotonic() < deadline:
+    rclpy.spin_once(node, timeout_sec=0.1)
+    tok, mpc = last.get("tokenizer", {}), last.get("mpc_filter", {})
+    done = (tok.get("state") in ("done", "error") and int(mpc.get("frames_published", 0)) > 0
+            and int(mpc.get("pending_frames", 1)) == 0)
+    done_since = (done_since or time.monotonic()) if done else None
+    if done_since and time.monotonic() - done_since > 1.5:  # a last diagnostics round into the bag
+        print(f"played out: {mpc.get('frames_published')} frames", file=sys.stderr)
+        sys.exit(0)
+    if not (run / "supervisor.pid").is_file():
+        print("the supervisor stopped", file=sys.stderr)
+        sys.exit(1)
+print(f"not played out after {timeout:.0f} s (tokenizer {tok.get('state')}, "
+      f"mpc_filter pending {mpc.get('pending_frames')})", file=sys.stderr)
+sys.exit(1)
+PY
+}
+
+checkpoint_of() {  # checkpoint_of NODE -> the checkpoint directory the demo will give NODE
+  local kv dir="models/$1"
+  for kv in "${EXTRA[@]+"${EXTRA[@]}"}"; do
+    case "$kv" in "$1:checkpoint:="*) dir="${kv#*:=}" ;; esac
+  done
+  case "$dir" in /*) ;; *) dir="$ROOT/$dir" ;; esac
+  printf '%s\n' "$dir"
+}
+
+cmd_demo() {
+  local out="$ROOT/out/demo" text="$DEMO_TEXT" audio="" timeout=""
+  while [ $# -gt 0 ]; do
+    case "$1" in
+      --out) out="$(realpath -m "$2")"; shift 2 ;;
+      --text) text="$2"; shift 2 ;;
+      --audio) [ -f "$2" ] || die "no such audio file: $2"; audio="$(realpath "$2")"; shift 2 ;;
+      --timeout) timeout="$2"; shift 2 ;;
+      --set) EXTRA+=("$2"); shift 2 ;;
+      *) die "unknown demo argument: $1 (see --help)" ;;
+    esac
+  done
+  RUN_DIR="$out/graph"
+  ros_env
+  local n ck
+  for n in aligner generator; do
+    ck=$(checkpoint_of $n)
+    [ -f "$ck/config.json" ] || die "no $n checkpoint at $ck (train one: robogesture train --stage 1 / --stage 2; or --set $n:checkpoint:=DIR)"
+  done
+  supervisor_alive && die "a demo graph is already running in $RUN_DIR; ./scripts/graph.sh down --run-dir $RUN_DIR"
+  mkdir -p "$out"
+  rm -rf "$out/bag" "$RUN_DIR" "$out/summary.json" "$out/details.json" "$out/resources.json" "$out/demo.mp4"
+  if [ -z "$audio" ]; then
+    audio="$out/speech.wav"
+    log "speaking the demo text into $audio"
+    robogesture tts --text "$text" --out "$audio" >&2 || die "speech synthesis failed"
+  fi
+  local seconds
+  seconds=$(python -c 'import soundfile as sf, sys; print(sf.info(sys.argv[1]).duration)' "$audio") \
+    || die "cannot read $audio"
+  [ -n "$timeout" ] || timeout=$(python -c "print(int(${seconds} + 60))")
+  # the recorder also subscribes to /audio/tokens: wait for it AND the aligner before streaming
+  local args=(up --profile sim --run-dir "$RUN_DIR" --audio "$audio" --set "recorder:output:=$out/bag"
+              --set "tokenizer:wait_for_subscribers:=2")
+  local kv; for kv in "${EXTRA[@]+"${EXTRA[@]}"}"; do args+=(--set "$kv"); done
+  trap '"$ROOT/scripts/graph.sh" down --run-dir "$RUN_DIR"; exit 130' INT TERM
+  "$ROOT/scripts/graph.sh" "${args[@]}" || die "the graph did not come up; logs in $RUN_DIR/logs"
+  log "graph up; streaming ${seconds} s of speech"
+  local t_start=$EPOCHREALTIME
+  python -m robogesture.demo_summary procs "$RUN_DIR" >"$RUN_DIR/procs_start.json"
+  local played=0
+  wait_played_out "$timeout" && played=1
+  python -m robogesture.demo_summary procs "$RUN_DIR" >"$RUN_DIR/procs_end.json"
+  local elapsed; elapsed=$(python -c "print($EPOCHREALTIME - $t_start)")
+  "$ROOT/scripts/graph.sh" down --run-dir "$RUN_DIR"
+  trap - INT TERM
+  [ -d "$out/bag" ] || die "the recorder wrote no bag at $out/bag (see $RUN_DIR/logs/recorder.log)"
+  python -m robogesture.demo_summary summary --bag "$out/bag" --out "$out" --audio "$audio" --video \
+    --usage "$RUN_DIR/procs_start.json" "$RUN_DIR/procs_end.json" "$elapsed" || die "summary failed"
+  [ $played = 1 ] || { log "warning: the speech was not fully played out (see $RUN_DIR/logs)"; exit 1; }
+  log "demo written to $out: demo.mp4, bag/, summary.json, details.json, resources.json"
+}
+
 case "${1:-}" in
+  demo) shift; cmd_demo "$@" ;;
   up) shift; cmd_up "$@" ;;
   down) shift; cmd_down "$@" ;;
   status) shift; cmd_status "$@" ;;
   _supervise) shift; parse_args "$@"; supervise ;;
-  *) sed -n '2,16p' "${BASH_SOURCE[0]}"; exit 2 ;;
+  *) sed -n '2,20p' "${BASH_SOURCE[0]}"; exit 2 ;;
 esac

@@ -1,0 +1,328 @@
+"""The whole `sim` graph as real processes under scripts/graph.sh, on a tiny model trained here.
+
+One graph (tokenizer on its topic source, so the test can speak several utterances into it) serves
+three checks, in order:
+
+1. a WAV made by the test (espeak-ng, ~4 s), published as AudioChunks at real time: an independent
+   subscriber sees /robot/joint_cmd at 30 +- 1 Hz (median interval), names in config order, stamps
+   strictly increasing, positions within the joint limits, ~30 frames per second of audio;
+2. the generator SIGKILLed mid-utterance: /robot/motor_cmd holds, then ramps to the rest pose, the
+   measured /joint_states end near rest, the supervisor restarts the generator (restarts = 1) and
+   the next utterance comes out as /robot/joint_cmd again;
+3. /robot/estop true while commands stream: the first holding /robot/motor_cmd carries the e-stop's
+   time (at most one control tick later) and no later one follows the commands.
+
+First (before that graph starts: two graphs on one domain would hear each other), `graph.sh demo`
+on the same WAV writes demo.mp4 (video + audio), an MCAP bag and summary.json.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import soundfile as sf
+import torch
+
+rclpy = pytest.importorskip("rclpy")
+from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
+from rclpy.node import Node  # noqa: E402
+from sensor_msgs.msg import JointState  # noqa: E402
+from std_msgs.msg import Bool  # noqa: E402
+
+from robogesture.audio import tts  # noqa: E402
+from robogesture.audio.resample import resample  # noqa: E402
+from robogesture.audio.tokenizer import make_tokenizer  # noqa: E402
+from robogesture.gestures.library import load_library  # noqa: E402
+from robogesture.models.checkpoint import export_stages  # noqa: E402
+from robogesture.models.config import TrainConfig  # noqa: E402
+from robogesture.models.joints import JointSpace  # noqa: E402
+from robogesture.models.synthetic import SyntheticGestureData, tiny_model_config  # noqa: E402
+from robogesture.models.train import DataBundle, Trainer  # noqa: E402
+from robogesture.robot import RobotConfig  # noqa: E402
+from robogesture_msgs.msg import AudioChunk, MotorCommand  # noqa: E402
+from robogesture_nodes.common import (  # noqa: E402
+    QOS_DIAGNOSTICS, QOS_ESTOP, QOS_JOINT_CMD, QOS_STATE_SUB, diagnostic_values, pub_qos, to_sec,
+)  # fmt: skip
+
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
+REPO = Path(__file__).resolve().parents[1]
+GRAPH = REPO / "scripts" / "graph.sh"
+torch.set_num_threads(1)
+FPS = 30.0
+SR = 16000
+BLOCK = 320  # 20 ms, a microphone's block
+CONTROL_HZ = 200.0  # config/g1_bridge.yaml
+
+
+@pytest.fixture(scope="module")
+def cfg() -> RobotConfig:
+    return RobotConfig.load()
+
+
+@pytest.fixture(scope="module")
+def model(tmp_path_factory, cfg):
+    """A tiny aligner + generator trained for 20 steps, exported in the shipped layout."""
+    tok = make_tokenizer()
+    joints = JointSpace.from_robot(cfg)
+    mcfg = tiny_model_config(joints.dim, tok.frame_rate, tok.codebook_size, tok.num_codebooks, 4)
+    data = SyntheticGestureData(mcfg.aligner, joints, utterances=8, seconds=4.0, batch_size=8, seed=0)
+    mean, std = data.motion_statistics()
+    train_cfg = TrainConfig(stage=2, max_steps=20, batch_size=8, lr=3e-3, warmup_steps=2, val_every=10**6,
+                            val_batches=1, ckpt_every=10**6, log_every=100, num_threads=1)  # fmt: skip
+    out = tmp_path_factory.mktemp("model")
+    bundle = DataBundle(data, joints, None, (mean, std, np.asarray(cfg.rest, np.float32)))
+    trainer = Trainer(mcfg, train_cfg, bundle, out / "run", progress=False, log=lambda m: None)
+    trainer.run()
+    meta = {"tokenizer": tok.name, "classes": {"names": ["none", *load_library().names[:4]]}}
+    a_dir, g_dir = export_stages(trainer.model, out, mcfg.inference, meta)
+    return [f"aligner:checkpoint:={a_dir}", f"generator:checkpoint:={g_dir}"]
+
+
+@pytest.fixture(scope="module")
+def wav(tmp_path_factory) -> Path:
+    """~4 s of espeak-ng speech at 16 kHz, written as a WAV file."""
+    u = tts.synthesize("Hello there. I am a robot, and I wave my hands while I talk to you.", engine="espeak")
+    x = resample(u.samples, u.sample_rate, SR).astype(np.float32)
+    x = np.pad(x, (0, max(0, 4 * SR - len(x))))[: int(4.2 * SR)]
+    path = tmp_path_factory.mktemp("speech") / "speech.wav"
+    sf.write(path, x, SR, subtype="FLOAT")
+    return path
+
+
+def graph(*args: str, timeout: float = 180) -> subprocess.CompletedProcess:
+    return subprocess.run(["bash", str(GRAPH), *args], capture_output=True, text=True, timeout=timeout,
+                          env=os.environ.copy())  # fmt: skip
+
+
+def alive(pid: int) -> bool:
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().split(")")[-1].split()[0] != "Z"
+    except FileNotFoundError:
+        return False
+
+
+class Probe(Node):
+    """Speaks into the tokenizer's topic source and records what the graph publishes."""
+
+    def __init__(self, cfg: RobotConfig) -> None:
+        super().__init__("graph_e2e_probe")
+        self.cfg = cfg
+        self.cmd: list[tuple[float, float, list[str], np.ndarray]] = []  # (wall, stamp, names, q)
+        self.mc: list[tuple[float, float, bool, np.ndarray]] = []  # (wall, stamp, hold, q)
+        self.js: list[tuple[float, np.ndarray]] = []  # (wall, q)
+        self.diag: dict[str, list[dict[str, str]]] = {}
+        self.audio_pub = self.create_publisher(AudioChunk, "/audio/input", pub_qos("/audio/chunk"))
+        self.estop_pub = self.create_publisher(Bool, "/robot/estop", QOS_ESTOP)
+        self.create_subscription(JointState, "/robot/joint_cmd", self._on_cmd, QOS_JOINT_CMD)
+        self.create_subscription(MotorCommand, "/robot/motor_cmd", self._on_mc, QOS_STATE_SUB)
+        self.create_subscription(JointState, "/joint_states", self._on_js, QOS_STATE_SUB)
+        self.create_subscription(DiagnosticArray, "/diagnostics", self._on_diag, QOS_DIAGNOSTICS)
+
+    def _on_cmd(self, m: JointState) -> None:
+        self.cmd.append((time.monotonic(), to_sec(m.header.stamp), list(m.name), np.array(m.position)))
+
+    def _on_mc(self, m: MotorCommand) -> None:
+        self.mc.append((time.monotonic(), to_sec(m.header.stamp), bool(m.hold), np.array(m.q, np.float64)))
+
+    def _on_js(self, m: JointState) -> None:
+        self.js.append((time.monotonic(), np.array(m.position)))
+
+    def _on_diag(self, m: DiagnosticArray) -> None:
+        for st in m.status:
+            self.diag.setdefault(st.name, []).append(diagnostic_values(st))
+
+    def wait_for(self, cond, timeout: float, what: str) -> None:
+        deadline = time.monotonic() + timeout
+        while not cond():
+            assert time.monotonic() < deadline, f"timed out after {timeout} s waiting for {what}"
+            rclpy.spin_once(self, timeout_sec=0.01)
+
+    def speak(self, x: np.ndarray, utt: str, on_block=None) -> None:
+        """Publish ``x`` as unstamped AudioChunks at real time (the tokenizer stamps the utterance)."""
+        start = time.monotonic()
+        n = (len(x) + BLOCK - 1) // BLOCK
+        for i in range(n):
+            while time.monotonic() < start + (i + 1) * BLOCK / SR:  # a block exists once its audio does
+                rclpy.spin_once(self, timeout_sec=0.002)
+            msg = AudioChunk()
+            msg.seq, msg.utterance_id, msg.sample_rate = i, utt, SR
+            msg.samples = x[i * BLOCK : (i + 1) * BLOCK].astype(np.float32)
+            msg.end_of_utterance = i == n - 1
+            self.audio_pub.publish(msg)
+            if on_block is not None:
+                on_block(i * BLOCK / SR)
+
+    def quiet_for(self, seconds: float, timeout: float) -> None:
+        """Wait until no /robot/joint_cmd frame arrived for ``seconds`` (the stream has ended)."""
+        def quiet() -> bool:
+            return bool(self.cmd) and time.monotonic() - self.cmd[-1][0] > seconds
+
+        self.wait_for(quiet, timeout, f"/robot/joint_cmd to pause for {seconds} s")
+
+
+# runs before `running` starts: two graphs on one ROS domain would hear each other
+def test_demo_writes_video_bag_and_summary(tmp_path, model, wav):
+    from rosbags.highlevel import AnyReader
+
+    out = tmp_path / "demo"
+    sets = [a for kv in model for a in ("--set", kv)]
+    res = graph("demo", "--out", str(out), "--audio", str(wav), *sets, timeout=240)
+    assert res.returncode == 0, res.stderr[-3000:]
+    seconds = sf.info(wav).duration
+
+    summary = json.loads((out / "summary.json").read_text())
+    assert set(summary) == {"joint_cmd_msgs", "joint_cmd_rate_hz", "chunks", "late_chunks", "processing_latency_ms",
+                            "collision_frames", "limit_violations"}  # fmt: skip
+    assert set(summary["processing_latency_ms"]) == {"median", "p99"}
+    print("demo summary:", summary)
+    assert abs(summary["joint_cmd_msgs"] - FPS * seconds) <= FPS
+    assert abs(summary["joint_cmd_rate_hz"] - FPS) <= 1.0
+    assert abs(summary["chunks"] - np.ceil(seconds)) <= 1
+    assert summary["late_chunks"] == 0
+    lat = summary["processing_latency_ms"]
+    assert 0 < lat["median"] <= lat["p99"] < 1500  # under the playout delay, or chunks would be late
+    assert summary["collision_frames"] == 0 and summary["limit_violations"] == 0
+
+    with AnyReader([out / "bag"]) as reader:
+        counts = {c.topic: c.msgcount for c in reader.connections}
+    assert (out / "bag" / "metadata.yaml").is_file() and list((out / "bag").glob("*.mcap"))
+    for topic in ("/audio/chunk", "/audio/tokens", "/gesture/features", "/gesture/motion_raw", "/robot/joint_cmd",
+                  "/robot/motor_cmd", "/joint_states", "/diagnostics", "/pipeline/timing"):  # fmt: skip
+        assert counts.get(topic, 0) > 0, f"{topic} missing from the bag"
+    assert counts["/robot/joint_cmd"] == summary["joint_cmd_msgs"]
+
+    import imageio_ffmpeg
+
+    probe = subprocess.run([imageio_ffmpeg.get_ffmpeg_exe(), "-hide_banner", "-i", str(out / "demo.mp4")],
+                           capture_output=True, text=True)  # fmt: skip
+    assert "Video: h264" in probe.stderr and "Audio: aac" in probe.stderr, probe.stderr
+    n_frames, _ = imageio_ffmpeg.count_frames_and_secs(str(out / "demo.mp4"))
+    assert n_frames >= FPS * seconds  # the speech plus the playout delay
+    details = json.loads((out / "details.json").read_text())
+    assert details["speech_start_to_first_joint_cmd_s"] >= details["playout_delay_s"]
+    usage = json.loads((out / "resources.json").read_text())
+    assert set(usage["nodes"]) == {"recorder", "sim", "g1_bridge", "mpc_filter", "generator", "aligner", "tokenizer"}
+    assert not list((out / "graph").glob("*.pid"))  # every node stopped
+
+
+@pytest.fixture(scope="module")
+def running(tmp_path_factory, model, cfg):
+    """The `sim` profile up under graph.sh, and the probe with every link of the pipeline matched."""
+    run = tmp_path_factory.mktemp("graph") / "run"
+    sets = [a for kv in model for a in ("--set", kv)]
+    up = graph("up", "--profile", "sim", "--run-dir", str(run), *sets, "--set", f"recorder:output:={run.parent / 'bag'}")
+    assert up.returncode == 0, up.stderr + (run / "supervisor.log").read_text()
+    rclpy.init()
+    probe = Probe(cfg)
+    try:
+        subs = {"/audio/input": 1, "/audio/tokens": 2, "/gesture/features": 2, "/gesture/motion_raw": 2,
+                "/robot/joint_cmd": 3}  # fmt: skip
+        probe.wait_for(lambda: all(probe.count_subscribers(t) >= n for t, n in subs.items())
+                       and bool(probe.js), 30, "the graph's subscriptions and /joint_states")  # fmt: skip
+        yield run, probe
+    finally:
+        pids = [int(f.read_text()) for f in run.glob("*.pid")]  # the nodes now, and the supervisor
+        probe.destroy_node()
+        rclpy.try_shutdown()
+        down = graph("down", "--run-dir", str(run))
+        assert down.returncode == 0, down.stderr
+    assert len(pids) == 8 and not any(alive(p) for p in pids)
+
+
+def test_speech_through_the_graph_then_a_killed_generator(running, wav, cfg):
+    run, probe = running
+    x, sr = sf.read(wav, dtype="float32")
+    assert sr == SR
+    seconds = len(x) / SR
+
+    # ---- 1. an utterance through the whole graph
+    probe.speak(x, "speech-1")
+    probe.quiet_for(1.0, 20)
+    cmds = list(probe.cmd)
+    wall = np.array([c[0] for c in cmds])
+    stamps = np.array([c[1] for c in cmds])
+    Q = np.stack([c[3] for c in cmds])
+    rate = 1.0 / np.median(np.diff(wall))
+    print(f"utterance 1: {len(cmds)} frames for {seconds:.2f} s of audio, median receipt rate {rate:.2f} Hz")
+    assert abs(rate - FPS) <= 1.0
+    assert all(c[2] == list(cfg.joint_names) for c in cmds)
+    assert np.all(np.diff(stamps) > 0)
+    assert np.all(np.isfinite(Q)) and np.all(Q >= cfg.lower - 1e-6) and np.all(Q <= cfg.upper + 1e-6)
+    assert abs(len(cmds) - FPS * seconds) <= FPS  # one chunk of slack: the last one is partial
+
+    # ---- 2. kill the generator mid-utterance
+    gen_pid = int((run / "generator.pid").read_text())
+    n_cmd, n_mc = len(probe.cmd), len(probe.mc)
+    killed = []
+
+    def kill_mid_stream(t_audio: float) -> None:
+        if not killed and t_audio >= 1.5:  # chunk 0 is generated, the rest is not
+            os.kill(gen_pid, signal.SIGKILL)
+            killed.append(time.monotonic())
+
+    probe.speak(x, "speech-2", kill_mid_stream)
+    assert killed
+    probe.wait_for(lambda: len(probe.cmd) > n_cmd, 10, "the frames generated before the kill")
+    probe.quiet_for(0.5, 15)
+    last_cmd = probe.cmd[-1][0]
+    rest = np.asarray(cfg.rest, np.float64)
+    probe.wait_for(lambda: probe.mc and probe.mc[-1][0] > last_cmd + 1.5 and np.abs(probe.mc[-1][3] - rest).max() < 1e-3,
+                   15, "the bridge at rest")  # fmt: skip
+    after = [m for m in probe.mc[n_mc:] if m[0] > last_cmd + 0.3]  # past the 0.2 s command timeout
+    assert after and all(m[2] for m in after), "the bridge did not hold after the commands stopped"
+    held = [m for m in after if m[0] < last_cmd + 1.0]  # HOLD lasts 1 s
+    assert held and max(np.abs(m[3] - held[0][3]).max() for m in held) < 1e-3, "the hold pose moved"
+    dist = np.array([np.abs(m[3] - rest).max() for m in after])
+    assert np.all(np.diff(dist) <= 1e-6), "the ramp to rest does not approach rest monotonically"
+    js_end = np.stack([q for t, q in probe.js if t > probe.mc[-1][0] - 0.3])
+    print(f"ramp: hold {dist[0]:.3f} rad from rest, measured at the end {np.abs(js_end - rest).max():.3f} rad")
+    assert np.abs(js_end - rest).max() < 0.1
+
+    def restarted() -> bool:
+        pid_file, ready = run / "generator.pid", run / "ready" / "generator.ready"
+        return ((run / "generator.restarts").read_text().strip() == "1" and ready.is_file()
+                and pid_file.is_file() and int(pid_file.read_text()) != gen_pid and alive(int(pid_file.read_text())))  # fmt: skip
+
+    probe.wait_for(restarted, 60, "the supervisor to restart the generator")
+    assert "generator died" in (run / "supervisor.log").read_text()
+    probe.wait_for(lambda: probe.count_subscribers("/gesture/features") >= 2
+                   and probe.count_publishers("/gesture/motion_raw") >= 1, 30, "the new generator's topics")  # fmt: skip
+
+    # ---- the next utterance plays again
+    n_cmd = len(probe.cmd)
+    probe.speak(x, "speech-3")
+    probe.wait_for(lambda: len(probe.cmd) - n_cmd >= 2 * FPS, 15, "/robot/joint_cmd from the next utterance")
+    probe.quiet_for(1.0, 20)
+    print(f"utterance 3 after the restart: {len(probe.cmd) - n_cmd} frames")
+
+
+def test_estop_stops_motor_commands_within_one_tick(running, wav):
+    run, probe = running
+    x, _ = sf.read(wav, dtype="float32")
+    n_cmd = len(probe.cmd)
+    probe.speak(x[: 3 * SR], "speech-4")
+    probe.wait_for(lambda: len(probe.cmd) - n_cmd >= 5 and not probe.mc[-1][2], 10, "a following bridge")
+    n_mc, n_diag = len(probe.mc), len(probe.diag.get("g1_bridge", []))
+    probe.estop_pub.publish(Bool(data=True))
+    probe.wait_for(lambda: any(m[2] for m in probe.mc[n_mc:]), 10, "a holding motor_cmd after the e-stop")
+    probe.wait_for(lambda: any(d.get("estop_latched_at") for d in probe.diag.get("g1_bridge", [])[n_diag:]), 10,
+                   "the bridge's diagnostics with the e-stop time")  # fmt: skip
+    t_latch = float([d for d in probe.diag["g1_bridge"] if d.get("estop_latched_at")][-1]["estop_latched_at"])
+    n_cmd_latch = len(probe.cmd)
+    probe.wait_for(lambda: len(probe.cmd) - n_cmd_latch >= 5, 10, "joint commands still streaming after the e-stop")
+    after = [m for m in probe.mc if m[1] > t_latch + 1e-5]
+    first_hold = next(m for m in probe.mc[n_mc:] if m[1] >= t_latch - 1e-5)
+    assert first_hold[2] and after and all(m[2] for m in after), "a motor_cmd after the e-stop follows the commands"
+    assert max(np.abs(m[3] - first_hold[3]).max() for m in after) < 1e-6
+    ticks = (first_hold[1] - t_latch) * CONTROL_HZ
+    print(f"e-stop: first holding motor_cmd {ticks:.2f} ticks after the bridge latched it")
+    assert -1e-3 <= ticks <= 1.0
+    probe.estop_pub.publish(Bool(data=False))
+    probe.quiet_for(0.5, 20)
