@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import os
 import random
+import signal
 import subprocess
 import sys
 from pathlib import Path
@@ -26,6 +27,7 @@ os.environ.setdefault("PYOPENGL_PLATFORM", os.environ["MUJOCO_GL"])
 REPO = Path(__file__).resolve().parents[1]
 os.environ.setdefault("ROBOGESTURE_ROOT", str(REPO))
 PROCS = Path(__file__).resolve().parent / "procs"
+INSTALL = REPO / "install"
 
 
 def pytest_configure(config):
@@ -60,6 +62,39 @@ def spawn(tmp_path):
             p.terminate()
             try:
                 p.wait(timeout=5)
+            except subprocess.TimeoutExpired:
+                p.kill()
+                p.wait()
+
+
+@pytest.fixture
+def launch_node(tmp_path):
+    """Start an installed ROS executable with a params file; SIGINT (then kill after 20 s) at teardown.
+
+    ``_launch(package, executable, *ros_args, params=None, log_name=None)`` runs
+    ``install/<package>/lib/<package>/<executable> --ros-args --params-file <params> *ros_args`` with
+    the test's environment; ``params`` defaults to ``config/<executable>.yaml``, and stdout + stderr
+    go to ``tmp_path/<log_name or executable>.log``.
+    """
+    procs: list[subprocess.Popen] = []
+
+    def _launch(package: str, executable: str, *ros_args: str, params: str | Path | None = None,
+                log_name: str | None = None) -> subprocess.Popen:  # fmt: skip
+        exe = INSTALL / package / "lib" / package / executable
+        assert exe.is_file(), f"{exe} is missing: build the workspace with colcon first"
+        params = REPO / "config" / f"{executable}.yaml" if params is None else Path(params)
+        cmd = [str(exe), "--ros-args", "--params-file", str(params), *map(str, ros_args)]
+        with open(tmp_path / f"{log_name or executable}.log", "w") as log:  # the child keeps its own descriptor
+            p = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, env=os.environ.copy())
+        procs.append(p)
+        return p
+
+    yield _launch
+    for p in procs:
+        if p.poll() is None:
+            p.send_signal(signal.SIGINT)
+            try:
+                p.wait(timeout=20)
             except subprocess.TimeoutExpired:
                 p.kill()
                 p.wait()

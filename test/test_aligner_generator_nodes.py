@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import copy
 import os
-import signal
 import subprocess
 import time
 from pathlib import Path
@@ -79,31 +78,6 @@ def model(tmp_path_factory, tokenizer):
     meta = {"tokenizer": tokenizer.name, "classes": {"names": names}}
     a_dir, g_dir = export_stages(trainer.model, out, cfg.inference, meta)
     return {"cfg": cfg, "aligner": a_dir, "generator": g_dir, "names": names, "joints": list(robot.joint_names)}
-
-
-@pytest.fixture
-def launch(tmp_path):
-    procs: list[subprocess.Popen] = []
-
-    def _launch(node: str, *args: str) -> subprocess.Popen:
-        exe = BIN / node
-        assert exe.is_file(), f"{exe} is missing: build the workspace with colcon first"
-        params = REPO / "config" / f"{node}.yaml"
-        with open(tmp_path / f"{node}.log", "w") as log:
-            p = subprocess.Popen([str(exe), "--ros-args", "--params-file", str(params), *args],
-                                 stdout=log, stderr=subprocess.STDOUT, env=os.environ.copy())  # fmt: skip
-        procs.append(p)
-        return p
-
-    yield _launch
-    for p in procs:
-        if p.poll() is None:
-            p.send_signal(signal.SIGINT)
-            try:
-                p.wait(timeout=20)
-            except subprocess.TimeoutExpired:
-                p.kill()
-                p.wait()
 
 
 class Probe(Node):
@@ -187,11 +161,11 @@ def features_array(msg: AlignerFeatures, name: str) -> np.ndarray:
     return np.asarray(getattr(msg, name), np.float32).reshape([int(v) for v in getattr(msg, f"{name}_shape")])
 
 
-def test_streamed_tokens_become_features_and_motion(model, tokenizer, launch, probe):
+def test_streamed_tokens_become_features_and_motion(model, tokenizer, launch_node, probe):
     cfg, name, F = model["cfg"], tokenizer.name, float(tokenizer.frame_rate)
     K = tokenizer.num_codebooks
-    aligner = launch("aligner", "-p", f"checkpoint:={model['aligner']}")
-    generator = launch("generator", "-p", f"checkpoint:={model['generator']}")
+    aligner = launch_node("robogesture_nodes", "aligner", "-p", f"checkpoint:={model['aligner']}")
+    generator = launch_node("robogesture_nodes", "generator", "-p", f"checkpoint:={model['generator']}")
     procs = (aligner, generator)
     probe.wait_for(lambda: probe.tokens_pub.get_subscription_count() >= 1
                    and probe.count_publishers("/gesture/motion_raw") >= 1, 60, "both nodes", procs)  # fmt: skip

@@ -8,11 +8,7 @@ names in another order, then a chunk sent after its playout time) and the tokeni
 
 from __future__ import annotations
 
-import os
-import signal
-import subprocess
 import time
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -29,8 +25,6 @@ from robogesture_nodes.common import QOS_CHUNKS, QOS_DIAGNOSTICS, QOS_JOINT_CMD,
 from robogesture_nodes.pipeline_timing import QOS_TIMING  # noqa: E402
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
-REPO = Path(__file__).resolve().parents[1]
-EXE = REPO / "install/robogesture_nodes/lib/robogesture_nodes/mpc_filter"
 FPS = 30
 T = 30
 DELAY = 0.6  # playout delay for the test (the chunks are sent ahead of time, except the late one)
@@ -40,28 +34,6 @@ LATE_BY = 0.3  # s after its frame 0 was due, the late chunk is sent
 @pytest.fixture(scope="module")
 def collision() -> CollisionModel:
     return CollisionModel()
-
-
-@pytest.fixture
-def launch(tmp_path):
-    procs: list[subprocess.Popen] = []
-
-    def _launch(exe: Path, *args: str, name: str) -> subprocess.Popen:
-        assert exe.is_file(), f"{exe} is missing: build the workspace with colcon first"
-        with open(tmp_path / f"{name}.log", "w") as log:
-            p = subprocess.Popen([str(exe), *args], stdout=log, stderr=subprocess.STDOUT, env=os.environ.copy())
-        procs.append(p)
-        return p
-
-    yield _launch
-    for p in procs:
-        if p.poll() is None:
-            p.send_signal(signal.SIGINT)
-            try:
-                p.wait(timeout=20)
-            except subprocess.TimeoutExpired:
-                p.kill()
-                p.wait()
 
 
 def pose(cfg, **joints) -> np.ndarray:
@@ -139,11 +111,10 @@ class Generator(Node):
             rclpy.spin_once(self, timeout_sec=0.01)
 
 
-def test_mpc_filter_node_plays_safe_frames_on_the_audio_timeline(launch, collision):
+def test_mpc_filter_node_plays_safe_frames_on_the_audio_timeline(launch_node, collision):
     cfg = collision.cfg
     names = list(cfg.joint_names)
-    proc = launch(EXE, "--ros-args", "--params-file", str(REPO / "config/mpc_filter.yaml"),
-                  "-p", f"playout_delay:={DELAY}", name="mpc_filter")  # fmt: skip
+    proc = launch_node("robogesture_nodes", "mpc_filter", "-p", f"playout_delay:={DELAY}")
     rclpy.init()
     gen = Generator()
     try:

@@ -9,9 +9,7 @@ the default (sim) bridge never publishes LowCmd_ on the unitree DDS domain.
 
 from __future__ import annotations
 
-import os
 import signal
-import subprocess
 import time
 from pathlib import Path
 
@@ -31,32 +29,7 @@ from robogesture_nodes.common import QOS_ESTOP, QOS_JOINT_CMD, QOS_STATE_SUB, di
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 REPO = Path(__file__).resolve().parents[1]
-SIM_EXE = REPO / "install/robogesture_sim/lib/robogesture_sim/sim"
-BRIDGE_EXE = REPO / "install/robogesture_nodes/lib/robogesture_nodes/g1_bridge"
 FPS = 30.0
-
-
-@pytest.fixture
-def launch(tmp_path):
-    """Start an installed executable with the test's environment; SIGINT (then kill) at teardown."""
-    procs: list[subprocess.Popen] = []
-
-    def _launch(exe: Path, *args: str, name: str) -> subprocess.Popen:
-        assert exe.is_file(), f"{exe} is missing: build the workspace with colcon first"
-        with open(tmp_path / f"{name}.log", "w") as log:  # the child keeps its own descriptor
-            p = subprocess.Popen([str(exe), *args], stdout=log, stderr=subprocess.STDOUT, env=os.environ.copy())
-        procs.append(p)
-        return p
-
-    yield _launch
-    for p in procs:
-        if p.poll() is None:
-            p.send_signal(signal.SIGINT)
-            try:
-                p.wait(timeout=30)
-            except subprocess.TimeoutExpired:
-                p.kill()
-                p.wait()
 
 
 # ---------------------------------------------------------------------------------------------- common.py
@@ -220,7 +193,7 @@ def check_follows(errs: np.ndarray, n_cmds: int) -> None:
     assert exact >= 0.9 and errs.max() < 0.15, (exact, errs.max())  # the max: a sanity bound only
 
 
-def test_sim_and_bridge_processes(launch, tmp_path):
+def test_sim_and_bridge_processes(launch_node, tmp_path):
     cfg = RobotConfig.load()
     bp = params("g1_bridge")
     rate = bp["control_rate"] or 200.0
@@ -237,20 +210,17 @@ def test_sim_and_bridge_processes(launch, tmp_path):
     dp = DomainParticipant(0)
     arm_sdk = DataReader(dp, Topic(dp, TOPIC_ARM_SDK, LowCmd_))
 
-    sim = launch(
-        SIM_EXE,
-        "--ros-args",
-        "--params-file",
-        str(REPO / "config/sim.yaml"),
+    sim = launch_node(
+        "robogesture_sim",
+        "sim",
         "-p",
         f"video_path:={video}",
         "-p",
         "video_fps:=5.0",
         "-p",
         "video_size:=320x240",
-        name="sim",
     )
-    bridge = launch(BRIDGE_EXE, "--ros-args", "--params-file", str(REPO / "config/g1_bridge.yaml"), name="g1_bridge")
+    bridge = launch_node("robogesture_nodes", "g1_bridge")
     procs = (sim, bridge)
     rclpy.init()
     probe = Probe(cfg)

@@ -12,9 +12,6 @@
 
 from __future__ import annotations
 
-import os
-import signal
-import subprocess
 import time
 from pathlib import Path
 
@@ -36,7 +33,6 @@ from robogesture_nodes.pipeline_timing import QOS_TIMING  # noqa: E402
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 REPO = Path(__file__).resolve().parents[1]
-EXE = REPO / "install/robogesture_nodes/lib/robogesture_nodes/tokenizer"
 PARAMS = REPO / "config/tokenizer_node.yaml"
 SR = 16000
 FRAME = 320
@@ -45,29 +41,6 @@ FRAME = 320
 @pytest.fixture(scope="module")
 def tokenizer():
     return make_tokenizer()
-
-
-@pytest.fixture
-def launch(tmp_path):
-    procs: list[subprocess.Popen] = []
-
-    def _launch(*args: str, name: str) -> subprocess.Popen:
-        assert EXE.is_file(), f"{EXE} is missing: build the workspace with colcon first"
-        with open(tmp_path / f"{name}.log", "w") as log:
-            p = subprocess.Popen([str(EXE), "--ros-args", "--params-file", str(PARAMS), *args],
-                                 stdout=log, stderr=subprocess.STDOUT, env=os.environ.copy())  # fmt: skip
-        procs.append(p)
-        return p
-
-    yield _launch
-    for p in procs:
-        if p.poll() is None:
-            p.send_signal(signal.SIGINT)
-            try:
-                p.wait(timeout=20)
-            except subprocess.TimeoutExpired:
-                p.kill()
-                p.wait()
 
 
 class Listener(Node):
@@ -129,14 +102,15 @@ def speech_16k() -> np.ndarray:
     return x
 
 
-def test_file_source_streams_frames_with_the_offline_codes(launch, listener, tokenizer, tmp_path):
+def test_file_source_streams_frames_with_the_offline_codes(launch_node, listener, tokenizer, tmp_path):
     wav = speech_16k()
     path = tmp_path / "speech.wav"
     sf.write(str(path), wav, SR, subtype="FLOAT")
     wav = sf.read(str(path), dtype="float32")[0]  # exactly what the node reads
     n_frames = -(-len(wav) // FRAME)
     started_before = listener.now()
-    proc = launch("-p", "source:=file", "-p", f"audio_path:={path}", name="file")
+    proc = launch_node("robogesture_nodes", "tokenizer", "-p", "source:=file", "-p", f"audio_path:={path}", params=PARAMS,
+                       log_name="file")
     listener.wait_for(lambda: listener.tokens and listener.tokens[-1].end_of_utterance, 60,
                       "the end of the utterance", proc)  # fmt: skip
     listener.wait_for(lambda: len(listener.timing) >= n_frames and len(listener.chunks) >= n_frames, 10,
@@ -186,12 +160,13 @@ def send(pub, samples, seq: int, stamp: float, utt: str, eou: bool = False, sr: 
     pub.publish(msg)
 
 
-def test_topic_source_rejects_nan_and_out_of_order_and_keeps_streaming(launch, listener, tokenizer):
+def test_topic_source_rejects_nan_and_out_of_order_and_keeps_streaming(launch_node, listener, tokenizer):
     rng = np.random.default_rng(3)
     block = 1600  # 100 ms blocks
     a = np.clip(0.3 * rng.standard_normal(10 * block) * np.hanning(10 * block), -0.9, 0.9).astype(np.float32)
     b = (0.3 * np.sin(2 * np.pi * 330 * np.arange(6 * block) / SR)).astype(np.float32)
-    proc = launch("-p", "source:=topic", "-p", "input_topic:=/test/audio_in", name="topic")
+    proc = launch_node("robogesture_nodes", "tokenizer", "-p", "source:=topic", "-p", "input_topic:=/test/audio_in",
+                       params=PARAMS, log_name="topic")
     listener.wait_for(lambda: listener.input_pub.get_subscription_count() >= 1
                       and listener.count_publishers("/audio/tokens") >= 1, 60, "the tokenizer", proc)  # fmt: skip
     # handshake: short utterances until one comes back, so both directions are matched
