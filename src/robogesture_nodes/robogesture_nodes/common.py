@@ -45,6 +45,7 @@ import rclpy
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import ParameterDescriptor
+from rclpy._rclpy_pybind11 import RCLError
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -199,7 +200,9 @@ def run_node(node_cls: Callable[[], Node], args: Sequence[str] | None = None) ->
 
     rclpy's signal handlers turn both SIGINT and SIGTERM into a shutdown, so ``destroy_node`` (the
     sim's video, the unitree release) runs either way. A ``ValueError`` while building the node (a
-    bad parameter) is reported on stderr with exit code 2 instead of a traceback.
+    bad parameter) is reported on stderr with exit code 2 instead of a traceback. A callback that was
+    mid-publish when the signal shut the context down raises RCLError out of spin: that is the
+    shutdown, not a failure.
     """
     rclpy.init(args=args)
     node = None
@@ -215,6 +218,9 @@ def run_node(node_cls: Callable[[], Node], args: Sequence[str] | None = None) ->
             raise
         print(f"{getattr(node_cls, '__name__', 'node')}: {exc}", file=sys.stderr)
         code = 2
+    except RCLError:
+        if rclpy.ok():  # a real error while the context is alive
+            raise
     finally:
         if node is not None:
             node.destroy_node()
