@@ -1,6 +1,7 @@
 # Node graph profiles for scripts/graph.sh (the bash supervisor).
 # nodes: how to start each node (package, executable under install/<package>/lib/<package>/, params
-# file in config/). profiles: which nodes, in start order (each waits for the previous to be ready).
+# file in config/). profiles: which nodes, in start order (each waits for the previous to be ready),
+# and per-profile parameter overrides.
 nodes:
   sim:        {package: robogesture_sim,   executable: sim,        params: sim.yaml}
   g1_bridge:  {package: robogesture_nodes, executable: g1_bridge,  params: g1_bridge.yaml}
@@ -13,7 +14,16 @@ nodes:
   recorder:   {package: robogesture_nodes, executable: recorder,   params: recorder.yaml}
 
 profiles:
-  sim:      [recorder, sim, g1_bridge, mpc_filter, generator, aligner, tokenizer]   # recorder first: it sees every topic from its start
-  robot:    [g1_bridge, mpc_filter, generator, aligner, tokenizer]   # g1_bridge with backend:=unitree
-  converse: [recorder, sim, g1_bridge, mpc_filter, generator, aligner, tokenizer, responder, listener]
-  bridge:   [sim, g1_bridge]                                         # robot side only (tests, tuning)
+  # nodes: start order; set: parameter overrides NODE:PARAM:=VALUE for this profile (the command line's
+  # --set comes after them and wins).
+  sim:
+    nodes: [recorder, sim, g1_bridge, mpc_filter, generator, aligner, tokenizer]  # recorder first: it sees every topic from its start
+    set: ["tokenizer:wait_for_subscribers:=2"]   # the aligner AND the recorder listen to /audio/tokens
+  robot:
+    nodes: [g1_bridge, mpc_filter, generator, aligner, tokenizer]
+    set: ["g1_bridge:backend:=unitree"]          # the real G1 (arm_sdk + BrainCo over Cyclone DDS)
+  converse:
+    nodes: [recorder, sim, g1_bridge, mpc_filter, generator, aligner, tokenizer, responder, listener]
+    set: ["tokenizer:wait_for_subscribers:=2"]
+  bridge:
+    nodes: [sim, g1_bridge]                      # robot side only (tests, tuning)

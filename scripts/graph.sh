@@ -138,7 +138,12 @@ supervise() {
   trap 'stop_all; exit 0' INT TERM
   local spec name pkg exe params
   spec=$(python -m robogesture.graph_profiles "$PROFILE") || { rm -f "$RUN_DIR/supervisor.pid"; exit 2; }
+  # profile overrides ("set NODE:PARAM:=VALUE") go before the command line's --set, which win
+  local -a profile_sets=()
+  mapfile -t profile_sets < <(sed -n 's/^set //p' <<<"$spec")
+  EXTRA=("${profile_sets[@]+"${profile_sets[@]}"}" "${EXTRA[@]+"${EXTRA[@]}"}")
   while read -r name pkg exe params; do
+    [ "$name" = set ] && continue
     NAMES+=("$name")
     CMD_OF[$name]=$(node_cmd "$name" "$pkg" "$exe" "$params") || { stop_all; exit 2; }
     RESTARTS[$name]=0

@@ -95,3 +95,22 @@ def test_unknown_profile_is_a_clear_error(tmp_path):
     res = graph("up", "--profile", "nope", "--run-dir", str(tmp_path / "g"), "--foreground")
     assert res.returncode == 2
     assert "unknown profile" in res.stderr
+
+
+def test_profile_overrides_are_validated_and_listed(tmp_path):
+    from robogesture.graph_profiles import load_profile
+
+    specs, overrides = load_profile("sim")
+    assert [s.name for s in specs][-1] == "tokenizer"
+    assert "tokenizer:wait_for_subscribers:=2" in overrides  # the aligner and the recorder both listen
+    specs, overrides = load_profile("robot")
+    assert "g1_bridge:backend:=unitree" in overrides and "sim" not in [s.name for s in specs]
+    assert load_profile("bridge")[1] == []
+
+    bad = tmp_path / "graph.yaml"
+    bad.write_text(
+        "nodes:\n  sim: {package: robogesture_sim, executable: sim, params: sim.yaml}\n"
+        "profiles:\n  p: {nodes: [sim], set: ['g1_bridge:backend:=unitree']}\n"
+    )
+    with pytest.raises(KeyError, match="NODE:PARAM:=VALUE for one of its nodes"):
+        load_profile("p", bad)
