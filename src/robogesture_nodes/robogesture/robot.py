@@ -12,7 +12,8 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import yaml
+
+from robogesture.config_files import read_yaml
 
 if TYPE_CHECKING:  # pragma: no cover
     import mujoco
@@ -127,18 +128,8 @@ class RobotConfig:
     @classmethod
     def load(cls, path: str | Path | None = None) -> RobotConfig:
         """Read ``robot.yaml`` (default: ``paths.config_path("robot.yaml")``)."""
-        if path is None:
-            from robogesture import paths
-
-            path = paths.config_path("robot.yaml")
-        path = Path(path)
-        try:
-            raw = yaml.safe_load(path.read_text())
-        except OSError as exc:
-            raise RobotConfigError(f"cannot read {path}: {exc}") from exc
-        except yaml.YAMLError as exc:
-            raise RobotConfigError(f"{path} is not valid YAML: {exc}") from exc
-        return cls.from_dict(raw, source=path)
+        raw, source = read_yaml(path, "robot.yaml", RobotConfigError)
+        return cls.from_dict(raw, source=source)
 
     @classmethod
     def from_dict(cls, raw: dict, source: Path | None = None) -> RobotConfig:

@@ -44,6 +44,7 @@ from robogesture_nodes.common import (
     OK,
     WARN,
     DiagnosticsPublisher,
+    InputRejected,
     declare,
     now_sec,
     pub_qos,
@@ -114,12 +115,6 @@ class LookaheadAlignerStage(AlignerStage):
         if out:
             out[-1].end_of_utterance = True
         return out
-
-
-class Rejected(ValueError):
-    def __init__(self, reason: str, detail: str) -> None:
-        super().__init__(detail)
-        self.reason = reason
 
 
 class AlignerNode(Node):
@@ -250,19 +245,19 @@ class AlignerNode(Node):
 
     # ------------------------------------------------------------------ input
     def _check(self, msg: AudioTokens) -> np.ndarray:
-        """The message's codes (frames, K), or :class:`Rejected`."""
+        """The message's codes (frames, K), or :class:`InputRejected`."""
         c = self.cfg
         if self.tokenizer_name and msg.tokenizer != self.tokenizer_name:
-            raise Rejected("tokenizer", f"tokenizer {msg.tokenizer!r}, the aligner expects {self.tokenizer_name!r}")
+            raise InputRejected("tokenizer", f"tokenizer {msg.tokenizer!r}, the aligner expects {self.tokenizer_name!r}")
         if int(msg.num_codebooks) != c.num_codebooks:
-            raise Rejected("num_codebooks", f"{msg.num_codebooks} codebooks, the aligner expects {c.num_codebooks}")
+            raise InputRejected("num_codebooks", f"{msg.num_codebooks} codebooks, the aligner expects {c.num_codebooks}")
         if not (math.isfinite(msg.frame_rate) and abs(float(msg.frame_rate) - c.frame_rate) < 1e-3):
-            raise Rejected("frame_rate", f"frame rate {msg.frame_rate:g} Hz, the aligner expects {c.frame_rate:g} Hz")
+            raise InputRejected("frame_rate", f"frame rate {msg.frame_rate:g} Hz, the aligner expects {c.frame_rate:g} Hz")
         codes = np.asarray(msg.codes, dtype=np.int64)
         if codes.size != int(msg.frames) * c.num_codebooks:
-            raise Rejected("shape", f"{codes.size} codes for {msg.frames} frames x {c.num_codebooks} codebooks")
+            raise InputRejected("shape", f"{codes.size} codes for {msg.frames} frames x {c.num_codebooks} codebooks")
         if codes.size and (codes.min() < 0 or codes.max() >= c.codebook_size):
-            raise Rejected("code_range", f"codes outside [0, {c.codebook_size})")
+            raise InputRejected("code_range", f"codes outside [0, {c.codebook_size})")
         return codes.reshape(int(msg.frames), c.num_codebooks)
 
     def _reject(self, reason: str, detail: str, msg: AudioTokens) -> None:
@@ -279,12 +274,12 @@ class AlignerNode(Node):
         self.stats["messages"] += 1
         try:
             codes = self._check(msg)
-        except Rejected as exc:
+        except InputRejected as exc:
             self._reject(exc.reason, str(exc), msg)
             return
         try:
             self._accept(msg, codes)
-        except Rejected as exc:
+        except InputRejected as exc:
             self._reject(exc.reason, str(exc), msg)
         except Exception as exc:  # noqa: BLE001 - external input must never take the node down
             self.stats["processing_errors"] += 1
@@ -300,11 +295,11 @@ class AlignerNode(Node):
         missing = 0
         if not new:
             if self._last_seq is not None and seq <= self._last_seq:
-                raise Rejected("out_of_order", f"seq {seq} after seq {self._last_seq}")
+                raise InputRejected("out_of_order", f"seq {seq} after seq {self._last_seq}")
             if stamp > 0:
                 missing = int(round((stamp - (self._t0 + self._frames / fr)) * fr))
             if missing < 0:
-                raise Rejected("overlap", f"starts {-missing} frame(s) before the end of the frames received")
+                raise InputRejected("overlap", f"starts {-missing} frame(s) before the end of the frames received")
             if missing / fr > self.max_gap_s:
                 # too long to bridge: end what was heard, go on as a new utterance from here
                 self.stats["restarts"] += 1

@@ -179,6 +179,15 @@ def declare(node: Node, name: str, default: bool | int | float | str, descriptio
     return value
 
 
+# ---------------------------------------------------------------------------------------------- input
+class InputRejected(ValueError):
+    """A message a node refuses: ``reason`` is the short key counted on /diagnostics, the text says why."""
+
+    def __init__(self, reason: str, detail: str) -> None:
+        super().__init__(detail)
+        self.reason = reason
+
+
 # ---------------------------------------------------------------------------------------------- main
 def mark_ready(node: Node) -> None:
     """Tell the supervisor (scripts/graph.sh) that the node is up: $ROBOGESTURE_READY_DIR/<name>.ready.

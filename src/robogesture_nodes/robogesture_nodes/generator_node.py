@@ -41,6 +41,7 @@ from robogesture_nodes.common import (
     OK,
     WARN,
     DiagnosticsPublisher,
+    InputRejected,
     declare,
     now_sec,
     pub_qos,
@@ -50,12 +51,6 @@ from robogesture_nodes.common import (
 )
 
 RESET_POSES = ("rest", "last")
-
-
-class Rejected(ValueError):
-    def __init__(self, reason: str, detail: str) -> None:
-        super().__init__(detail)
-        self.reason = reason
 
 
 def inference_overrides(
@@ -153,23 +148,23 @@ class GeneratorNode(Node):
 
     # ------------------------------------------------------------------ input
     def _features(self, msg: AlignerFeatures) -> StageFeatures:
-        """The message as the stage's features, or :class:`Rejected`."""
+        """The message as the stage's features, or :class:`InputRejected`."""
         if int(msg.frames) != self.T:
-            raise Rejected("frames", f"{msg.frames} frames, the generator makes chunks of {self.T}")
+            raise InputRejected("frames", f"{msg.frames} frames, the generator makes chunks of {self.T}")
         arrays = {}
         for name in ("first", "shallow", "deep"):
             shape = tuple(int(v) for v in getattr(msg, f"{name}_shape"))
             a = np.asarray(getattr(msg, name), dtype=np.float32)
             if a.size != shape[0] * shape[1]:
-                raise Rejected("shape", f"{name}: {a.size} values for shape {list(shape)}")
+                raise InputRejected("shape", f"{name}: {a.size} values for shape {list(shape)}")
             arrays[name] = a.reshape(shape)
         beat = np.asarray(msg.beat, dtype=np.float32)
         if beat.size != self.T * 2:
-            raise Rejected("shape", f"beat: {beat.size} values, expected {self.T} x 2")
+            raise InputRejected("shape", f"beat: {beat.size} values, expected {self.T} x 2")
         glob = np.asarray(msg.global_semantic, dtype=np.float32)
         for name, a in (*arrays.items(), ("beat", beat), ("global_semantic", glob)):
             if not np.all(np.isfinite(a)):
-                raise Rejected("nonfinite", f"{name} contains NaN or Inf")
+                raise InputRejected("nonfinite", f"{name} contains NaN or Inf")
         return StageFeatures(
             chunk_index=int(msg.chunk_seq), beat=beat.reshape(self.T, 2), probs=np.zeros(0, np.float32),
             global_semantic=glob, class_id=int(msg.semantic_class), confidence=float(msg.semantic_confidence),
@@ -197,7 +192,7 @@ class GeneratorNode(Node):
         marker = int(msg.frames) == 0 and msg.end_of_utterance
         try:
             feats = None if marker else self._features(msg)
-        except Rejected as exc:
+        except InputRejected as exc:
             self._reject(exc.reason, str(exc), msg)
             return
         new = utt != self._utt or self._ended

@@ -44,6 +44,7 @@ from robogesture_nodes.common import (
     OK,
     WARN,
     DiagnosticsPublisher,
+    InputRejected,
     JointOrder,
     JointStateConverter,
     declare,
@@ -59,12 +60,6 @@ from robogesture_nodes.pipeline_timing import TOPIC as TIMING_TOPIC
 from robogesture_nodes.pipeline_timing import AudioArrivalLog
 
 RESET_POSES = ("measured", "rest")
-
-
-class ChunkRejected(ValueError):
-    def __init__(self, reason: str, detail: str) -> None:
-        super().__init__(detail)
-        self.reason = reason
 
 
 class MpcFilterNode(Node):
@@ -151,34 +146,34 @@ class MpcFilterNode(Node):
         self.arrivals.add(to_sec(msg.header.stamp), to_sec(msg.time_ref))
 
     def _validate(self, msg: MotionChunk, now: float) -> tuple[np.ndarray, float]:
-        """The chunk's frames (T, D) in config order and its audio stamp, or ChunkRejected."""
+        """The chunk's frames (T, D) in config order and its audio stamp, or InputRejected."""
         fps = float(msg.fps)
         if not (math.isfinite(fps) and abs(fps - self.cfg.fps) < 1e-3):
-            raise ChunkRejected("fps", f"fps {fps} differs from robot.yaml motion.fps {self.cfg.fps}")
+            raise InputRejected("fps", f"fps {fps} differs from robot.yaml motion.fps {self.cfg.fps}")
         try:
             perm = self.order.indices(list(msg.joint_names))
         except ValueError as exc:
-            raise ChunkRejected("joint_names", str(exc)) from None
+            raise InputRejected("joint_names", str(exc)) from None
         d = len(self.cfg.joint_names)
         pos = np.asarray(msg.positions, dtype=np.float64)
         frames = int(msg.frames)
         if pos.size != frames * d:
-            raise ChunkRejected("shape", f"{pos.size} positions for {frames} frames x {d} joints")
+            raise InputRejected("shape", f"{pos.size} positions for {frames} frames x {d} joints")
         if frames == 0 and not msg.end_of_utterance:
-            raise ChunkRejected("shape", "empty chunk without end_of_utterance")
+            raise InputRejected("shape", "empty chunk without end_of_utterance")
         Q = pos.reshape(frames, d)
         if perm is not None:
             Q = Q[:, perm]
         bad = ~np.isfinite(Q)
         if bad.any():
             rows = np.flatnonzero(bad.any(axis=1))
-            raise ChunkRejected("nonfinite", f"NaN/Inf in {int(bad.sum())} values (frames {rows[:5].tolist()})")
+            raise InputRejected("nonfinite", f"NaN/Inf in {int(bad.sum())} values (frames {rows[:5].tolist()})")
         stamp = to_sec(msg.header.stamp)
         if stamp <= 0:
-            raise ChunkRejected("stamp", "header.stamp is zero: chunks must carry the audio time of frame 0")
+            raise InputRejected("stamp", "header.stamp is zero: chunks must carry the audio time of frame 0")
         lead = self.sched.playout_time(stamp) - now
         if lead > self.max_lead:
-            raise ChunkRejected("future", f"frame 0 would play {lead:.1f} s from now (max_lead {self.max_lead} s)")
+            raise InputRejected("future", f"frame 0 would play {lead:.1f} s from now (max_lead {self.max_lead} s)")
         return Q, stamp
 
     def _reject(self, reason: str, detail: str, msg: MotionChunk) -> None:
@@ -201,7 +196,7 @@ class MpcFilterNode(Node):
         now = now_sec(self)
         try:
             Q, stamp = self._validate(msg, now)
-        except ChunkRejected as exc:
+        except InputRejected as exc:
             self._reject(exc.reason, str(exc), msg)
             return
         utt, seq = str(msg.utterance_id), int(msg.seq)

@@ -7,8 +7,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
+from robogesture.config_files import read_yaml
 from robogesture.robot import GROUPS, RobotConfig
 
 SMOOTHING_TARGETS = ("extrapolated", "previous")
@@ -94,18 +94,8 @@ class FilterConfig:
     @classmethod
     def load(cls, path: str | Path | None = None) -> FilterConfig:
         """Read ``filter.yaml`` (default: ``paths.config_path("filter.yaml")``)."""
-        if path is None:
-            from robogesture import paths
-
-            path = paths.config_path("filter.yaml")
-        path = Path(path)
-        try:
-            raw = yaml.safe_load(path.read_text())
-        except OSError as exc:
-            raise FilterConfigError(f"cannot read {path}: {exc}") from exc
-        except yaml.YAMLError as exc:
-            raise FilterConfigError(f"{path} is not valid YAML: {exc}") from exc
-        return cls.from_dict(raw, source=path)
+        raw, source = read_yaml(path, "filter.yaml", FilterConfigError)
+        return cls.from_dict(raw, source=source)
 
     @classmethod
     def from_dict(cls, raw: dict, source: Path | None = None) -> FilterConfig:

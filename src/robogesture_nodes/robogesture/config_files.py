@@ -1,0 +1,25 @@
+"""Reading the project's YAML config files with errors that name the file."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import yaml
+
+
+def read_yaml(path: str | Path | None, default_name: str, error: type[Exception]) -> tuple[object, Path]:
+    """Parse ``path`` (default: ``config/<default_name>``); OS and YAML errors become ``error``.
+
+    Returns the parsed document and the path it came from.
+    """
+    if path is None:
+        from robogesture import paths
+
+        path = paths.config_path(default_name)
+    path = Path(path)
+    try:
+        return yaml.safe_load(path.read_text()), path
+    except OSError as exc:
+        raise error(f"cannot read {path}: {exc}") from exc
+    except yaml.YAMLError as exc:
+        raise error(f"{path} is not valid YAML: {exc}") from exc
