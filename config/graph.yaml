@@ -11,6 +11,7 @@ nodes:
   tokenizer:  {package: robogesture_nodes, executable: tokenizer,  params: tokenizer_node.yaml}
   listener:   {package: robogesture_nodes, executable: listener,   params: listener.yaml}
   responder:  {package: robogesture_nodes, executable: responder,  params: responder.yaml}
+  speaker:    {package: robogesture_nodes, executable: speaker,    params: speaker.yaml}
   recorder:   {package: robogesture_nodes, executable: recorder,   params: recorder.yaml}
 
 profiles:
@@ -23,7 +24,10 @@ profiles:
     nodes: [g1_bridge, mpc_filter, generator, aligner, tokenizer]
     set: ["g1_bridge:backend:=unitree"]          # the real G1 (arm_sdk + BrainCo over Cyclone DDS)
   converse:
-    nodes: [recorder, sim, g1_bridge, mpc_filter, generator, aligner, tokenizer, responder, listener]
-    set: ["tokenizer:wait_for_subscribers:=2"]
+    # the interactive loop (docs/DIALOGUE.md): listener (mic, or --listen FILE.wav) -> responder ->
+    # speaker (TTS) -> the tokenizer's topic source, which also plays the reply on the speaker
+    nodes: [recorder, sim, g1_bridge, mpc_filter, generator, aligner, tokenizer, speaker, responder, listener]
+    set: ["tokenizer:wait_for_subscribers:=2", "tokenizer:playback:=true",
+          "recorder:topics:=[/audio/chunk, /audio/tokens, /gesture/features, /gesture/motion_raw, /robot/joint_cmd, /robot/motor_cmd, /joint_states, /robot/estop, /diagnostics, /pipeline/timing, /dialogue/utterance, /dialogue/reply, /dialogue/style, /dialogue/speech]"]
   bridge:
     nodes: [sim, g1_bridge]                      # robot side only (tests, tuning)

@@ -22,6 +22,9 @@ aligner:
   fps: 30.0
   chunk_frames: 30          # T (1 s)
   history_frames: 60        # 2T; the audio window is 3T
+  conv_layers: 2            # convolutional front-end (kernel 5) over the summed code embeddings ...
+  conv_kernel: 5
+  conv_stride: 2            # ... whose first layer halves the token rate (50 -> 25 Hz; use 1 for Mimi's 12.5 Hz)
 
 generator:
   num_joints: 41            # 17 upper body + 24 hand, config/robot.yaml order

@@ -40,5 +40,6 @@ train:
   losses:
     lambda_beat: 5.0
     lambda_cls: 1.0
+    lambda_keyword: 1.0     # auxiliary per-token keyword spotting (not in the paper; docs/MODELS.md)
   ablations:
     no_semantic_cls: false

@@ -47,6 +47,7 @@ train:
     lambda_kin: 1.0
     lambda_sem: 0.5
     stage2_lambda_beat: 0.0
+    lambda_keyword: 0.5                    # auxiliary per-token keyword spotting (docs/MODELS.md)
     hand_weight: 4.0                       # W_s on the 24 hand joints
     semantic_frame_weight: 5.0             # W_t inside semantic intervals (paper: 5 or 10)
     kin_tau_min: 0.0                       # 0.3: kinetic loss only at low-to-moderate noise

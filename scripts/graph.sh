@@ -2,7 +2,7 @@
 # RoboGesture node-graph supervisor.
 #
 #   ./scripts/graph.sh up [--profile sim|robot|converse|bridge] [--audio FILE | --text "..."]
-#                         [--run-dir DIR] [--foreground] [--set NODE:PARAM:=VALUE ...]
+#                         [--listen FILE.wav] [--run-dir DIR] [--foreground] [--set NODE:PARAM:=VALUE ...]
 #   ./scripts/graph.sh down   [--run-dir DIR]
 #   ./scripts/graph.sh status [--run-dir DIR]
 #   ./scripts/graph.sh demo   [--out DIR] [--text "..." | --audio FILE] [--timeout S] [--set NODE:PARAM:=VALUE ...]

@@ -18,7 +18,7 @@ from robogesture.audio.tokenizer import make_tokenizer
 from robogesture.data.blending import chunk_labels
 from robogesture.data.corpus import CorpusWriter, Sample, audio_to_int16
 from robogesture.data.training import gesture_data
-from robogesture.models.aligner import Aligner
+from robogesture.models.aligner import Aligner, chunk_code_window
 from robogesture.models.config import TrainConfig, load_model_config
 from robogesture.models.inference import AlignerStage
 from robogesture.models.train import train
@@ -58,7 +58,9 @@ def _utterance(rng: np.random.Generator, robot: RobotConfig, seconds: int, seman
         start = int(rng.integers(5, n - length - 5))
         cid = int(rng.integers(1, len(CLASS_NAMES)))
         labels[start : start + length] = cid
-        intervals.append({"class": CLASS_NAMES[cid], "class_id": cid, "start_frame": start, "end_frame": start + length})
+        kw = (start + 12) / FPS  # the trigger word 0.4 s after the gesture onset, 0.3 s long
+        intervals.append({"class": CLASS_NAMES[cid], "class_id": cid, "start_frame": start, "end_frame": start + length,
+                          "keyword_start": kw, "keyword_end": kw + 0.3})  # fmt: skip
     return audio_to_int16(audio), motion, labels, intervals, clicks
 
 
@@ -81,7 +83,7 @@ def write_corpus(root: Path, kind: str, layout, seed: int, robot: RobotConfig, j
                  "chunk_labels": chunk_labels(labels, CHUNK), "beat_events": clicks.tolist()}  # fmt: skip
         writer.add(Sample(uid, audio, np.ascontiguousarray(motion[:, perm]), labels, entry))
         truth[uid] = {"motion": motion, "labels": labels.astype(np.int64), "clicks": clicks,
-                      "audio": audio.astype(np.float32) / 32767.0, "split": split}  # fmt: skip
+                      "audio": audio.astype(np.float32) / 32767.0, "split": split, "intervals": intervals}  # fmt: skip
     writer.close()
     return truth
 
@@ -225,6 +227,27 @@ def test_labels_follow_the_intervals(bundle1, corpora):
             assert int(a["label"][0]) == majority
             seen_classes.add(majority)
     assert len(seen_classes - {0}) >= 2  # the check saw real labels, not only "none"
+
+
+def test_keyword_targets_mark_the_trigger_word_code_frames(bundle1, corpora, model_cfg):
+    src = _source(bundle1, "semantic")
+    fr = model_cfg.aligner.frame_rate
+    marked = 0
+    for uid, truth in corpora["semantic"].items():
+        if truth["split"] != "train":
+            continue
+        (g,) = truth["intervals"]
+        for k in range(len(truth["labels"]) // CHUNK):
+            a = src.arrays(np.array([src.window_index(uid, k)]))
+            i0, _, _ = chunk_code_window(model_cfg.aligner, k)
+            frame = i0 + np.arange(model_cfg.aligner.window_frames)  # utterance code frame of each column
+            t0, t1 = frame / fr, (frame + 1) / fr
+            inside = (t1 > g["keyword_start"]) & (t0 < g["keyword_end"])
+            kw = a["keyword"][0]
+            assert np.all(kw[frame < 0] == -1)  # padding before the utterance start is ignored
+            assert np.all(kw[inside & (frame >= 0)] == g["class_id"]) and np.all(kw[~inside & (frame >= 0)] <= 0)
+            marked += int(inside.sum())
+    assert marked > 0
 
 
 def test_deterministic_for_a_seed(corpora, model_cfg, bundle1):

@@ -275,6 +275,19 @@ def test_cli_trains_both_stages_and_resumes(tiny, tmp_path, repo_root, capsys):
     summary = json.loads((s2 / "train_log.json").read_text())
     assert summary["step"] == 4 and summary["train_config"]["ablations"]["no_film"] is True
     assert (s2 / "generator" / "model.safetensors").is_file()
+    # every invocation of the run directory is recorded, and ship turns the runs into model cards
+    cmds = [ln.split("  ", 1)[1] for ln in (s2 / "commands.txt").read_text().splitlines()]
+    assert len(cmds) == 2 and cmds[0].startswith("robogesture train --stage 2") and cmds[1].endswith("--resume")
+    assert json.loads((s2 / "generator" / "config.json").read_text())["meta"]["command"] == cmds[1]
+    shipped = tmp_path / "models"
+    assert cli_main(["ship", "--stage1", str(s1), "--stage2", str(s2), "--out", str(shipped)]) == 0
+    card = (shipped / "generator" / "MODEL_CARD.md").read_text()
+    assert "Stage 2: 4 steps x batch 4" in card and f"`{cmds[1]}`" in card and "Stage 1: 3 steps" in card
+    assert "Stage 1: 3 steps" in (shipped / "aligner" / "MODEL_CARD.md").read_text()
+    g1, g2 = load_generator(s2 / "generator")[0], load_generator(shipped / "generator")[0]
+    assert all(torch.equal(v, g2.state_dict()[k]) for k, v in g1.state_dict().items())
+    assert cli_main(["ship", "--stage1", str(s2), "--stage2", str(s1), "--out", str(shipped)]) == 2
+    assert "stage-1 run" in capsys.readouterr().err
     # the stage-2 run started from the stage-1 aligner (frozen aligner => identical)
     assert (
         cli_main(

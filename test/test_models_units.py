@@ -68,6 +68,10 @@ def test_config_validation_rejects_bad_values():
         InferenceConfig(solver="rk4")
     with pytest.raises(ValueError, match="p_history_drop"):
         TrainConfig(p_history_drop=1.5)
+    with pytest.raises(ValueError, match="conv_kernel"):
+        AlignerConfig(conv_layers=1, conv_kernel=4)
+    with pytest.raises(ValueError, match="conv_stride"):
+        AlignerConfig(conv_layers=0, conv_stride=2)
     with pytest.raises(ValueError, match="unknown key"):
         from_dict(TrainConfig, {"lr": 1e-3, "learning_rate": 1e-3})
     with pytest.raises(ValueError, match="unknown key"):
@@ -130,9 +134,10 @@ def test_chunk_code_window_for_integer_and_fractional_frame_rates():
     assert (i0, i1) == (-25, 13) and off == pytest.approx(0.04)
 
 
-def test_aligner_shapes_and_padding_mask(tiny):
-    a = Aligner(tiny.aligner).eval()
-    cfg = tiny.aligner
+@pytest.mark.parametrize("front", [(0, 1), (2, 2), (1, 3)], ids=["no-conv", "conv-stride2", "conv-stride3"])
+def test_aligner_shapes_and_padding_mask(tiny, front):
+    cfg = dataclasses.replace(tiny.aligner, conv_layers=front[0], conv_stride=front[1])
+    a = Aligner(cfg).eval()
     B, L = 3, cfg.window_frames
     codes = torch.randint(0, cfg.codebook_size, (B, L, cfg.num_codebooks), generator=torch.Generator().manual_seed(0))
     out = a(codes)
@@ -153,6 +158,13 @@ def test_aligner_shapes_and_padding_mask(tiny):
     assert torch.isfinite(a(codes, torch.ones(B, L, dtype=torch.bool)).logits).all()
     with pytest.raises(ValueError, match="codebooks"):
         a(codes[..., :2])
+    # the subsampled tokens are interpolated back onto the token grid: token j sits at frame j * stride
+    if cfg.conv_stride > 1:
+        n = (L - 1) // cfg.conv_stride + 1
+        U = a._upsample(L, n, torch.device("cpu"))
+        torch.testing.assert_close(U.sum(dim=1), torch.ones(L))
+        assert all(float(U[j * cfg.conv_stride, j]) == 1.0 for j in range(n))
+        assert float(U[1, 0]) == pytest.approx(1 - 1 / cfg.conv_stride)
 
 
 # ----- generator ----------------------------------------------------------------------------

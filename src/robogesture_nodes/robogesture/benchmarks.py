@@ -23,6 +23,7 @@ COMPONENTS: dict[str, str] = {
     "render": "robogesture_sim.render:bench_render",
     "collision": "robogesture.collision:bench_collision",
     "sim_bridge": "robogesture_sim.sim:bench_sim_bridge",
+    "dialogue": "robogesture.dialogue.bench:bench_dialogue",
 }
 
 

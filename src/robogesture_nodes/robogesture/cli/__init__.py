@@ -17,6 +17,7 @@ SUBCOMMANDS: dict[str, str] = {
     "eval": ".eval",
     "gestures": ".gestures",
     "render": ".render",
+    "ship": ".ship",
     "synth": ".synth",
     "train": ".train",
     "train-tokenizer": ".train_tokenizer",
@@ -46,6 +47,7 @@ def _unavailable(exc: Exception) -> int:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    args.argv = list(sys.argv[1:] if argv is None else argv)  # the command line, for the records
     try:
         return int(args.func(args) or 0)
     except KeyboardInterrupt:

@@ -9,7 +9,9 @@ config/train_stage<N>.yaml (which names the model config, usually config/model.y
 
 from __future__ import annotations
 
+import shlex
 import sys
+import time
 from pathlib import Path
 from typing import Any
 
@@ -42,7 +44,13 @@ def _apply_override(data: dict[str, Any], item: str) -> None:
         node = node.setdefault(part, {})
         if not isinstance(node, dict):
             raise ValueError(f"--set {key}: {part!r} is not a mapping")
-    node[parts[-1]] = yaml.safe_load(raw)
+    value = yaml.safe_load(raw)
+    if isinstance(value, str):
+        try:  # YAML 1.1 reads "8e-4" (no dot) as a string; on the command line it means the number
+            value = float(value)
+        except ValueError:
+            pass
+    node[parts[-1]] = value
 
 
 def _default_config(stage: int) -> Path:
@@ -88,9 +96,14 @@ def run(args) -> int:
             load_model_config(model_path, root=root, require_tokenizer=True)  # a real corpus needs the real tokenizer
         bundle = build_data(data_section, model_cfg, train_cfg)
         out_dir = args.out or resolve(data.get("out_dir", f"out/train/stage{args.stage}"), root)
-    except (ValueError, FileNotFoundError) as exc:
+    except (ValueError, TypeError, FileNotFoundError) as exc:
         print(f"robogesture train: {exc}", file=sys.stderr)
         return 2
+    command = shlex.join(["robogesture", *getattr(args, "argv", sys.argv[1:])])
+    bundle.info["command"] = command  # recorded in train_log.json and the exported configs' meta
+    Path(out_dir).mkdir(parents=True, exist_ok=True)
+    with open(Path(out_dir) / "commands.txt", "a") as f:  # every invocation of this run directory
+        f.write(f"{time.strftime('%Y-%m-%d %H:%M:%S')}  {command}\n")
     result = train(
         model_cfg,
         train_cfg,

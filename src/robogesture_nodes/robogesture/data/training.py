@@ -343,7 +343,7 @@ class WindowSource:
         self.entries = corpus.split(split)
         T, H = cfg.chunk_frames, cfg.history_frames
         L = cfg.window_frames
-        motion, labels, sem, beat, codes = [], [], [], [], []
+        motion, labels, sem, beat, codes, keyword = [], [], [], [], [], []
         f_off, n_frames, c_off, n_codes, w_utt, w_chunk, w_label = [0], [], [0], [], [], [], []
         for u, e in enumerate(self.entries):
             i = position[e["id"]]
@@ -364,6 +364,7 @@ class WindowSource:
             beat.append(targets.utterance_beat(i))
             c = targets.utterance_codes(i)
             codes.append(c)
+            keyword.append(keyword_frames(e, len(c), cfg.frame_rate))
             f_off.append(f_off[-1] + n)
             n_frames.append(n)
             c_off.append(c_off[-1] + len(c))
@@ -378,6 +379,7 @@ class WindowSource:
         self.semantic = np.concatenate(sem) if sem else np.zeros(0, bool)
         self.beat = np.concatenate(beat).astype(np.float32) if beat else np.zeros((0, 2), np.float32)
         self.codes = np.concatenate(codes) if codes else np.zeros((0, cfg.num_codebooks), np.int16)
+        self.keyword = np.concatenate(keyword) if keyword else np.zeros(0, np.int16)
         self.f_off = np.asarray(f_off[:-1], np.int64)
         self.n_frames = np.asarray(n_frames, np.int64)
         self.c_off = np.asarray(c_off[:-1], np.int64)
@@ -441,6 +443,8 @@ class WindowSource:
         pad = (idx < 0) | (idx >= n)
         codes = self.codes[self.c_off[u][:, None] + np.clip(idx, 0, np.maximum(n - 1, 0))].astype(np.int64)
         codes[pad] = 0
+        keyword = self.keyword[self.c_off[u][:, None] + np.clip(idx, 0, np.maximum(n - 1, 0))].astype(np.int64)
+        keyword[pad] = -1
         return {
             "codes": codes,
             "code_pad": pad,
@@ -450,6 +454,7 @@ class WindowSource:
             "semantic_mask": self.semantic[cur],
             "label": self.w_label[rows],
             "source": np.full(len(rows), self.source_index, np.int64),
+            "keyword": keyword,
         }
 
     def batch(self, rows: np.ndarray) -> GestureBatch:
@@ -464,8 +469,26 @@ class WindowSource:
             code_pad=torch.from_numpy(a["code_pad"]),
             history_valid=None,
             source=torch.from_numpy(a["source"]),
+            keyword=torch.from_numpy(a["keyword"]),
             source_names=self.source_names,
         )
+
+
+def keyword_frames(entry: Mapping[str, Any], num_codes: int, frame_rate: float) -> np.ndarray:
+    """Per code frame of an utterance: the class id of the trigger word spoken there (0 elsewhere).
+
+    Code frame ``i`` covers ``[i / frame_rate, (i + 1) / frame_rate)``; a frame gets a gesture's
+    class when it overlaps the gesture's ``[keyword_start, keyword_end)`` (the tagged trigger word's
+    TTS times). The aligner's auxiliary keyword-spotting loss learns from these.
+    """
+    out = np.zeros(num_codes, np.int16)
+    for g in entry.get("semantic", []):
+        if "keyword_start" not in g or "keyword_end" not in g:
+            continue
+        i0 = max(int(math.floor(float(g["keyword_start"]) * frame_rate)), 0)
+        i1 = min(int(math.ceil(float(g["keyword_end"]) * frame_rate)), num_codes)
+        out[i0:i1] = int(g["class_id"])
+    return out
 
 
 # --------------------------------------------------------------------------- the adapter
@@ -543,6 +566,12 @@ def _tokenizer_config(model_cfg: ModelConfig) -> dict[str, Any]:
     return load_config(path)
 
 
+def _tokenizer_name(tok_cfg: Mapping[str, Any]) -> str:
+    from robogesture.audio.tokenizer import tokenizer_spec
+
+    return tokenizer_spec(dict(tok_cfg)).name
+
+
 def _check_tokenizer(tok_cfg: Mapping[str, Any], cfg: AlignerConfig) -> None:
     from robogesture.audio.tokenizer import tokenizer_spec
 
@@ -604,7 +633,8 @@ def gesture_data(options: Mapping[str, Any] | None, model_cfg: ModelConfig, trai
     split_train, split_val = opts["split_train"], opts["split_val"]
     train_sources: dict[str, WindowSource] = {}
     val_sources: dict[str, WindowSource] = {}
-    info: dict[str, Any] = {"kind": "corpus", "sources": {}, "beat_norm": {"per_utterance": True, **beat_cfg}}
+    info: dict[str, Any] = {"kind": "corpus", "sources": {}, "beat_norm": {"per_utterance": True, **beat_cfg},
+                            "tokenizer": {"name": _tokenizer_name(tok_cfg), "config": dict(tok_cfg)}}  # fmt: skip
     loaded: list = []
 
     def tokenizer():  # loaded once, and only when some cache must be (re)built
@@ -643,6 +673,8 @@ def gesture_data(options: Mapping[str, Any] | None, model_cfg: ModelConfig, trai
             else:
                 _log(f"{name}: no {split_val!r} utterances in {path}; validating on the other sources only")
         info["sources"][name] = entry
+        if "classes" not in info and corpus.meta.get("classes"):
+            info["classes"] = corpus.meta["classes"]  # exported with the model: the aligner node's labels
         _log(
             f"{name}: {path} ({status} codes: {cache_path.name}); {split_train} {len(src.entries)} utt / "
             f"{src.num_windows} windows / {len(src)} batches"

@@ -297,6 +297,13 @@ def evaluate(corpus: str | Path | None = None, model_dir: str | Path | None = No
         hits_f = None
         out["col_filtered"] = unavailable("run without the safety filter")
     details["col"] = {"frames": frames, "colliding_raw": hits_raw, "colliding_filtered": hits_f}
+    joints = backend.generator.joints  # config/robot.yaml limits, as the generator stage counts them
+    details["limit_violations"] = {
+        "raw": int(sum(joints.limit_violations(u.raw) for u in utts)),
+        "filtered": int(sum(joints.limit_violations(u.filtered, tol=1e-6) for u in utts)) if filt else None,
+        "frames": int(sum(len(u.raw) for u in utts)),
+        "joints": int(backend.num_joints),
+    }
 
     # semantic head: per-chunk probabilities against the corpus chunk labels
     probs, labels = [], []

@@ -72,6 +72,11 @@ def chunk_code_window(cfg: AlignerConfig, k: int) -> tuple[int, int, float]:
     return i_start, i_end, i_end / fr - end_t
 
 
+def _subsampled(length: int, stride: int) -> int:
+    """Tokens left after a stride-``stride`` convolution with "same" padding."""
+    return (length - 1) // stride + 1
+
+
 @dataclass
 class AlignerOutput:
     first: torch.Tensor  # (B, H + T, d) per motion frame of the window
@@ -80,6 +85,7 @@ class AlignerOutput:
     beat: torch.Tensor  # (B, T, 2) in [0, 1]
     logits: torch.Tensor  # (B, num_classes + 1)
     global_semantic: torch.Tensor  # (B, semantic_dim)
+    tokens: torch.Tensor | None = None  # (B, n, d) deep features per (subsampled) token, before resampling
 
 
 class Aligner(nn.Module):
@@ -91,7 +97,13 @@ class Aligner(nn.Module):
         self.embed = nn.Embedding(K * (V + 1), d)
         self.register_buffer("code_offsets", torch.arange(K) * (V + 1), persistent=False)
         self.max_tokens = cfg.window_frames + 2  # room for the phase of fractional frame rates
-        self.pos = nn.Parameter(torch.zeros(1, self.max_tokens, d))
+        self.stride = cfg.conv_stride
+        self.front = nn.ModuleList(
+            nn.Conv1d(d, d, cfg.conv_kernel, stride=cfg.conv_stride if i == 0 else 1, padding=cfg.conv_kernel // 2)
+            for i in range(cfg.conv_layers)
+        )
+        self.front_norm = nn.LayerNorm(d) if self.front else nn.Identity()
+        self.pos = nn.Parameter(torch.zeros(1, _subsampled(self.max_tokens, self.stride), d))
         self.layers = nn.ModuleList(
             EncoderLayer(d, cfg.num_heads, cfg.ff_mult, cfg.dropout) for _ in range(cfg.num_layers)
         )
@@ -105,12 +117,30 @@ class Aligner(nn.Module):
             nn.Linear(d, d), nn.GELU(), nn.Dropout(cfg.dropout), nn.Linear(d, cfg.num_outputs)
         )
         self.semantic_proj = nn.Linear(d + cfg.num_outputs, cfg.semantic_dim)
+        self.keyword_head = nn.Linear(d, cfg.num_outputs)  # training only: per-token keyword spotting
         R = window_resample_matrix(cfg.window_frames, cfg.frame_rate, cfg.window_motion_frames, cfg.fps)
         self.register_buffer("default_resample", torch.from_numpy(R), persistent=False)
         self._init_weights()
 
+    def _upsample(self, length: int, n: int, device: torch.device) -> torch.Tensor:
+        """(length, n) linear interpolation from the subsampled tokens (token j at input frame j * stride)."""
+        key = (length, n)
+        cache = self.__dict__.setdefault("_up_cache", {})
+        if key not in cache:
+            u = np.clip(np.arange(length) / self.stride, 0.0, n - 1)
+            i0 = np.floor(u).astype(int)
+            w = u - i0
+            i1 = np.minimum(i0 + 1, n - 1)
+            U = np.zeros((length, n), dtype=np.float32)
+            np.add.at(U, (np.arange(length), i0), 1.0 - w)
+            np.add.at(U, (np.arange(length), i1), w)
+            cache[key] = torch.from_numpy(U)
+        return cache[key].to(device)
+
     def _init_weights(self) -> None:
-        nn.init.normal_(self.embed.weight, std=0.02 / math.sqrt(self.cfg.num_codebooks))
+        # the code embeddings sum to unit scale, well above the position embedding, so that what was
+        # said (not only where in the window) drives the first layers from the start
+        nn.init.normal_(self.embed.weight, std=1.0 / math.sqrt(self.cfg.num_codebooks))
         nn.init.normal_(self.pos, std=0.02)
         nn.init.normal_(self.pool_query, std=0.02)
         for m in self.modules():
@@ -132,7 +162,16 @@ class Aligner(nn.Module):
         idx = codes.long().clamp(0, cfg.codebook_size - 1)
         if code_pad is not None:
             idx = torch.where(code_pad[..., None], torch.full_like(idx, cfg.codebook_size), idx)
-        x = self.embed(idx + self.code_offsets).sum(dim=2) + self.pos[:, self.max_tokens - L :]
+        x = self.embed(idx + self.code_offsets).sum(dim=2)
+        if self.front:
+            x = x.transpose(1, 2)
+            for conv in self.front:
+                x = F.gelu(conv(x))
+            x = self.front_norm(x.transpose(1, 2))  # unit scale: the content dominates the position at init
+            if code_pad is not None and self.stride > 1:
+                code_pad = code_pad[:, :: self.stride]  # a subsampled token is padding if its centre frame is
+        n = x.shape[1]
+        x = x + self.pos[:, self.pos.shape[1] - n :]
         key_mask = None
         if code_pad is not None:
             valid = ~code_pad
@@ -148,6 +187,8 @@ class Aligner(nn.Module):
                     f"window of {L} token frames needs an explicit resample matrix (default is for {cfg.window_frames})"
                 )
             resample = self.default_resample
+        if self.stride > 1:  # back from the subsampled tokens to the token grid the matrix expects
+            resample = resample @ self._upsample(L, n, x.device)
         first = resample @ self.norm_first(hidden[cfg.first_layer - 1])
         shallow = resample @ self.norm_shallow(hidden[cfg.shallow_layer - 1])
         deep = resample @ self.norm_deep(x)
@@ -158,4 +199,12 @@ class Aligner(nn.Module):
         pooled = (F.softmax(scores, dim=1)[..., None] * current).sum(dim=1)
         logits = self.semantic_head(pooled)
         global_semantic = self.semantic_proj(torch.cat([pooled, F.softmax(logits, dim=-1)], dim=-1))
-        return AlignerOutput(first, shallow, deep, beat, logits, global_semantic)
+        return AlignerOutput(first, shallow, deep, beat, logits, global_semantic, self.norm_deep(x))
+
+    def keyword_logits(self, out: AlignerOutput) -> torch.Tensor:
+        """Per-token class logits (B, n, C) of the deep features (the auxiliary keyword loss)."""
+        return self.keyword_head(out.tokens)
+
+    def token_targets(self, per_frame: torch.Tensor) -> torch.Tensor:
+        """Per-code-frame targets (B, L) on the token grid the transformer runs at (B, n)."""
+        return per_frame[:, :: self.stride] if self.stride > 1 else per_frame

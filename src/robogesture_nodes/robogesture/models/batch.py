@@ -19,6 +19,8 @@ label                (B,) int64             the chunk's class label (0 = none)
 history_valid        (B,) bool or None      False: no real history (utterance start); the
                                             history is then treated as masked
 source               (B,) int64 or None     index into ``source_names`` (dataset source)
+keyword              (B, L) int64 or None   per code frame: class of the trigger word
+                                            spoken there (0 = none, -1 = padding)
 ===================  =====================  ===============================================
 """
 
@@ -45,6 +47,7 @@ class GestureBatch:
     code_pad: torch.Tensor | None = None
     history_valid: torch.Tensor | None = None
     source: torch.Tensor | None = None
+    keyword: torch.Tensor | None = None
     source_names: tuple[str, ...] = ()
 
     @property
@@ -99,6 +102,7 @@ class GestureBatch:
         expect("code_pad", self.code_pad, (B, L), (torch.bool,))
         expect("history_valid", self.history_valid, (B,), (torch.bool,))
         expect("source", self.source, (B,), ints)
+        expect("keyword", self.keyword, (B, L), ints)
         if B == 0:
             raise ValueError("GestureBatch is empty")
         codes = self.codes
@@ -115,6 +119,8 @@ class GestureBatch:
             t = getattr(self, name)
             if t.min() < 0 or t.max() >= n_out:
                 raise ValueError(f"GestureBatch.{name}: class ids must be in [0, {n_out}), got max {int(t.max())}")
+        if self.keyword is not None and (self.keyword.min() < -1 or self.keyword.max() >= n_out):
+            raise ValueError(f"GestureBatch.keyword: class ids must be in [-1, {n_out}), got max {int(self.keyword.max())}")
         if self.source is not None and self.source_names and int(self.source.max()) >= len(self.source_names):
             raise ValueError("GestureBatch.source index outside source_names")
 
@@ -139,5 +145,6 @@ class GestureBatch:
             code_pad=stack("code_pad", torch.bool),
             history_valid=stack("history_valid", torch.bool),
             source=stack("source", torch.int64),
+            keyword=stack("keyword", torch.int64),
             source_names=tuple(source_names),
         )

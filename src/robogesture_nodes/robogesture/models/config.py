@@ -75,8 +75,25 @@ class AlignerConfig:
     fps: float = 30.0  # motion frame rate the features are resampled to
     chunk_frames: int = 30  # T
     history_frames: int = 60  # 2T
+    # convolutional front-end before the transformer (0 layers: none). The first layer subsamples the
+    # token sequence by conv_stride (attention then runs at frame_rate / conv_stride).
+    conv_layers: int = 0
+    conv_kernel: int = 5
+    conv_stride: int = 1
 
     def __post_init__(self) -> None:
+        _check(
+            isinstance(self.conv_layers, int) and self.conv_layers >= 0,
+            f"AlignerConfig.conv_layers must be >= 0, got {self.conv_layers!r}",
+        )
+        _check(
+            isinstance(self.conv_kernel, int) and self.conv_kernel >= 1 and self.conv_kernel % 2 == 1,
+            f"AlignerConfig.conv_kernel must be a positive odd integer, got {self.conv_kernel!r}",
+        )
+        _check(
+            isinstance(self.conv_stride, int) and self.conv_stride >= 1 and (self.conv_layers > 0 or self.conv_stride == 1),
+            f"AlignerConfig.conv_stride must be >= 1 (and 1 without conv layers), got {self.conv_stride!r}",
+        )
         for name in (
             "num_codebooks",
             "codebook_size",
@@ -283,6 +300,9 @@ class LossConfig:
     lambda_kin: float = 1.0
     lambda_sem: float = 0.5
     stage2_lambda_beat: float = 0.0  # optional beat supervision in stage 2 (not in the paper)
+    # auxiliary keyword spotting (not in the paper): CE of the aligner's per-token class logits
+    # against the class of the trigger word spoken at each token (batches with ``keyword``), both stages
+    lambda_keyword: float = 0.0
     hand_weight: float = 4.0  # W_s on hand joints
     semantic_frame_weight: float = 5.0  # W_t inside semantic intervals (paper: 5 or 10)
     kin_tau_min: float = 0.0  # apply L_kin only where tau >= this (paper tried 0.3)

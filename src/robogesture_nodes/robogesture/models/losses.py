@@ -58,6 +58,13 @@ def semantic_loss(logits: torch.Tensor, labels: torch.Tensor) -> torch.Tensor:
     return F.cross_entropy(logits, labels)
 
 
+def keyword_loss(token_logits: torch.Tensor, keyword: torch.Tensor) -> torch.Tensor:
+    """CE of per-token logits (B, n, C) against per-token keyword classes (B, n); -1 = ignored."""
+    if not bool((keyword >= 0).any()):
+        return token_logits.sum() * 0.0
+    return F.cross_entropy(token_logits.flatten(0, 1), keyword.flatten(), ignore_index=-1)
+
+
 def topk_accuracy(logits: torch.Tensor, labels: torch.Tensor, k: int) -> float:
     k = min(k, logits.shape[-1])
     top = logits.topk(k, dim=-1).indices

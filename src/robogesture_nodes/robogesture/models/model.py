@@ -55,13 +55,23 @@ class GestureModel(nn.Module):
         l_cls = losses.semantic_loss(out.logits, batch.label)
         w_cls = 0.0 if cfg.ablations.no_semantic_cls else cfg.losses.lambda_cls
         loss = cfg.losses.lambda_beat * l_beat + w_cls * l_cls
-        return loss, {
-            "loss": _f(loss),
+        metrics = {
             "beat_mse": _f(l_beat),
             "ce": _f(l_cls),
             "top1": losses.topk_accuracy(out.logits, batch.label, 1),
             "top5": losses.topk_accuracy(out.logits, batch.label, 5),
         }
+        loss = loss + self._keyword_term(out, batch, cfg, metrics)
+        return loss, {"loss": _f(loss), **metrics}
+
+    def _keyword_term(self, out: AlignerOutput, batch: GestureBatch, cfg: TrainConfig, metrics: dict) -> torch.Tensor:
+        """lambda_keyword x the auxiliary keyword-spotting CE (0 without keyword targets)."""
+        lam = 0.0 if cfg.ablations.no_semantic_cls else cfg.losses.lambda_keyword
+        if lam <= 0 or batch.keyword is None:
+            return out.logits.new_zeros(())
+        l_kw = losses.keyword_loss(self.aligner.keyword_logits(out), self.aligner.token_targets(batch.keyword))
+        metrics["kw_ce"] = _f(l_kw)
+        return lam * l_kw
 
     # ----- stage 2 -----------------------------------------------------------------------
     def _aligner_for_stage2(self, batch: GestureBatch, cfg: TrainConfig) -> AlignerOutput | None:
@@ -110,6 +120,7 @@ class GestureModel(nn.Module):
             metrics["top1"] = losses.topk_accuracy(out.logits, batch.label, 1)
             if lam_sem > 0:
                 loss = loss + lam_sem * l_ce
+                loss = loss + self._keyword_term(out, batch, cfg, metrics)
             if lc.stage2_lambda_beat > 0:
                 l_beat = losses.beat_loss(out.beat, batch.beat)
                 loss = loss + lc.stage2_lambda_beat * l_beat

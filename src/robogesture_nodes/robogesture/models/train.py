@@ -43,8 +43,8 @@ DataSource = Callable[[int], Iterable[GestureBatch]] | Iterable[GestureBatch]
 TRAINER_STATE = "trainer_state.pt"
 EMA_WEIGHTS = "ema.safetensors"
 STAGE_COLUMNS = {
-    1: ["loss", "beat_mse", "ce", "top1", "top5"],
-    2: ["loss", "vel", "kin", "ce", "top1", "beat_mse", "hist_drop_frac"],
+    1: ["loss", "beat_mse", "ce", "top1", "top5", "kw_ce"],
+    2: ["loss", "vel", "kin", "ce", "top1", "beat_mse", "kw_ce", "hist_drop_frac"],
 }
 
 
@@ -216,7 +216,11 @@ class Trainer:
         return self.out_dir / "checkpoints"
 
     def _meta(self) -> dict[str, Any]:
-        return {"stage": self.cfg.stage, "step": self.step, "train": to_dict(self.cfg)}
+        meta = {"stage": self.cfg.stage, "step": self.step, "train": to_dict(self.cfg)}
+        for key in ("tokenizer", "classes", "command"):  # what the nodes and the model cards read
+            if key in self.data.info:
+                meta[key] = self.data.info[key]
+        return meta
 
     def save_checkpoint(self) -> Path:
         d = self.ckpt_root / f"step_{self.step:07d}"

@@ -1,0 +1,18 @@
+# speaker node parameters (robogesture_nodes/speaker_node.py; docs/DIALOGUE.md).
+# Start: install/robogesture_nodes/lib/robogesture_nodes/speaker --ros-args --params-file config/speaker.yaml
+# The audio goes to the tokenizer (source: topic); the tokenizer plays it on the speaker (playback)
+# delayed by the same playout_delay as mpc_filter's motion.
+speaker:
+  ros__parameters:
+    tts_engine: piper         # piper (bundled joe voice) | espeak
+    tts_voice: ""             # espeak: en-us, en-gb+f3 ...; piper: path of a .onnx voice; "" = default
+    tempo_to_rate: true       # speak at the reply tag's tempo (responder.yaml style_tempo)
+    output_topic: /audio/input  # the tokenizer's input_topic
+    block_s: 0.02             # s of audio per AudioChunk
+    lead_s: 0.1               # s: a block is released this long before its audio time
+    sentence_gap: 0.15        # s of silence between sentences
+    playout_delay: 1.5        # s; keep equal to mpc_filter's and the tokenizer's (speaking_until)
+    max_queue: 2              # replies waiting while one is spoken (oldest dropped)
+    interrupt: false          # true: a new reply cuts the one being spoken
+    seed: 0                   # Piper noise seed
+    diagnostics_period: 1.0   # s

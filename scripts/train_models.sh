@@ -1,0 +1,67 @@
+#!/usr/bin/env bash
+# Reproduce the shipped gesture models on this 2-core CPU budget:
+#   corpora (10 h semantic-centric, 3 h beat-centric) -> stage 1 (aligner) -> stage 2 (aligner +
+#   generator) -> evaluation models (motion classifier, FGD encoder) -> robogesture eval -> models/
+#   with model cards (robogesture ship).
+#
+#   ./scripts/train_models.sh            # every step; each one skips what is already done
+#   STAGE2_STEPS=6000 ./scripts/train_models.sh
+#
+# Resumable: training runs continue from their latest checkpoint (--resume), corpora and the
+# evaluation models are made only when missing, so re-running after an interruption picks up where
+# it stopped. Logs: $RUNS/*.log. Data and runs live outside the repository (not committed):
+#   ROBOGESTURE_DATA (default ~/.cache/robogesture): corpus/<name>, cache/
+#   RUNS (default $ROBOGESTURE_DATA/train): stage1/, stage2/
+set -euo pipefail
+cd "$(dirname "${BASH_SOURCE[0]}")/.."
+ROOT=$PWD
+./scripts/setup.sh >/dev/null
+# shellcheck source=scripts/env.sh
+. scripts/env.sh
+
+DATA=${ROBOGESTURE_DATA:-$HOME/.cache/robogesture}
+RUNS=${RUNS:-$DATA/train}
+STAGE1_STEPS=${STAGE1_STEPS:-3000}
+STAGE2_STEPS=${STAGE2_STEPS:-3000}
+BATCH=${BATCH:-32}
+mkdir -p "$RUNS"
+
+step() { printf '\n== %s (%s)\n' "$1" "$(date '+%H:%M:%S')"; }
+
+corpus() {  # name hours seed
+    local dir=$DATA/corpus/$1
+    if [[ -f $dir/meta.json && -f $dir/index.jsonl ]]; then
+        echo "corpus $1: $dir exists (delete it to regenerate)"
+    else
+        robogesture synth --corpus "$1" --hours "$2" --out "$dir" --seed "$3"
+    fi
+}
+
+step "corpora"
+corpus semantic 10 1
+corpus beat 3 2
+
+common=(--no-progress --resume --set "train.batch_size=$BATCH" --set train.num_threads=2
+        --set "data.options.cache_dir=$DATA/cache")
+
+step "stage 1: the aligner ($STAGE1_STEPS steps)"
+robogesture train --stage 1 --out "$RUNS/stage1" "${common[@]}" --set "train.max_steps=$STAGE1_STEPS" \
+    --set train.warmup_steps=100 --set train.ckpt_every=250 --set train.val_every=250 \
+    2>&1 | tee -a "$RUNS/stage1.log"
+
+step "stage 2: aligner + generator ($STAGE2_STEPS steps)"
+robogesture train --stage 2 --out "$RUNS/stage2" "${common[@]}" --set "train.max_steps=$STAGE2_STEPS" \
+    --set "train.init_aligner=$RUNS/stage1/aligner" --set train.warmup_steps=200 \
+    --set train.ckpt_every=250 --set train.val_every=500 --set train.ema_decay=0.995 \
+    2>&1 | tee -a "$RUNS/stage2.log"
+
+step "evaluation models"
+[[ -f models/gesture_classifier/config.json ]] || robogesture eval --train-classifier --out models/gesture_classifier
+[[ -f models/fgd_encoder/config.json ]] || robogesture eval --train-fgd-encoder --corpus "$DATA/corpus/semantic" --out models/fgd_encoder
+
+step "evaluation of the stage-2 export"
+robogesture eval --corpus "$DATA/corpus/semantic" --models "$RUNS/stage2" --out reports/eval.json --no-progress
+
+step "ship to models/"
+robogesture ship --stage1 "$RUNS/stage1" --stage2 "$RUNS/stage2" --eval reports/eval.json --out "$ROOT/models"
+echo "done: models/aligner, models/generator (see their MODEL_CARD.md), reports/eval.md"

@@ -1,0 +1,324 @@
+"""The interactive loop as real processes: listener -> responder -> speaker -> gesture graph.
+
+1. the responder node alone: tagged replies to utterances, "say it again" to unintelligible ones
+   (at most max_repeat_prompts in a row, then silence), broken input ignored and counted;
+2. the speaker node alone: a reply becomes AudioChunks on /audio/input (one utterance, stamps
+   contiguous per sentence, end_of_utterance on the last block) and /dialogue/speech events;
+3. `graph.sh up --profile converse --listen FILE.wav` with the whole graph (MuJoCo sim, tiny
+   aligner + generator trained here): the WAV, made here with espeak-ng, holds a burst of noise and
+   then a spoken question. The noise gets no reply; the question's recognized text, the tagged reply
+   and /robot/joint_cmd frames for the spoken reply come out, in that order. The responder is
+   pointed at a chat endpoint that is down, so the reply is the embedded fallback, logged.
+
+The end-to-end latency (end of the user's speech -> first /robot/joint_cmd frame) is printed and
+written to $ROBOGESTURE_LATENCY_JSON when set (reports/latency.md); never asserted.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import subprocess
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import soundfile as sf
+import torch
+
+rclpy = pytest.importorskip("rclpy")
+from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
+from rclpy.node import Node  # noqa: E402
+from sensor_msgs.msg import JointState  # noqa: E402
+from std_msgs.msg import String  # noqa: E402
+
+from robogesture.audio import tts  # noqa: E402
+from robogesture.audio.resample import resample  # noqa: E402
+from robogesture.audio.tokenizer import make_tokenizer  # noqa: E402
+from robogesture.dialogue.responder import TAGS  # noqa: E402
+from robogesture.gestures.library import load_library  # noqa: E402
+from robogesture.models.checkpoint import export_stages  # noqa: E402
+from robogesture.models.config import TrainConfig  # noqa: E402
+from robogesture.models.joints import JointSpace  # noqa: E402
+from robogesture.models.synthetic import SyntheticGestureData, tiny_model_config  # noqa: E402
+from robogesture.models.train import DataBundle, Trainer  # noqa: E402
+from robogesture.robot import RobotConfig  # noqa: E402
+from robogesture_msgs.msg import AudioChunk  # noqa: E402
+from robogesture_nodes import dialogue_topics as dt  # noqa: E402
+from robogesture_nodes.common import QOS_DIAGNOSTICS, QOS_JOINT_CMD, diagnostic_values, sub_qos, to_sec  # noqa: E402
+
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
+REPO = Path(__file__).resolve().parents[1]
+GRAPH = REPO / "scripts" / "graph.sh"
+SR = 16000
+FPS = 30.0
+PLAYOUT = 1.5  # config/mpc_filter.yaml, speaker.yaml
+torch.set_num_threads(1)
+
+
+class Probe(Node):
+    """Publishes into and records the dialogue topics, /audio/input, /robot/joint_cmd and /diagnostics."""
+
+    def __init__(self) -> None:
+        super().__init__("converse_probe")
+        self.got: dict[str, list[tuple[float, dict]]] = {t: [] for t in (dt.UTTERANCE, dt.REPLY, dt.STYLE, dt.SPEECH)}
+        self.audio: list[AudioChunk] = []
+        self.cmd: list[tuple[float, float, np.ndarray]] = []  # (ROS receipt time, stamp, q)
+        self.diag: dict[str, dict[str, str]] = {}
+        self.utt_pub = self.create_publisher(String, dt.UTTERANCE, dt.QOS_DIALOGUE)
+        self.reply_pub = self.create_publisher(String, dt.REPLY, dt.QOS_DIALOGUE)
+        for topic in self.got:
+            self.create_subscription(String, topic, lambda m, t=topic: self._on_dialogue(t, m), dt.QOS_DIALOGUE)
+        self.create_subscription(AudioChunk, "/audio/input", self.audio.append, sub_qos("/audio/chunk"))
+        self.create_subscription(JointState, "/robot/joint_cmd",
+                                 lambda m: self.cmd.append((self.now(), to_sec(m.header.stamp), np.array(m.position))),
+                                 QOS_JOINT_CMD)  # fmt: skip
+        self.create_subscription(DiagnosticArray, "/diagnostics",
+                                 lambda m: self.diag.update({s.name: diagnostic_values(s) for s in m.status}),
+                                 QOS_DIAGNOSTICS)  # fmt: skip
+
+    def _on_dialogue(self, topic: str, msg: String) -> None:
+        try:
+            self.got[topic].append((self.now(), dt.from_msg(msg)))
+        except ValueError:  # the broken input this probe sends itself
+            pass
+
+    def now(self) -> float:
+        return self.get_clock().now().nanoseconds * 1e-9
+
+    def wait_for(self, cond, timeout: float, what: str, proc=None) -> None:
+        deadline = time.monotonic() + timeout
+        while not cond():
+            assert proc is None or proc.poll() is None, f"the node exited (rc {proc.returncode}) waiting for {what}"
+            assert time.monotonic() < deadline, f"timed out after {timeout} s waiting for {what}"
+            rclpy.spin_once(self, timeout_sec=0.01)
+
+    def spin_for(self, seconds: float) -> None:
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            rclpy.spin_once(self, timeout_sec=0.01)
+
+    def payloads(self, topic: str) -> list[dict]:
+        return [p for _, p in self.got[topic]]
+
+    def handshake(self, pub, payload: dict, topic: str, proc, timeout: float = 30, settle: float = 0.5) -> None:
+        """Publish ``payload`` until something comes back on ``topic`` (discovery has finished both
+        ways), then forget what was recorded."""
+        deadline = time.monotonic() + timeout
+        while not self.got[topic]:
+            assert proc.poll() is None, f"the node exited (rc {proc.returncode})"
+            assert time.monotonic() < deadline, f"no answer on {topic} after {timeout} s"
+            pub.publish(dt.to_msg(payload))
+            self.spin_for(1.0)
+        self.spin_for(settle)  # the rest of the answer to the handshake
+        for v in self.got.values():
+            v.clear()
+        self.audio.clear()
+
+
+@pytest.fixture
+def probe():
+    rclpy.init()
+    node = Probe()
+    yield node
+    node.destroy_node()
+    rclpy.try_shutdown()
+
+
+# ------------------------------------------------------------------------------------------ single nodes
+
+
+def test_responder_node_replies_asks_again_and_then_stays_quiet(launch_node, probe):
+    proc = launch_node("robogesture_nodes", "responder", "-p", "max_repeat_prompts:=2", params=REPO / "config" / "responder.yaml")
+    probe.wait_for(lambda: probe.utt_pub.get_subscription_count() >= 1 and probe.count_publishers(dt.REPLY) >= 1,
+                   30, "the responder", proc)  # fmt: skip
+
+    probe.handshake(probe.utt_pub, {"utterance_id": "warmup", "text": "hello", "status": "ok"}, dt.REPLY, proc)
+
+    def say(uid: str, text: str, status: str = "ok") -> None:
+        probe.utt_pub.publish(dt.to_msg({"utterance_id": uid, "text": text, "status": status, "t_speech_end": probe.now()}))
+
+    say("u1", "Hello robot, nice to meet you!")
+    probe.wait_for(lambda: len(probe.got[dt.REPLY]) >= 1, 10, "the first reply", proc)
+    probe.utt_pub.publish(String(data="this is not json"))
+    probe.utt_pub.publish(String(data="[1, 2]"))
+    for k in range(4):
+        say(f"mumble{k}", "hm blr", "unintelligible")
+        probe.spin_for(0.3)  # one at a time: the responder answers the newest of a pile-up
+    say("u2", "Thank you so much")
+    probe.wait_for(lambda: any(r["utterance_id"] == "u2" for r in probe.payloads(dt.REPLY)), 10, "the reply to u2", proc)
+    probe.wait_for(lambda: len(probe.got[dt.STYLE]) >= len(probe.got[dt.REPLY]) and "responder" in probe.diag
+                   and int(probe.diag["responder"]["bad_input"]) >= 2 and int(probe.diag["responder"]["silent"]) >= 2,
+                   10, "styles and diagnostics", proc)  # fmt: skip
+    replies = probe.payloads(dt.REPLY)
+    assert [r["utterance_id"] for r in replies] == ["u1", "mumble0", "mumble1", "u2"]  # mumble2, 3: silence
+    assert [r["intent"] for r in replies] == ["greeting", "unintelligible", "unintelligible", "thanks"]
+    for r in replies:
+        assert r["tag"] in TAGS and r["text"] and r["tagged"] == f"[{r['tag']}] {r['text']}"
+        assert r["backend"] == "embedded" and r["amplitude"] > 0 and r["tempo"] > 0
+    assert replies[1]["text"] != replies[2]["text"]  # asking again in other words
+    styles = probe.payloads(dt.STYLE)
+    assert [(s["reply_id"], s["tag"]) for s in styles] == [(r["reply_id"], r["tag"]) for r in replies]
+    d = probe.diag["responder"]
+    assert int(d["silent"]) == 2 and int(d["replies"]) >= 4
+
+
+def test_speaker_node_streams_a_reply_sentence_by_sentence(launch_node, probe):
+    proc = launch_node("robogesture_nodes", "speaker", "-p", "tts_engine:=espeak", params=REPO / "config" / "speaker.yaml")
+    probe.wait_for(lambda: probe.reply_pub.get_subscription_count() >= 1 and probe.count_publishers("/audio/input") >= 1,
+                   60, "the speaker", proc)  # fmt: skip
+    probe.handshake(probe.reply_pub, {"reply_id": "warmup", "tag": "chat", "text": "Hi."}, dt.SPEECH, proc, settle=3.0)
+    text = "Let me check. Ah, yes! It is the third one from the left, right next to the blue binder."
+    t_sent = probe.now()
+    probe.reply_pub.publish(dt.to_msg({"reply_id": "reply#7", "tag": "chat", "text": text, "tempo": 1.0}))
+    probe.wait_for(lambda: any(p["event"] == "end" for p in probe.payloads(dt.SPEECH)), 30, "the end of the reply", proc)
+    probe.wait_for(lambda: probe.audio and probe.audio[-1].end_of_utterance, 5, "the last block", proc)
+    ev = probe.payloads(dt.SPEECH)
+    assert [e["event"] for e in ev] == ["start", "sentence", "sentence", "end"]
+    assert [e.get("sentence") for e in ev[:3]] == [0, 1, 2]
+    chunks = probe.audio
+    assert {c.utterance_id for c in chunks} == {"reply#7"} and [c.seq for c in chunks] == list(range(len(chunks)))
+    assert sum(c.end_of_utterance for c in chunks) == 1 and chunks[-1].end_of_utterance
+    stamps = np.array([to_sec(c.header.stamp) for c in chunks])
+    durs = np.array([len(c.samples) / c.sample_rate for c in chunks])
+    assert stamps[0] == pytest.approx(ev[0]["t_audio_start"], abs=1e-6) and stamps[0] >= t_sent
+    # contiguous inside a sentence; a sentence starts at least sentence_gap after the previous one
+    steps = stamps[1:] - (stamps[:-1] + durs[:-1])
+    assert np.all(steps > -1e-6)
+    assert np.sum(steps > 1e-3) == 2 and np.all(steps[steps > 1e-3] >= 0.15 - 1e-6)
+    x = np.concatenate([np.asarray(c.samples, np.float32) for c in chunks])
+    assert np.all(np.isfinite(x)) and np.abs(x).max() > 0.05
+    assert ev[-1]["speaking_until"] == pytest.approx(stamps[-1] + durs[-1] + PLAYOUT + 0.3, abs=0.05)
+    # a reply without words, and broken input: nothing spoken, nothing stalls
+    n = len(chunks)
+    probe.reply_pub.publish(dt.to_msg({"reply_id": "reply#8", "tag": "chat", "text": "  ...  "}))
+    probe.reply_pub.publish(String(data="{]"))
+    probe.reply_pub.publish(dt.to_msg({"reply_id": "reply#9", "tag": "warm", "text": "Okay!"}))
+    probe.wait_for(lambda: sum(p["event"] == "end" for p in probe.payloads(dt.SPEECH)) >= 2, 30, "reply#9", proc)
+    assert {c.utterance_id for c in probe.audio[n:]} == {"reply#9"}
+    probe.wait_for(lambda: "speaker" in probe.diag and int(probe.diag["speaker"]["bad_input"]) == 1, 10, "diagnostics")
+
+
+# ------------------------------------------------------------------------------------------ the graph
+
+
+@pytest.fixture(scope="module")
+def model(tmp_path_factory):
+    """A tiny aligner + generator trained for 20 steps (no trained model is shipped), as test_graph_e2e does."""
+    cfg = RobotConfig.load()
+    tok = make_tokenizer()
+    joints = JointSpace.from_robot(cfg)
+    mcfg = tiny_model_config(joints.dim, tok.frame_rate, tok.codebook_size, tok.num_codebooks, 4)
+    data = SyntheticGestureData(mcfg.aligner, joints, utterances=8, seconds=4.0, batch_size=8, seed=0)
+    mean, std = data.motion_statistics()
+    train_cfg = TrainConfig(stage=2, max_steps=20, batch_size=8, lr=3e-3, warmup_steps=2, val_every=10**6,
+                            val_batches=1, ckpt_every=10**6, log_every=100, num_threads=1)  # fmt: skip
+    out = tmp_path_factory.mktemp("model")
+    bundle = DataBundle(data, joints, None, (mean, std, np.asarray(cfg.rest, np.float32)))
+    trainer = Trainer(mcfg, train_cfg, bundle, out / "run", progress=False, log=lambda m: None)
+    trainer.run()
+    meta = {"tokenizer": tok.name, "classes": {"names": ["none", *load_library().names[:4]]}}
+    a_dir, g_dir = export_stages(trainer.model, out, mcfg.inference, meta)
+    return [f"aligner:checkpoint:={a_dir}", f"generator:checkpoint:={g_dir}"]
+
+
+@pytest.fixture(scope="module")
+def question_wav(tmp_path_factory) -> tuple[Path, float]:
+    """Noise (1 s), silence, then "Hello robot, can you help me find my keys?" (espeak-ng); the speech end."""
+    u = tts.synthesize("Hello robot, can you help me find my keys?", engine="espeak", voice="en-us")
+    q = resample(u.samples, u.sample_rate, SR).astype(np.float32)
+    rng = np.random.default_rng(0)
+    noise = (0.05 * rng.standard_normal(SR)).astype(np.float32)
+    x = np.concatenate([np.zeros(SR // 2, np.float32), noise, np.zeros(SR, np.float32), q, np.zeros(int(1.5 * SR), np.float32)])
+    x += (1e-4 * rng.standard_normal(x.size)).astype(np.float32)
+    frame = 320
+    e = 10 * np.log10(np.mean(q[: len(q) // frame * frame].reshape(-1, frame) ** 2, axis=1) + 1e-12)
+    speech_end = 2.5 + (np.nonzero(e > -45)[0][-1] + 1) * frame / SR  # in the file
+    path = tmp_path_factory.mktemp("question") / "question.wav"
+    sf.write(path, x, SR, subtype="PCM_16")
+    return path, speech_end
+
+
+def test_question_in_tagged_reply_and_gestures_out(tmp_path, model, question_wav, probe):
+    wav, speech_end_in_file = question_wav
+    run = tmp_path / "run"
+    sets = [a for kv in model for a in ("--set", kv)]
+    cmd = ["bash", str(GRAPH), "up", "--profile", "converse", "--listen", str(wav), "--run-dir", str(run), *sets,
+           "--set", "listener:wait_for_subscribers:=2",  # the responder and this probe
+           "--set", "responder:backend:=chat_endpoint", "--set", "responder:endpoint_url:=http://127.0.0.1:9/v1",
+           "--set", f"recorder:output:={tmp_path / 'bag'}"]  # fmt: skip
+    up = subprocess.run(cmd, capture_output=True, text=True, timeout=300, env=os.environ.copy())
+    try:
+        assert up.returncode == 0, up.stderr[-3000:] + (run / "supervisor.log").read_text()[-3000:]
+        listener_log = run / "logs" / "listener.log"
+        probe.wait_for(lambda: probe.got[dt.SPEECH] and any(p["event"] == "end" for p in probe.payloads(dt.SPEECH)),
+                       90, "the spoken reply")  # fmt: skip
+        end = next(p for p in probe.payloads(dt.SPEECH) if p["event"] == "end")
+        probe.wait_for(lambda: probe.cmd and probe.cmd[-1][1] >= end["t_audio_end"] + PLAYOUT - 1.5 / FPS, 30,
+                       "/robot/joint_cmd up to the end of the reply")  # fmt: skip
+        probe.spin_for(2.0)  # anything else that would come (it must not)
+        probe.wait_for(lambda: probe.diag.get("listener", {}).get("state") == "done", 10, "the listener's diagnostics")
+        lst = probe.diag["listener"]
+        utts, replies = probe.got[dt.UTTERANCE], probe.got[dt.REPLY]
+
+        # the noise: heard, not answered
+        assert int(lst["no_speech"]) + int(lst["dropped_short"]) >= 1, lst
+        assert "no speech recognized" in listener_log.read_text() or int(lst["dropped_short"]) >= 1
+        # the question: recognized, answered once, in a tagged reply
+        assert len(utts) == 1 and len(replies) == 1, (utts, replies)
+        (t_utt, u), (t_rep, r) = utts[0], replies[0]
+        words = set(re.findall(r"[a-z]+", u["text"].lower()))
+        assert u["status"] == "ok" and {"help", "find", "keys"} <= words, u
+        assert r["utterance_id"] == u["utterance_id"] and r["tag"] in TAGS and r["intent"] in ("find", "help")
+        assert r["backend"] == "embedded" and "URLError" in r["fallback"]  # the endpoint was down
+        assert "chat endpoint failed" in (run / "logs" / "responder.log").read_text()
+        # the end of speech the listener found is the one in the file (timeline: stream start + file time)
+        t_stream_start = u["t_speech_end"] - speech_end_in_file
+        assert u["t_endpoint"] == pytest.approx(u["t_speech_end"] + 0.5, abs=0.03)
+        # in order: text, reply, speech, gestures
+        ev = probe.payloads(dt.SPEECH)
+        start = ev[0]
+        assert start["event"] == "start" and start["reply_id"] == r["reply_id"]
+        assert u["t_speech_end"] < u["t_endpoint"] <= u["t_published"] <= r["t_received"] <= r["t_published"]
+        assert r["t_published"] <= start["t_audio_start"] <= start["t_published"]
+        reply_cmd = [c for c in probe.cmd if c[1] >= start["t_audio_start"] + PLAYOUT - 0.5 / FPS]
+        assert len(reply_cmd) == len(probe.cmd), "joint commands before the reply's speech"
+        first = probe.cmd[0]
+        assert first[0] > start["t_published"] and first[1] == pytest.approx(start["t_audio_start"] + PLAYOUT, abs=1.5 / FPS)
+        stamps = np.array([c[1] for c in probe.cmd])
+        assert np.all(np.diff(stamps) > 0)
+        audio_s = end["t_audio_end"] - start["t_audio_start"]
+        assert abs(len(probe.cmd) - FPS * audio_s) <= FPS, (len(probe.cmd), audio_s)
+        cfg = RobotConfig.load()
+        q = np.stack([c[2] for c in probe.cmd])
+        assert np.all(np.isfinite(q)) and np.all(q >= cfg.lower - 1e-6) and np.all(q <= cfg.upper + 1e-6)
+        # the reply's audio reached the tokenizer as one utterance
+        assert probe.diag["tokenizer"]["state"] == "listening" and int(probe.diag["tokenizer"]["frames_published"]) > 0
+
+        lat = {
+            "speech_end_to_text_s": u["t_published"] - u["t_speech_end"],
+            "asr_compute_s": u["asr_s"],
+            "responder_s": r["responder_s"],
+            "text_to_reply_s": r["t_published"] - u["t_published"],
+            "reply_to_first_audio_s": start["t_audio_start"] - r["t_published"],
+            "tts_first_sentence_s": start["tts_s"],
+            "speech_end_to_first_audio_s": start["t_audio_start"] - u["t_speech_end"],
+            "playout_delay_s": PLAYOUT,
+            "speech_end_to_first_joint_cmd_s": first[0] - u["t_speech_end"],
+            "first_joint_cmd_lateness_s": first[0] - first[1],
+            "reply_audio_s": audio_s,
+            "joint_cmd_frames": len(probe.cmd),
+            "stream_start": t_stream_start,
+            "text": u["text"], "reply": r["tagged"],
+        }  # fmt: skip
+        print("converse latency:", json.dumps(lat, indent=1))
+        if os.environ.get("ROBOGESTURE_LATENCY_JSON"):
+            Path(os.environ["ROBOGESTURE_LATENCY_JSON"]).write_text(json.dumps(lat, indent=1) + "\n")
+        assert lat["speech_end_to_first_joint_cmd_s"] >= 0.5 + PLAYOUT  # T_idle and the playout delay, causally
+    finally:
+        down = subprocess.run(["bash", str(GRAPH), "down", "--run-dir", str(run)], capture_output=True, text=True,
+                              timeout=60, env=os.environ.copy())  # fmt: skip
+        assert down.returncode == 0, down.stderr
+    assert not list(run.glob("*.pid"))
