@@ -3,6 +3,8 @@
     robogesture eval --corpus DIR --out reports/eval.json          # eval.json + eval.md + PNG plots
     robogesture eval --train-fgd-encoder --corpus DIR --out models/fgd_encoder
     robogesture eval --train-classifier --out models/gesture_classifier
+    robogesture eval --baseline retrieval --corpus DIR --out reports/ablations/retrieval.json
+    robogesture eval --compare A.json B.json ... --out reports/ablations.md
 
 The report uses the trained gesture model in ``--models`` (default models/: aligner/ + generator/),
 the FGD encoder in ``--fgd-encoder`` (default models/fgd_encoder) and the motion classifier in
@@ -22,6 +24,8 @@ def add_parser(sub) -> None:
     mode = p.add_mutually_exclusive_group()
     mode.add_argument("--train-fgd-encoder", action="store_true", help="train the FGD motion autoencoder on --corpus")
     mode.add_argument("--train-classifier", action="store_true", help="train the gesture motion classifier")
+    mode.add_argument("--compare", nargs="+", type=Path, default=None, metavar="REPORT_JSON",
+                      help="table of several eval reports -> --out (default reports/ablations.md) + .json beside it")
     p.add_argument("--out", type=Path, default=None,
                    help="report JSON (default reports/eval.json) or, when training, the model folder")  # fmt: skip
     p.add_argument("--corpus", type=Path, default=None, help="corpus folder (test/val splits; train split to train)")
@@ -30,6 +34,12 @@ def add_parser(sub) -> None:
     p.add_argument("--classifier", type=Path, default=None,
                    help="classifier folder (default models/gesture_classifier)")  # fmt: skip
     p.add_argument("--split", default="test")
+    p.add_argument("--baseline", choices=("retrieval",), default=None,
+                   help="score a baseline instead of --models: retrieval = motion matching on audio features")
+    p.add_argument("--retrieval-corpus", type=Path, action="append", default=None,
+                   help="corpus whose train split the retrieval index is built from (repeatable; default --corpus)")
+    p.add_argument("--retrieval-max-utterances", type=int, default=2000,
+                   help="retrieval index: at most this many training utterances (seeded subset)")
     p.add_argument("--max-utterances", type=int, default=None, help="evaluate a random subset (fixed seed)")
     p.add_argument("--eclipse-samples", type=int, default=64, help="validation chunks for the swap/gradient probes")
     p.add_argument("--shuffle-samples", type=int, default=512, help="validation chunks for the audio-shuffle FGD")
@@ -61,7 +71,11 @@ def _command(args) -> str:
         if value == action.default:
             continue
         flag = action.option_strings[-1]
-        parts += [flag] if value is True else [flag, shlex.quote(str(value))]
+        if isinstance(value, list):  # append (flag per item) or nargs="+" (flag, then the items)
+            items = [shlex.quote(str(v)) for v in value]
+            parts += [x for v in items for x in (flag, v)] if action.nargs is None else [flag, *items]
+        else:
+            parts += [flag] if value is True else [flag, shlex.quote(str(value))]
     return " ".join(parts)
 
 
@@ -74,6 +88,8 @@ def run(args) -> int:
             return _train_encoder(args)
         if args.train_classifier:
             return _train_classifier(args)
+        if args.compare:
+            return _compare(args)
         return _evaluate(args)
     except (FileNotFoundError, ValueError) as exc:
         print(f"robogesture eval: {exc}", file=sys.stderr)
@@ -92,14 +108,46 @@ def _evaluate(args) -> int:
                      shuffle_samples=args.shuffle_samples, use_filter=not args.no_filter, seed=args.seed,
                      num_threads=max(1, args.threads))  # fmt: skip
     command = _command(args)
+    backend = _baseline(args) if args.baseline else None
     report = evaluate(
-        corpus=args.corpus, model_dir=models,
+        corpus=args.corpus, model_dir=None if backend is not None else models,
         fgd_encoder=args.fgd_encoder or paths.models_dir() / "fgd_encoder",
         classifier=args.classifier or paths.models_dir() / "gesture_classifier",
-        config=cfg, progress=not args.no_progress, log=lambda m: print(m, file=sys.stderr), command=command,
+        config=cfg, backend=backend, progress=not args.no_progress, log=lambda m: print(m, file=sys.stderr),
+        command=command,
     )  # fmt: skip
+    if backend is not None:
+        report["meta"]["baseline"] = args.baseline
+        report["details"]["retrieval"] = backend.info
     out = args.out or paths.project_root() / "reports" / "eval.json"
     for p in write_report(report, out, [command], plots=not args.no_plots):
+        print(f"wrote {p}", file=sys.stderr)
+    return 0
+
+
+def _baseline(args):
+    """The baseline backend named by --baseline, built from the training split."""
+    from robogesture.evaluation.retrieval import RetrievalBackend
+
+    sources = args.retrieval_corpus or ([args.corpus] if args.corpus is not None else [])
+    if not sources:
+        raise ValueError("--baseline retrieval needs --corpus DIR (or --retrieval-corpus DIR)")
+    if args.retrieval_max_utterances < 1:
+        raise ValueError("--retrieval-max-utterances must be positive")
+    backend = RetrievalBackend.build(sources, max_utterances=args.retrieval_max_utterances, seed=args.seed,
+                                     progress=not args.no_progress)  # fmt: skip
+    i = backend.info
+    print(f"retrieval index: {i['chunks']} chunks of {i['utterances']} utterances in {i['build_s']} s",
+          file=sys.stderr)  # fmt: skip
+    return backend
+
+
+def _compare(args) -> int:
+    from robogesture import paths
+    from robogesture.evaluation.compare import write_comparison
+
+    out = args.out or paths.project_root() / "reports" / "ablations.md"
+    for p in write_comparison(args.compare, out):
         print(f"wrote {p}", file=sys.stderr)
     return 0
 

@@ -297,7 +297,8 @@ def evaluate(corpus: str | Path | None = None, model_dir: str | Path | None = No
         hits_f = None
         out["col_filtered"] = unavailable("run without the safety filter")
     details["col"] = {"frames": frames, "colliding_raw": hits_raw, "colliding_filtered": hits_f}
-    joints = backend.generator.joints  # config/robot.yaml limits, as the generator stage counts them
+    # config/robot.yaml limits, as the generator stage counts them (a baseline backend carries its own)
+    joints = backend.joints if hasattr(backend, "joints") else backend.generator.joints
     details["limit_violations"] = {
         "raw": int(sum(joints.limit_violations(u.raw) for u in utts)),
         "filtered": int(sum(joints.limit_violations(u.filtered, tol=1e-6) for u in utts)) if filt else None,
@@ -307,7 +308,8 @@ def evaluate(corpus: str | Path | None = None, model_dir: str | Path | None = No
 
     # semantic head: per-chunk probabilities against the corpus chunk labels
     probs, labels = [], []
-    for u in utts:
+    no_head = any(u.probs is None for u in utts)  # a backend without a semantic head (retrieval baseline)
+    for u in ([] if no_head else utts):
         cl = list(u.entry.get("chunk_labels", []))
         k = min(len(cl), len(u.probs))
         probs.extend(u.probs[:k])
@@ -316,6 +318,9 @@ def evaluate(corpus: str | Path | None = None, model_dir: str | Path | None = No
         s = sm.semantic_scores(np.asarray(probs), np.asarray(labels), family_ids, names)
         out["semantic"] = {k: s[k] for k in SEMANTIC_KEYS}
         details["semantic"] = {"chunks": s["samples"], "k": s["k"]}
+    elif no_head:
+        why = str(getattr(backend, "semantic_unavailable", "the backend has no semantic head"))
+        out["semantic"] = {k: unavailable(why) for k in SEMANTIC_KEYS}
     else:
         out["semantic"] = {k: unavailable("the semantic head's classes do not match the corpus classes")
                            for k in SEMANTIC_KEYS}  # fmt: skip

@@ -35,13 +35,14 @@ PAPER: dict[str, tuple[float, str, str]] = {
     "eclipse.ratio": (2.04, "lower", "supp. perturbation table, Full"),
     "eclipse.normal_fgd": (0.624, "lower", "supp. audio-shuffle table, Full"),
     "eclipse.shuffle_fgd": (9.151, "", "supp. audio-shuffle table, Full (delta +8.53)"),
+    "eclipse.shuffle_delta": (9.151 - 0.624, "higher", "supp. audio-shuffle table, Full: 0.624 -> 9.151"),
     "eclipse.grad_hist": (0.134, "", "supp. gradient table, Full"),
     "eclipse.grad_audio": (0.245, "higher", "supp. gradient table, Full"),
 }
 PERCENT = {"col_raw", "col_filtered"}
 ROWS = ("fgd", "bc", "bc_gt", "div", "mse", "col_raw", "col_filtered",
         *(f"semantic.{k}" for k in SEMANTIC_KEYS if k != "classes"), "semantic_hit_rate",
-        *(f"eclipse.{k}" for k in ECLIPSE_KEYS))  # fmt: skip
+        *(f"eclipse.{k}" for k in ECLIPSE_KEYS), "eclipse.shuffle_delta")  # fmt: skip
 DESCRIPTION = {
     "fgd": "Frechet distance of FGD-encoder features, generated vs real test motion",
     "bc": "beat consistency (paper form, sigma 0.1 s), generated motion",
@@ -52,9 +53,26 @@ DESCRIPTION = {
     "col_filtered": "colliding frames after the safety filter",
     "semantic_hit_rate": "tagged keywords whose class (or an equivalent) the motion performs",
 }
+# the paper's headline claims the summary of eval.md answers (key, how the paper states it)
+HEADLINE = (
+    ("col_filtered", "Col 0.13 % after the filter (SemanticBEAT; 0.88 % on BEAT)"),
+    ("semantic.top1", "semantic head top-1 64.71 %"),
+    ("eclipse.ratio", "eclipse ratio 2.04 (history-swap / audio-swap MSE)"),
+    ("eclipse.shuffle_delta", "audio-shuffle FGD delta +8.53 (0.624 -> 9.151)"),
+)
+
+
+def shuffle_delta(report: dict) -> Any:
+    """eclipse.shuffle_fgd - eclipse.normal_fgd, or the reason it is missing (an unavailable string or None)."""
+    normal, shuffled = lookup(report, "eclipse.normal_fgd"), lookup(report, "eclipse.shuffle_fgd")
+    if all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in (normal, shuffled)):
+        return float(shuffled) - float(normal)
+    return next((v for v in (normal, shuffled) if is_unavailable(v)), None)
 
 
 def lookup(report: dict, key: str) -> Any:
+    if key == "eclipse.shuffle_delta":  # derived, not stored
+        return shuffle_delta(report)
     node: Any = report
     for part in key.split("."):
         if not isinstance(node, dict) or part not in node:
@@ -116,6 +134,7 @@ def markdown(report: dict, commands: Sequence[str] = (), extra_tables: Sequence[
         lines.append(f"| {key} | {_fmt(key, v)} | {paper} | {verdict(key, v)} | {ref[2] if ref else ''} |")
         if is_unavailable(v):
             missing.setdefault(v[len("unavailable: "):], []).append(f"`{key}`")
+    lines += ["", "Against the paper's headline figures:", "", *paper_summary(report)]
     unavailable_rows = [f"- {', '.join(keys)}: {why}" for why, keys in missing.items()]
     lines += ["", "The paper measures on BEAT / SemanticBEAT mocap retargeted to its robot; this project on its own "
               "synthetic robot-space corpus (different motion statistics and a different FGD encoder), so the "
@@ -129,6 +148,29 @@ def markdown(report: dict, commands: Sequence[str] = (), extra_tables: Sequence[
     if inputs:
         lines += ["Inputs:", ""] + [f"- {k}: `{v}`" for k, v in inputs.items()] + [""]
     return "\n".join(lines)
+
+
+def paper_summary(report: dict) -> list[str]:
+    """One bullet per headline claim of the paper: our figure, the paper's, beats / trails (from the report)."""
+    fgd = lookup(report, "fgd")
+    out = [f"- FGD: ours {_fmt('fgd', fgd)}, paper 0.8452. The values are not comparable (different data and FGD "
+           "encoder); the paper's claim is a ranking -- its full model first, 0.8452 against 2.2316 for the best "
+           "baseline (DiffSHEG). The project's ranking against its retrieval baseline and ablations is in "
+           "reports/ablations.md (`robogesture eval --compare`)."]  # fmt: skip
+    for key, claim in HEADLINE:
+        v = lookup(report, key)
+        if not isinstance(v, (int, float)):
+            out.append(f"- {claim}: ours {_fmt(key, v)} (not computed; the reason is listed below).")
+            continue
+        word = verdict(key, v)
+        out.append(f"- {claim}: ours {_fmt(key, v)}: {word} the paper ({PAPER[key][1]} is better).")
+    normal, delta = lookup(report, "eclipse.normal_fgd"), shuffle_delta(report)
+    if isinstance(delta, float) and isinstance(normal, (int, float)) and normal > 0:
+        paper = PAPER["eclipse.shuffle_fgd"][0] / PAPER["eclipse.normal_fgd"][0]
+        ours = (normal + delta) / normal
+        out.append(f"- Shuffle FGD relative to the normal FGD (less encoder-dependent than the delta): ours "
+                   f"{ours:.3g} x, paper {paper:.3g} x: {'beats' if ours > paper else 'trails'} the paper.")  # fmt: skip
+    return out
 
 
 def plot_metrics(report: dict, path: str | Path) -> Path | None:
