@@ -22,7 +22,7 @@ cd "$(dirname "${BASH_SOURCE[0]}")/.."
 
 DATA=${ROBOGESTURE_DATA:-$HOME/.cache/robogesture}
 RUNS=${RUNS:-$DATA/train}
-STAGE2_STEPS=${STAGE2_STEPS:-3000}
+STAGE2_STEPS=${STAGE2_STEPS:-4000}
 BATCH=${BATCH:-32}
 TRAIN=${TRAIN:-1}
 ABLATIONS=${ABLATIONS:-only_dit no_history_mask no_film reversed_history_injection no_kinetic_loss}

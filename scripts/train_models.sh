@@ -22,7 +22,7 @@ ROOT=$PWD
 DATA=${ROBOGESTURE_DATA:-$HOME/.cache/robogesture}
 RUNS=${RUNS:-$DATA/train}
 STAGE1_STEPS=${STAGE1_STEPS:-3000}
-STAGE2_STEPS=${STAGE2_STEPS:-3000}
+STAGE2_STEPS=${STAGE2_STEPS:-4000}
 BATCH=${BATCH:-32}
 mkdir -p "$RUNS"
 
@@ -46,7 +46,7 @@ common=(--no-progress --resume --set "train.batch_size=$BATCH" --set train.num_t
 
 step "stage 1: the aligner ($STAGE1_STEPS steps)"
 robogesture train --stage 1 --out "$RUNS/stage1" "${common[@]}" --set "train.max_steps=$STAGE1_STEPS" \
-    --set train.warmup_steps=100 --set train.ckpt_every=250 --set train.val_every=250 \
+    --set train.lr=8e-4 --set train.warmup_steps=200 --set train.ckpt_every=250 --set train.val_every=250 \
     2>&1 | tee -a "$RUNS/stage1.log"
 
 step "stage 2: aligner + generator ($STAGE2_STEPS steps)"

@@ -59,6 +59,11 @@ def _corpus_meta(path: str) -> dict[str, Any]:
 
 
 def _fmt(x: Any, digits: int = 4) -> str:
+    if isinstance(x, str):  # rows read back from train_log.csv on --resume hold strings
+        try:
+            x = int(x) if x.lstrip("-").isdigit() else float(x)
+        except ValueError:
+            return x
     if isinstance(x, bool) or x is None:
         return str(x)
     if isinstance(x, (int, float)):
@@ -67,7 +72,7 @@ def _fmt(x: Any, digits: int = 4) -> str:
 
 
 def _row(r: dict[str, Any], keys: Sequence[str]) -> str:
-    return ", ".join(f"{k} {_fmt(r[k])}" for k in keys if k in r and r[k] is not None)
+    return ", ".join(f"{k} {_fmt(r[k])}" for k in keys if k in r and r[k] not in (None, ""))
 
 
 def _data_section(runs: Sequence[RunRecord]) -> str:
@@ -166,6 +171,13 @@ def write_cards(
     g_mb = (out / "generator" / WEIGHTS).stat().st_size / 1e6
     params = r2.log.get("params", {})
     repro = reproduce or "scripts/train_models.sh"
+    changed = [r.stage for r in (r1, r2) if len({c.replace(" --resume", "") for c in r.commands}) > 1]
+    exact = (
+        f" Stage {', '.join(map(str, changed))} was resumed with different settings (the commands above), so "
+        "a fresh run reproduces the recipe, not these bit-exact weights."
+        if changed
+        else " Training is deterministic for a seed on CPU, so the commands reproduce these weights."
+    )
     common_data = _data_section([r1, r2])
     training = _training_section([r1, r2])
     aligner_text = [
@@ -195,8 +207,10 @@ def write_cards(
         "## Test-split results",
         _eval_section(report, ["semantic"]),
         "",
+        _semantic_baseline_line(report),
+        "",
         "## Reproduce",
-        f"`{repro}` (the whole chain: corpora, stage 1, stage 2, evaluation, these cards), or the commands above.",
+        f"`{repro}` (the whole chain: corpora, stage 1, stage 2, evaluation, these cards), or the commands above." + exact,
         "",
     ]
     generator_text = [
@@ -225,13 +239,38 @@ def write_cards(
         "",
         _limits_line(report),
         "",
+        _diversity_line(report),
+        "",
         "## Reproduce",
-        f"`{repro}` (the whole chain: corpora, stage 1, stage 2, evaluation, these cards), or the commands above.",
+        f"`{repro}` (the whole chain: corpora, stage 1, stage 2, evaluation, these cards), or the commands above." + exact,
         "",
     ]
     for name, text in (("aligner", aligner_text), ("generator", generator_text)):
         (out / name / "MODEL_CARD.md").write_text("\n".join(text))
     return written
+
+
+def _semantic_baseline_line(report: dict[str, Any] | None) -> str:
+    """How the head compares with always answering "none" (the majority class of the chunks)."""
+    sem = (report or {}).get("semantic", {})
+    classes = sem.get("classes") if isinstance(sem, dict) else None
+    chunks = (report or {}).get("details", {}).get("semantic", {}).get("chunks")
+    top1 = sem.get("top1") if isinstance(sem, dict) else None
+    if not isinstance(classes, dict) or "none" not in classes or not chunks or not isinstance(top1, float):
+        return ""
+    none_rate = classes["none"]["support"] / chunks
+    verdict = "above" if top1 > none_rate + 0.01 else "NOT above"
+    return (
+        f"Always answering \"none\" scores top-1 {none_rate:.4f} on these {chunks} chunks; the head's "
+        f"{top1:.4f} is {verdict} that baseline."
+    )
+
+
+def _diversity_line(report: dict[str, Any] | None) -> str:
+    div, div_gt = (report or {}).get("div"), (report or {}).get("details", {}).get("div_gt")
+    if not isinstance(div, float) or not isinstance(div_gt, float):
+        return ""
+    return f"Diversity (DIV) of the generated motion {div:.4f} against {div_gt:.4f} for the ground truth."
 
 
 def _limits_line(report: dict[str, Any] | None) -> str:
