@@ -40,6 +40,41 @@ def repo_root() -> Path:
     return REPO
 
 
+@pytest.fixture(scope="session")
+def tiny_gesture_model(tmp_path_factory) -> dict:
+    """A tiny aligner + generator trained for 20 steps on the synthetic task, in the shipped layout.
+
+    For the node and graph tests, which need real checkpoints of the robot's joint space that load
+    in seconds (the shipped models are larger and their motion is not what those tests check).
+    Returns {"cfg", "aligner", "generator", "names", "joints"}.
+    """
+    import numpy as np
+    from robogesture.audio.tokenizer import make_tokenizer
+    from robogesture.gestures.library import load_library
+    from robogesture.models.checkpoint import export_stages
+    from robogesture.models.config import TrainConfig
+    from robogesture.models.joints import JointSpace
+    from robogesture.models.synthetic import SyntheticGestureData, tiny_model_config
+    from robogesture.models.train import DataBundle, Trainer
+    from robogesture.robot import RobotConfig
+
+    robot = RobotConfig.load()
+    tok = make_tokenizer()
+    joints = JointSpace.from_robot(robot)
+    cfg = tiny_model_config(joints.dim, tok.frame_rate, tok.codebook_size, tok.num_codebooks, 4)
+    data = SyntheticGestureData(cfg.aligner, joints, utterances=8, seconds=4.0, batch_size=8, seed=0)
+    mean, std = data.motion_statistics()
+    train_cfg = TrainConfig(stage=2, max_steps=20, batch_size=8, lr=3e-3, warmup_steps=2, val_every=10**6,
+                            val_batches=1, ckpt_every=10**6, log_every=100, num_threads=1)  # fmt: skip
+    out = tmp_path_factory.mktemp("tiny_model")
+    bundle = DataBundle(data, joints, None, (mean, std, np.asarray(robot.rest, np.float32)))
+    trainer = Trainer(cfg, train_cfg, bundle, out / "run", progress=False, log=lambda m: None)
+    trainer.run()
+    names = ["none", *load_library().names[:4]]
+    a_dir, g_dir = export_stages(trainer.model, out, cfg.inference, {"tokenizer": tok.name, "classes": {"names": names}})
+    return {"cfg": cfg, "aligner": a_dir, "generator": g_dir, "names": names, "joints": list(robot.joint_names)}
+
+
 @pytest.fixture
 def spawn(tmp_path):
     """Start a Python helper process from test/procs with the test's ROS environment; killed at teardown."""

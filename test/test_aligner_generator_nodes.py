@@ -37,14 +37,7 @@ from rclpy.node import Node  # noqa: E402
 from robogesture.audio import tts  # noqa: E402
 from robogesture.audio.resample import resample  # noqa: E402
 from robogesture.audio.tokenizer import make_tokenizer  # noqa: E402
-from robogesture.gestures.library import load_library  # noqa: E402
-from robogesture.models.checkpoint import export_stages  # noqa: E402
-from robogesture.models.config import TrainConfig  # noqa: E402
 from robogesture.models.inference import AlignerStage, GeneratorStage, generate_clip  # noqa: E402
-from robogesture.models.joints import JointSpace  # noqa: E402
-from robogesture.models.synthetic import SyntheticGestureData, tiny_model_config  # noqa: E402
-from robogesture.models.train import DataBundle, Trainer  # noqa: E402
-from robogesture.robot import RobotConfig  # noqa: E402
 from robogesture_msgs.msg import AlignerFeatures, AudioTokens, MotionChunk  # noqa: E402
 from robogesture_nodes.common import QOS_CHUNKS, QOS_DIAGNOSTICS, diagnostic_values, to_sec, to_stamp  # noqa: E402
 
@@ -61,23 +54,9 @@ def tokenizer():
 
 
 @pytest.fixture(scope="module")
-def model(tmp_path_factory, tokenizer):
-    """A tiny model trained for 20 steps, exported as <dir>/aligner and <dir>/generator."""
-    robot = RobotConfig.load()
-    joints = JointSpace.from_robot(robot)
-    cfg = tiny_model_config(joints.dim, tokenizer.frame_rate, tokenizer.codebook_size, tokenizer.num_codebooks, 4)
-    data = SyntheticGestureData(cfg.aligner, joints, utterances=8, seconds=4.0, batch_size=8, seed=0)
-    mean, std = data.motion_statistics()
-    train_cfg = TrainConfig(stage=2, max_steps=20, batch_size=8, lr=3e-3, warmup_steps=2, val_every=10**6,
-                            val_batches=1, ckpt_every=10**6, log_every=100, num_threads=1)  # fmt: skip
-    out = tmp_path_factory.mktemp("model")
-    bundle = DataBundle(data, joints, None, (mean, std, np.asarray(robot.rest, np.float32)))
-    trainer = Trainer(cfg, train_cfg, bundle, out / "run", progress=False, log=lambda m: None)
-    trainer.run()
-    names = ["none", *load_library().names[:4]]
-    meta = {"tokenizer": tokenizer.name, "classes": {"names": names}}
-    a_dir, g_dir = export_stages(trainer.model, out, cfg.inference, meta)
-    return {"cfg": cfg, "aligner": a_dir, "generator": g_dir, "names": names, "joints": list(robot.joint_names)}
+def model(tiny_gesture_model):
+    """A tiny model trained for 20 steps, exported as <dir>/aligner and <dir>/generator (conftest)."""
+    return tiny_gesture_model
 
 
 class Probe(Node):

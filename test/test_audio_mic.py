@@ -90,7 +90,10 @@ def pulse():
     yield env, run_dir
     pid_file = run_dir / "pulse" / "pid"
     subprocess.run(["pulseaudio", "--kill"], env=env, capture_output=True, timeout=10)
-    pid = pid_file.read_text().split() if pid_file.is_file() else []
+    try:  # --kill removes the file when it works; it may vanish between a check and the read
+        pid = pid_file.read_text().split()
+    except FileNotFoundError:
+        pid = []
     if pid and pid[0].isdigit():  # --kill did not work: end our daemon by its pid
         try:
             os.kill(int(pid[0]), 15)

@@ -38,13 +38,6 @@ from std_msgs.msg import Bool  # noqa: E402
 
 from robogesture.audio import tts  # noqa: E402
 from robogesture.audio.resample import resample  # noqa: E402
-from robogesture.audio.tokenizer import make_tokenizer  # noqa: E402
-from robogesture.gestures.library import load_library  # noqa: E402
-from robogesture.models.checkpoint import export_stages  # noqa: E402
-from robogesture.models.config import TrainConfig  # noqa: E402
-from robogesture.models.joints import JointSpace  # noqa: E402
-from robogesture.models.synthetic import SyntheticGestureData, tiny_model_config  # noqa: E402
-from robogesture.models.train import DataBundle, Trainer  # noqa: E402
 from robogesture.robot import RobotConfig  # noqa: E402
 from robogesture_msgs.msg import AudioChunk, MotorCommand  # noqa: E402
 from robogesture_nodes.common import (  # noqa: E402
@@ -67,22 +60,8 @@ def cfg() -> RobotConfig:
 
 
 @pytest.fixture(scope="module")
-def model(tmp_path_factory, cfg):
-    """A tiny aligner + generator trained for 20 steps, exported in the shipped layout."""
-    tok = make_tokenizer()
-    joints = JointSpace.from_robot(cfg)
-    mcfg = tiny_model_config(joints.dim, tok.frame_rate, tok.codebook_size, tok.num_codebooks, 4)
-    data = SyntheticGestureData(mcfg.aligner, joints, utterances=8, seconds=4.0, batch_size=8, seed=0)
-    mean, std = data.motion_statistics()
-    train_cfg = TrainConfig(stage=2, max_steps=20, batch_size=8, lr=3e-3, warmup_steps=2, val_every=10**6,
-                            val_batches=1, ckpt_every=10**6, log_every=100, num_threads=1)  # fmt: skip
-    out = tmp_path_factory.mktemp("model")
-    bundle = DataBundle(data, joints, None, (mean, std, np.asarray(cfg.rest, np.float32)))
-    trainer = Trainer(mcfg, train_cfg, bundle, out / "run", progress=False, log=lambda m: None)
-    trainer.run()
-    meta = {"tokenizer": tok.name, "classes": {"names": ["none", *load_library().names[:4]]}}
-    a_dir, g_dir = export_stages(trainer.model, out, mcfg.inference, meta)
-    return [f"aligner:checkpoint:={a_dir}", f"generator:checkpoint:={g_dir}"]
+def model(tiny_gesture_model):
+    return [f"aligner:checkpoint:={tiny_gesture_model['aligner']}", f"generator:checkpoint:={tiny_gesture_model['generator']}"]
 
 
 @pytest.fixture(scope="module")
