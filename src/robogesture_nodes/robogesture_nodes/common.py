@@ -210,8 +210,8 @@ def run_node(node_cls: Callable[[], Node], args: Sequence[str] | None = None) ->
     rclpy's signal handlers turn both SIGINT and SIGTERM into a shutdown, so ``destroy_node`` (the
     sim's video, the unitree release) runs either way. A ``ValueError`` while building the node (a
     bad parameter) is reported on stderr with exit code 2 instead of a traceback. A callback that was
-    mid-publish when the signal shut the context down raises RCLError out of spin: that is the
-    shutdown, not a failure.
+    mid-publish (or mid-take) when the signal shut the context down raises RCLError / RuntimeError
+    out of spin: that is the shutdown, not a failure.
     """
     rclpy.init(args=args)
     node = None
@@ -227,7 +227,10 @@ def run_node(node_cls: Callable[[], Node], args: Sequence[str] | None = None) ->
             raise
         print(f"{getattr(node_cls, '__name__', 'node')}: {exc}", file=sys.stderr)
         code = 2
-    except RCLError:
+    except (RCLError, RuntimeError):
+        # rclpy raises RCLError (a publish) or a bare RuntimeError (pybind11 failing to convert a
+        # message taken while the context goes down) out of spin when the signal's shutdown races a
+        # callback: once the context is shut down that is the shutdown, not a failure
         if rclpy.ok():  # a real error while the context is alive
             raise
     finally:
