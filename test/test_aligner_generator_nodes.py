@@ -290,11 +290,10 @@ def test_lookahead_stage_waits_for_the_lookahead_audio(model):
     """lookahead_s = 0.3: chunk k is emitted once 0.3 s of chunk k + 1 arrived, on a window moved that much."""
     from robogesture.models.aligner import window_resample_matrix
     from robogesture.models.checkpoint import load_aligner
-    from robogesture_nodes.aligner_node import LookaheadAlignerStage
 
     aligner = load_aligner(model["aligner"])
     c = aligner.cfg
-    stage = LookaheadAlignerStage(aligner, 1, 5, 0.3)
+    stage = AlignerStage(aligner, 1, 5, lookahead_s=0.3)
     codes = np.random.default_rng(0).integers(0, c.codebook_size, (105, c.num_codebooks))  # 2.1 s
     emitted = [(i, f) for i in range(len(codes)) for f in stage.push(codes[i : i + 1])]
     assert [(i, f.chunk_index) for i, f in emitted] == [(64, 0)]  # 1 s + 0.3 s = 65 frames

@@ -33,7 +33,6 @@ import yaml
 from rclpy.node import Node
 
 from robogesture import paths
-from robogesture.models.aligner import TIME_EPS, chunk_code_window
 from robogesture.models.checkpoint import CONFIG, WEIGHTS, file_sha256, load_aligner, read_config
 from robogesture.models.inference import AlignerFeatures as StageFeatures
 from robogesture.models.inference import AlignerStage
@@ -89,34 +88,6 @@ def class_names_from(data: object) -> list[str] | None:
     return None
 
 
-class LookaheadAlignerStage(AlignerStage):
-    """An :class:`AlignerStage` whose chunk windows end ``lookahead_s`` after the chunk end.
-
-    The window keeps its length (the aligner's trained positional range) and moves later by whole
-    token frames; the features are still resampled onto the chunk's own motion frames (the
-    resampling offset, as for a token frame reaching past the chunk end). A model gives meaningful
-    anticipation only if it was trained on windows cut the same way.
-    """
-
-    def __init__(self, aligner, num_threads: int, topk: int, lookahead_s: float) -> None:
-        self.shift = int(math.ceil(lookahead_s * aligner.cfg.frame_rate - 1e-6))
-        super().__init__(aligner, num_threads, topk)
-
-    def _window(self, k: int) -> tuple[int, int, float]:
-        i_start, i_end, offset = chunk_code_window(self.cfg, k)
-        return i_start + self.shift, i_end + self.shift, offset + self.shift / self.cfg.frame_rate
-
-    def flush(self) -> list[StageFeatures]:
-        # with lookahead the last complete chunk can still wait for audio that never comes
-        out = []
-        while self._total / self.cfg.frame_rate > self._next_chunk * self.chunk_seconds + TIME_EPS:
-            out.append(self._emit(self._next_chunk))
-            self._next_chunk += 1
-        if out:
-            out[-1].end_of_utterance = True
-        return out
-
-
 class AlignerNode(Node):
     def __init__(self) -> None:
         super().__init__("aligner")
@@ -143,10 +114,7 @@ class AlignerNode(Node):
         except (OSError, ValueError, KeyError, TypeError, RuntimeError) as exc:
             raise ValueError(f"parameter checkpoint: cannot load the aligner from {ckpt}: {exc}") from None
         self.cfg = aligner.cfg
-        if self.lookahead_s > 0:
-            self.stage: AlignerStage = LookaheadAlignerStage(aligner, threads, topk, self.lookahead_s)
-        else:
-            self.stage = AlignerStage(aligner, threads, topk)
+        self.stage = AlignerStage(aligner, threads, topk, self.lookahead_s)
         self.checkpoint = ckpt
         self.checkpoint_sha = file_sha256(ckpt / WEIGHTS)[:16]
         trained_lookahead = float(meta.get("lookahead_s", 0.0) or 0.0)

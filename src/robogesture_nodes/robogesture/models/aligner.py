@@ -191,7 +191,8 @@ class Aligner(nn.Module):
             resample = resample @ self._upsample(L, n, x.device)
         first = resample @ self.norm_first(hidden[cfg.first_layer - 1])
         shallow = resample @ self.norm_shallow(hidden[cfg.shallow_layer - 1])
-        deep = resample @ self.norm_deep(x)
+        tokens = self.norm_deep(x)
+        deep = resample @ tokens
         T = cfg.chunk_frames
         beat = torch.sigmoid(self.beat_head(shallow[:, -T:]))
         current = deep[:, -T:]
@@ -199,7 +200,7 @@ class Aligner(nn.Module):
         pooled = (F.softmax(scores, dim=1)[..., None] * current).sum(dim=1)
         logits = self.semantic_head(pooled)
         global_semantic = self.semantic_proj(torch.cat([pooled, F.softmax(logits, dim=-1)], dim=-1))
-        return AlignerOutput(first, shallow, deep, beat, logits, global_semantic, self.norm_deep(x))
+        return AlignerOutput(first, shallow, deep, beat, logits, global_semantic, tokens)
 
     def keyword_logits(self, out: AlignerOutput) -> torch.Tensor:
         """Per-token class logits (B, n, C) of the deep features (the auxiliary keyword loss)."""

@@ -12,6 +12,7 @@ token frame containing the chunk end and the time resampling accounts for the of
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -50,11 +51,18 @@ class AlignerFeatures:
 
 
 class AlignerStage:
-    """Buffers streaming codes and emits one :class:`AlignerFeatures` per completed motion chunk."""
+    """Buffers streaming codes and emits one :class:`AlignerFeatures` per completed motion chunk.
 
-    def __init__(self, aligner: Aligner, num_threads: int = 2, topk: int = 5) -> None:
+    ``lookahead_s`` > 0: chunk windows end that much (rounded up to whole token frames) after the
+    chunk end, so a chunk waits for that audio. The window keeps its length (the trained positional
+    range); the features are still resampled onto the chunk's own motion frames. A model gives
+    meaningful anticipation only if it was trained on windows cut the same way.
+    """
+
+    def __init__(self, aligner: Aligner, num_threads: int = 2, topk: int = 5, lookahead_s: float = 0.0) -> None:
         self.model = aligner.eval()
         self.cfg = aligner.cfg
+        self.shift = int(math.ceil(lookahead_s * self.cfg.frame_rate - TIME_EPS)) if lookahead_s > 0 else 0
         self.num_threads = num_threads
         self.topk = min(topk, self.cfg.num_outputs)
         _set_threads(num_threads)
@@ -62,8 +70,8 @@ class AlignerStage:
         self.reset()
 
     @classmethod
-    def from_dir(cls, directory: str | Path, num_threads: int = 2, topk: int = 5) -> AlignerStage:
-        return cls(load_aligner(directory), num_threads, topk)
+    def from_dir(cls, directory: str | Path, num_threads: int = 2, topk: int = 5, lookahead_s: float = 0.0) -> AlignerStage:
+        return cls(load_aligner(directory), num_threads, topk, lookahead_s)
 
     def reset(self) -> None:
         """Start a new utterance."""
@@ -77,7 +85,8 @@ class AlignerStage:
         return self.cfg.chunk_frames / self.cfg.fps
 
     def _window(self, k: int) -> tuple[int, int, float]:
-        return chunk_code_window(self.cfg, k)
+        i_start, i_end, offset = chunk_code_window(self.cfg, k)
+        return i_start + self.shift, i_end + self.shift, offset + self.shift / self.cfg.frame_rate
 
     def _resample(self, length: int, offset: float) -> torch.Tensor | None:
         if length == self.cfg.window_frames and abs(offset) < TIME_EPS:
@@ -109,9 +118,13 @@ class AlignerStage:
         return out
 
     def flush(self) -> list[AlignerFeatures]:
-        """End of utterance: emit the last, partial chunk (padded) if it holds any audio."""
+        """End of utterance: emit the chunks that hold audio but are not complete (padded).
+
+        Without lookahead that is at most the last, partial chunk; with it, the last complete chunks
+        may still be waiting for lookahead audio that never comes.
+        """
         out = []
-        if self._total / self.cfg.frame_rate > self._next_chunk * self.chunk_seconds + TIME_EPS:
+        while self._total / self.cfg.frame_rate > self._next_chunk * self.chunk_seconds + TIME_EPS:
             out.append(self._emit(self._next_chunk))
             self._next_chunk += 1
         if out:
