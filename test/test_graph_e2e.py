@@ -138,6 +138,10 @@ class Probe(Node):
             if on_block is not None:
                 on_block(i * BLOCK / SR)
 
+    def spin_for(self, seconds: float) -> None:
+        end = time.monotonic() + seconds
+        self.wait_for(lambda: time.monotonic() >= end, seconds + 1, f"{seconds} s")
+
     def quiet_for(self, seconds: float, timeout: float) -> None:
         """Wait until no /robot/joint_cmd frame arrived for ``seconds`` (the stream has ended)."""
         def quiet() -> bool:
@@ -271,15 +275,24 @@ def test_speech_through_the_graph_then_a_killed_generator(running, wav, cfg):
 
     probe.wait_for(restarted, 60, "the supervisor to restart the generator")
     assert "generator died" in (run / "supervisor.log").read_text()
-    probe.wait_for(lambda: probe.count_subscribers("/gesture/features") >= 2
-                   and probe.count_publishers("/gesture/motion_raw") >= 1, 30, "the new generator's topics")  # fmt: skip
+    n_diag = len(probe.diag.get("generator", []))
+
+    def wired() -> bool:  # the new process's own view: DDS has matched both of its topics
+        return any(int(d["features_publishers"]) >= 1 and int(d["motion_subscribers"]) >= 1
+                   for d in probe.diag.get("generator", [])[n_diag:])  # fmt: skip
+
+    probe.wait_for(wired, 30, "the new generator matched to the aligner and the filter")
+    probe.spin_for(0.5)  # the aligner's side of the match settles with the generator's
 
     # ---- the next utterance plays again
     n_cmd = len(probe.cmd)
     probe.speak(x, "speech-3")
     probe.wait_for(lambda: len(probe.cmd) - n_cmd >= 2 * FPS, 15, "/robot/joint_cmd from the next utterance")
     probe.quiet_for(1.0, 20)
-    print(f"utterance 3 after the restart: {len(probe.cmd) - n_cmd} frames")
+    assert abs(len(probe.cmd) - n_cmd - FPS * seconds) <= FPS, "frames of the next utterance were lost"
+    gen = probe.diag["generator"][-1]
+    print(f"utterance 3 after the restart: {len(probe.cmd) - n_cmd} frames, "
+          f"generator missing_chunks {gen['missing_chunks']}")  # fmt: skip
 
 
 def test_estop_stops_motor_commands_within_one_tick(running, wav):

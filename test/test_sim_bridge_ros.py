@@ -315,11 +315,17 @@ def test_sim_and_bridge_processes(launch_node, tmp_path):
         rest_err = lambda: np.abs(probe.js[-1][2] - cfg.rest).max()  # noqa: E731
         probe.wait_for(lambda: probe.js[-1][1] > t_rest and rest_err() < 0.02, t_rest - t_stop + 15,
                        "the measured pose to reach rest", procs)  # fmt: skip
-        # the last command may arrive some ms after t_stop: allow 0.1 s for the timeout to start
-        holding = [q for _, s, h, q in probe.mc if t_hold + 0.1 <= s <= t_ramp - 0.05]
-        assert len(holding) > 50 and all(h for _, s, h, _ in probe.mc if t_hold + 0.1 <= s)
+        # the hold starts command_timeout after the last command the bridge received, which is some
+        # ms before t_stop (or more when the test's timer stalled): take the bridge's own first hold
+        last_active = max(s for _, s, h, _ in probe.mc if not h)
+        t_h0 = min(s for _, s, h, _ in probe.mc if h and s > last_active)
+        assert abs(t_h0 - t_hold) < 0.15, (t_h0 - t_stop, bp["command_timeout"])
+        assert all(h for _, s, h, _ in probe.mc if s >= t_h0)
+        holding = [q for _, s, h, q in probe.mc if t_h0 <= s <= t_h0 + bp["hold_duration"] - 0.02]
+        assert len(holding) > 50
         assert np.abs(np.array(holding) - holding[0]).max() < 1e-6  # a hold, not a drift
         assert np.abs(holding[0] - cfg.rest).max() > 0.1  # it held the last pose, not rest
+        t_ramp = t_h0 + bp["hold_duration"]
         ramping = [q for _, s, h, q in probe.mc if t_ramp + 0.2 <= s <= t_rest - 0.2]
         assert np.abs(np.diff(ramping, axis=0)).max() > 0  # and then moved to rest
         print(f"no commands: held for {bp['hold_duration']} s, then at rest within {rest_err():.4f} rad")

@@ -321,7 +321,9 @@ def test_unitree_backend_over_dds(tmp_path):
         wait_for(lambda: robot.hand_cmds["left"] and robot.hand_cmds["right"], 5, "hand commands", proc, spin)
         left, right = robot.hand_cmds["left"][-1], robot.hand_cmds["right"][-1]
         assert len(left.cmds) == len(right.cmds) == 6
-        np.testing.assert_allclose([c.q for c in left.cmds], hand_left, atol=1e-6)  # measured left hand held
+        # the measured left hand held from the first command on: the bridge waits for the hand states
+        for m in robot.hand_cmds["left"]:
+            np.testing.assert_allclose([c.q for c in m.cmds], hand_left, atol=1e-6)
         rest_channels = [cfg.rest[cfg.index(f"right_{j}")] / hi for j, hi in CHANNEL_JOINTS]  # no right state: rest
         np.testing.assert_allclose([c.q for c in right.cmds], rest_channels, atol=1e-6)
         assert all(c.dq == 1.0 for c in left.cmds)  # full speed (unitree.hand_speed)

@@ -42,7 +42,7 @@ DEFAULT_RATE = {"sim": 200.0, "unitree": 50.0}  # Hz; unitree: arm_sdk runs at a
 BRIDGE_DEFAULTS = BridgeConfig()
 UNITREE_DEFAULTS = {
     "dds_domain": 0, "interface": "lo", "allow_network": False, "takeover_duration": 3.0,
-    "release_duration": 2.0, "hand_speed": 1.0, "lowstate_timeout": 0.5,
+    "release_duration": 2.0, "hand_speed": 1.0, "lowstate_timeout": 0.5, "hand_state_wait": 1.0,
 }  # fmt: skip
 
 
@@ -206,6 +206,8 @@ class G1BridgeNode(Node):
             return ERROR, self.estop_qos_error, values
         if not b.initialized:
             source = "rt/lowstate" if self.unitree is not None else "/joint_states"
+            if self.unitree is not None and self.unitree.lowstate_fresh(now) and self.unitree.waiting_for_hands(now):
+                source = "rt/brainco/{left,right}/state"
             return WARN, f"waiting for the measured pose ({source})", values
         if self.unitree is not None and not self.unitree.lowstate_fresh(now):
             return WARN, "rt/lowstate is stale: commanding without a fresh measured pose", values

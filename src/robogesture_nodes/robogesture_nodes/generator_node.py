@@ -136,7 +136,8 @@ class GeneratorNode(Node):
         self._last_seq: int | None = None
 
         self.pub = self.create_publisher(MotionChunk, "/gesture/motion_raw", pub_qos("/gesture/motion_raw"))
-        self.create_subscription(AlignerFeatures, "/gesture/features", self._on_features, sub_qos("/gesture/features"))
+        self.sub = self.create_subscription(AlignerFeatures, "/gesture/features", self._on_features,
+                                            sub_qos("/gesture/features"))  # fmt: skip
         self.diagnostics = DiagnosticsPublisher(self, self._status, p("diagnostics_period", 1.0))
         inf = self.inference
         self.get_logger().info(
@@ -269,6 +270,8 @@ class GeneratorNode(Node):
             "audio_lag_ms_median": lag["median"],
             "audio_lag_ms_p99": lag["p99"],
             "utterance_id": self._utt or "",
+            "features_publishers": self.sub.get_publisher_count(),  # matched (DDS) endpoints: the wiring
+            "motion_subscribers": self.pub.get_subscription_count(),
             "steps": inf.steps,
             "solver": inf.solver,
             "guidance": self.stage.guidance.mode,
@@ -288,6 +291,8 @@ class GeneratorNode(Node):
             return WARN, f"{s['rejected'] - prev['rejected']} AlignerFeatures ignored since the last report", values
         if math.isfinite(ms["median"]) and not self._ended:
             return OK, f"generating {self._utt}", values
+        if not values["features_publishers"]:
+            return OK, "idle: no /gesture/features publisher matched yet", values
         return OK, "idle: waiting for /gesture/features", values
 
 

@@ -350,12 +350,15 @@ class UnitreeSettings:
     release_duration: float = 2.0  # s, blend weight 1 -> 0
     hand_speed: float = 1.0  # BrainCo dq (1 = max speed)
     lowstate_timeout: float = 0.5  # s: older rt/lowstate counts as absent
+    hand_state_wait: float = 1.0  # s after the first rt/lowstate to wait for both BrainCo states
 
     def __post_init__(self) -> None:
         if not 0 <= int(self.dds_domain) <= 232:
             raise ValueError(f"dds_domain must be 0..232, got {self.dds_domain}")
         if self.takeover_duration <= 0 or self.release_duration <= 0 or self.lowstate_timeout <= 0:
             raise ValueError("takeover_duration, release_duration and lowstate_timeout must be positive")
+        if self.hand_state_wait < 0:
+            raise ValueError(f"hand_state_wait must be >= 0, got {self.hand_state_wait}")
         if not 0 < self.hand_speed <= 1:
             raise ValueError(f"hand_speed must be in (0, 1], got {self.hand_speed}")
 
@@ -394,6 +397,7 @@ class UnitreeBackend:
         self._motor = np.array(list(G1_MOTOR_INDEX.values()), dtype=np.intp)
         self.mode_machine = 0
         self.lowstate_at: float | None = None
+        self.first_lowstate_at: float | None = None
         self._body_q: np.ndarray | None = None
         self._hand_c: dict[str, np.ndarray | None] = {side: None for side in SIDES}
         self._clock = clock  # the blend ramps run on wall time, also when ROS runs on sim time
@@ -413,6 +417,8 @@ class UnitreeBackend:
             self.mode_machine = int(ls.mode_machine)
             self._body_q = np.array([ls.motor_state[m].q for m in self._motor], dtype=np.float64)
             self.lowstate_at = now
+            if self.first_lowstate_at is None:
+                self.first_lowstate_at = now
         for side, reader in self._hand_readers.items():
             hs = [m for m in reader.take(N=64) if isinstance(m, MotorStates_)]
             if hs and len(hs[-1].states) >= len(BRAINCO_CHANNELS):
@@ -421,9 +427,21 @@ class UnitreeBackend:
     def lowstate_fresh(self, now: float) -> bool:
         return self.lowstate_at is not None and now - self.lowstate_at <= self.settings.lowstate_timeout
 
+    def waiting_for_hands(self, now: float) -> bool:
+        """True while a BrainCo state is missing and ``hand_state_wait`` since the first rt/lowstate has not passed.
+
+        The bridge starts by holding the measured pose: commanding a hand before its state arrived
+        would send it to the rest pose it may not be in. A hand that never reports is commanded
+        from rest after the wait (``unitree.hand_state`` on /diagnostics names the hands measured).
+        """
+        missing = any(c is None for c in self._hand_c.values())
+        return missing and (self.first_lowstate_at is None or now - self.first_lowstate_at < self.settings.hand_state_wait)
+
     def measured_q(self, now: float) -> np.ndarray | None:
         """Config-order measured pose from ``rt/lowstate`` (hands from BrainCo state, else rest)."""
         if not self.lowstate_fresh(now) or self._body_q is None or not np.all(np.isfinite(self._body_q)):
+            return None
+        if self.waiting_for_hands(now):
             return None
         q = self.cfg.rest.copy()
         q[self._body] = self._body_q
