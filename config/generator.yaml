@@ -17,5 +17,7 @@ generator:
     threads: 1                # torch threads; 1 on 2 shared cores
     reset_pose: rest          # history at a new utterance: rest (the checkpoint's initial history: rest
                               # pose, or its null history) | last (the last produced pose, held)
+    style_topic: /dialogue/style  # the responder's per-reply gesture style (amplitude scales the upper
+                              # body about rest for that reply's speech); "" = off
     robot_config: ""          # robot.yaml (joint order, fps); "" = the project's config/robot.yaml
     diagnostics_period: 1.0   # s

@@ -275,6 +275,10 @@ def test_question_in_tagged_reply_and_gestures_out(tmp_path, model, question_wav
         assert np.all(np.isfinite(q)) and np.all(q >= cfg.lower - 1e-6) and np.all(q <= cfg.upper + 1e-6)
         # the reply's audio reached the tokenizer as one utterance
         assert probe.diag["tokenizer"]["state"] == "listening" and int(probe.diag["tokenizer"]["frames_published"]) > 0
+        # ... and the generator moved it in the reply tag's style
+        g = probe.diag["generator"]
+        assert g["utterance_id"] == r["reply_id"] and g["style_tag"] == r["tag"], g
+        assert float(g["style_amplitude"]) == pytest.approx(r["amplitude"]) and int(g["styled_utterances"]) == 1
 
         lat = {
             "speech_end_to_text_s": u["t_published"] - u["t_speech_end"],

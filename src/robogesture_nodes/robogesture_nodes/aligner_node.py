@@ -88,6 +88,25 @@ def class_names_from(data: object) -> list[str] | None:
     return None
 
 
+def features_msg(f: StageFeatures, frames: int, labels: list[str]) -> AlignerFeatures:
+    """The stage's features as a message (header, chunk_seq and utterance_id left for the caller)."""
+    msg = AlignerFeatures()
+    msg.frames = int(frames)
+    for name in ("shallow", "deep", "first"):
+        a = np.ascontiguousarray(getattr(f, name), dtype=np.float32)
+        setattr(msg, f"{name}_shape", [int(a.shape[0]), int(a.shape[1])])
+        setattr(msg, name, a.ravel())
+    msg.beat = np.ascontiguousarray(f.beat, dtype=np.float32).ravel()
+    msg.semantic_class = int(f.class_id)
+    msg.semantic_label = labels[int(f.class_id)]
+    msg.semantic_confidence = float(f.confidence)
+    msg.topk_ids = np.asarray(f.topk_ids, dtype=np.int32)
+    msg.topk_probs = np.asarray(f.topk_probs, dtype=np.float32)
+    msg.global_semantic = np.ascontiguousarray(f.global_semantic, dtype=np.float32)
+    msg.end_of_utterance = bool(f.end_of_utterance)
+    return msg
+
+
 class AlignerNode(Node):
     def __init__(self) -> None:
         super().__init__("aligner")
@@ -334,21 +353,8 @@ class AlignerNode(Node):
         msg.utterance_id = self._utt or ""
 
     def _publish(self, f: StageFeatures) -> None:
-        msg = AlignerFeatures()
+        msg = features_msg(f, self.T, self.labels)
         self._header(msg, f.chunk_index)
-        msg.frames = self.T
-        for name in ("shallow", "deep", "first"):
-            a = np.ascontiguousarray(getattr(f, name), dtype=np.float32)
-            setattr(msg, f"{name}_shape", [int(a.shape[0]), int(a.shape[1])])
-            setattr(msg, name, a.ravel())
-        msg.beat = np.ascontiguousarray(f.beat, dtype=np.float32).ravel()
-        msg.semantic_class = int(f.class_id)
-        msg.semantic_label = self.labels[int(f.class_id)]
-        msg.semantic_confidence = float(f.confidence)
-        msg.topk_ids = np.asarray(f.topk_ids, dtype=np.int32)
-        msg.topk_probs = np.asarray(f.topk_probs, dtype=np.float32)
-        msg.global_semantic = np.ascontiguousarray(f.global_semantic, dtype=np.float32)
-        msg.end_of_utterance = bool(f.end_of_utterance)
         self.pub.publish(msg)
         self._published_k = f.chunk_index
         self.stats["chunks_published"] += 1

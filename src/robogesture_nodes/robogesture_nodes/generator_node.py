@@ -15,6 +15,12 @@ inference settings unless a parameter overrides them:
    outside the joint limits are counted, not clamped (mpc_filter clamps). An empty
    end-of-utterance marker from the aligner is forwarded as an empty MotionChunk with
    ``end_of_utterance``.
+4. the reply's gesture style: styles on ``style_topic`` (/dialogue/style, from the responder) are
+   kept by reply id; an utterance whose id was announced (the speaker speaks reply ``reply_id`` as
+   that audio utterance) has its upper-body motion scaled about the rest pose by the style's
+   ``amplitude`` (clipped to the limits; hands and the stage's history unscaled), latched at the
+   utterance's start. Other speech gets amplitude 1. A bad style message is counted and ignored.
+   (robogesture.dialogue.style has the rules and why tempo acts through the speech rate.)
 
 Parameters: config/generator.yaml; topics and timing: docs/GRAPH.md.
 """
@@ -27,7 +33,9 @@ import time
 
 import numpy as np
 from rclpy.node import Node
+from std_msgs.msg import String
 
+from robogesture.dialogue.style import GestureStyle, StyleBook, scale_motion
 from robogesture.models.checkpoint import load_generator, read_config
 from robogesture.models.config import GUIDANCE_MODES, InferenceConfig
 from robogesture.models.inference import AlignerFeatures as StageFeatures
@@ -35,6 +43,7 @@ from robogesture.models.inference import GeneratorStage
 from robogesture.robot import RobotConfig
 from robogesture.timing import RollingStats
 from robogesture_msgs.msg import AlignerFeatures, MotionChunk
+from robogesture_nodes import dialogue_topics as dt
 from robogesture_nodes.aligner_node import resolve_checkpoint
 from robogesture_nodes.common import (
     ERROR,
@@ -100,6 +109,7 @@ class GeneratorNode(Node):
         if self.reset_pose not in RESET_POSES:
             raise ValueError(f"parameter reset_pose must be one of {RESET_POSES}, got {self.reset_pose!r}")
         robot = RobotConfig.load(p("robot_config", "", "robot.yaml path; '' = the project's") or None)
+        style_topic = p("style_topic", dt.STYLE, "gesture styles by reply id; '' = off")
         try:
             data = read_config(ckpt, "generator")
             generator, joints, inference = load_generator(ckpt)
@@ -121,10 +131,15 @@ class GeneratorNode(Node):
         self.fps = float(robot.fps)
         self.inference: InferenceConfig = self.stage.cfg
         self.joint_names = list(joints.names)
+        self.robot = robot
+        self.style_joints = robot.upper_body_indices
+        self.styles = StyleBook()
+        self.style, self.style_announced = self.styles.default, False
 
         self.stats = {"features_received": 0, "rejected": 0, "chunks_published": 0, "markers_published": 0,
                       "utterances": 0, "limit_violations": 0, "chunks_with_violations": 0,
-                      "invalid_outputs": 0, "missing_chunks": 0, "generation_errors": 0}  # fmt: skip
+                      "invalid_outputs": 0, "missing_chunks": 0, "generation_errors": 0,
+                      "styles_received": 0, "styles_rejected": 0, "styled_utterances": 0}  # fmt: skip
         self.rejected_by: dict[str, int] = {}
         self.last_reject = ""
         self.last_violations = 0
@@ -138,6 +153,8 @@ class GeneratorNode(Node):
         self.pub = self.create_publisher(MotionChunk, "/gesture/motion_raw", pub_qos("/gesture/motion_raw"))
         self.sub = self.create_subscription(AlignerFeatures, "/gesture/features", self._on_features,
                                             sub_qos("/gesture/features"))  # fmt: skip
+        if style_topic:
+            self.create_subscription(String, style_topic, self._on_style, dt.QOS_DIALOGUE)
         self.diagnostics = DiagnosticsPublisher(self, self._status, p("diagnostics_period", 1.0))
         inf = self.inference
         self.get_logger().info(
@@ -172,6 +189,17 @@ class GeneratorNode(Node):
             topk_ids=np.asarray(msg.topk_ids, np.int32), topk_probs=np.asarray(msg.topk_probs, np.float32),
             end_of_utterance=bool(msg.end_of_utterance), **arrays,
         )  # fmt: skip
+
+    def _on_style(self, msg: String) -> None:
+        try:
+            rid, style = GestureStyle.from_payload(dt.from_msg(msg))
+        except ValueError as exc:
+            self.stats["styles_rejected"] += 1
+            self.last_reject = f"style {msg.data[:80]!r}: {exc}"
+            self.get_logger().warn(f"gesture style ignored: {self.last_reject}", throttle_duration_sec=1.0)
+            return
+        self.stats["styles_received"] += 1
+        self.styles.add(rid, style)
 
     def _reject(self, reason: str, detail: str, msg: AlignerFeatures) -> None:
         self.stats["rejected"] += 1
@@ -210,6 +238,8 @@ class GeneratorNode(Node):
             self.stage.reset(last)
             self._utt, self._ended, self._last_seq = utt, False, None
             self.stats["utterances"] += 1
+            self.style, self.style_announced = self.styles.lookup(utt)
+            self.stats["styled_utterances"] += int(self.style_announced)
         expected = 0 if self._last_seq is None else self._last_seq + 1
         if seq > expected:
             self.stats["missing_chunks"] += seq - expected
@@ -232,7 +262,8 @@ class GeneratorNode(Node):
         if not chunk.valid:
             self.stats["invalid_outputs"] += 1
             self.get_logger().error(f"chunk_seq {seq} ({utt!r}): non-finite network output, last pose held")
-        self._publish(msg, chunk.positions)
+        r = self.robot
+        self._publish(msg, scale_motion(chunk.positions, r.rest, r.lower, r.upper, self.style_joints, self.style.amplitude))
 
     # ------------------------------------------------------------------ output
     def _publish(self, src: AlignerFeatures, positions: np.ndarray | None) -> None:
@@ -270,6 +301,8 @@ class GeneratorNode(Node):
             "audio_lag_ms_median": lag["median"],
             "audio_lag_ms_p99": lag["p99"],
             "utterance_id": self._utt or "",
+            "style_tag": self.style.tag if self.style_announced else "",
+            "style_amplitude": self.style.amplitude,
             "features_publishers": self.sub.get_publisher_count(),  # matched (DDS) endpoints: the wiring
             "motion_subscribers": self.pub.get_subscription_count(),
             "steps": inf.steps,

@@ -30,6 +30,8 @@ import urllib.error
 import urllib.request
 from dataclasses import dataclass, field
 
+from robogesture.dialogue.style import GestureStyle
+
 SYSTEM_PROMPT = (
     "You are an expressive humanoid robot companion. You must respond to the user colloquially with rich "
     "emotions. CRITICAL: You MUST begin every response with an emotion/action tag enclosed in brackets "
@@ -327,7 +329,12 @@ def style_table(tags, amplitudes, tempos) -> dict[str, tuple[float, float]]:
     tags, amplitudes, tempos = list(tags), [float(a) for a in amplitudes], [float(t) for t in tempos]
     if not (len(tags) == len(amplitudes) == len(tempos)) or not tags:
         raise ValueError("style_tags, style_amplitude and style_tempo must be non-empty lists of one length")
-    bad = [t for t, a, v in zip(tags, amplitudes, tempos) if not (0.0 < a <= 3.0 and 0.25 <= v <= 4.0)]
+    bad = []
+    for t, a, v in zip(tags, amplitudes, tempos):
+        try:
+            GestureStyle(str(t), a, v)  # the generator's ranges (robogesture.dialogue.style)
+        except ValueError:
+            bad.append(t)
     if bad:
         raise ValueError(f"style values out of range (amplitude 0..3, tempo 0.25..4) for tags {bad}")
     return {str(t).lower(): (a, v) for t, a, v in zip(tags, amplitudes, tempos)}
