@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Reproduce the shipped gesture models on this 2-core CPU budget:
-#   corpora (10 h semantic-centric, 3 h beat-centric) -> stage 1 (aligner) -> stage 2 (aligner +
+#   tokenizers (when missing) -> corpora (10 h semantic-centric, 3 h beat-centric) -> stage 1 (aligner) -> stage 2 (aligner +
 #   generator) -> evaluation models (motion classifier, FGD encoder) -> robogesture eval -> models/
 #   with model cards (robogesture ship).
 #
@@ -11,7 +11,7 @@
 # evaluation models are made only when missing, so re-running after an interruption picks up where
 # it stopped. Logs: $RUNS/*.log. Data and runs live outside the repository (not committed):
 #   ROBOGESTURE_DATA (default ~/.cache/robogesture): corpus/<name>, cache/
-#   RUNS (default $ROBOGESTURE_DATA/train): stage1/, stage2/
+#   RUNS (default $ROBOGESTURE_DATA/train_v2): stage1/, stage2/ (codes of config/tokenizer.yaml's backend)
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 ROOT=$PWD
@@ -20,7 +20,7 @@ ROOT=$PWD
 . scripts/env.sh
 
 DATA=${ROBOGESTURE_DATA:-$HOME/.cache/robogesture}
-RUNS=${RUNS:-$DATA/train}
+RUNS=${RUNS:-$DATA/train_v2}  # v2: whisper_rvq codes (the v1 runs on rvq_mel, $DATA/train, serve scripts/ablations.sh)
 STAGE1_STEPS=${STAGE1_STEPS:-3000}
 STAGE2_STEPS=${STAGE2_STEPS:-4000}
 BATCH=${BATCH:-32}
@@ -36,6 +36,11 @@ corpus() {  # name hours seed
         robogesture synth --corpus "$1" --hours "$2" --out "$dir" --seed "$3"
     fi
 }
+
+step "tokenizers"
+[[ -f models/tokenizer_rvq/config.json ]] || robogesture train-tokenizer --tts 400 --seed 0 --out models/tokenizer_rvq
+[[ -f models/tokenizer_whisper_rvq/config.json ]] ||
+    robogesture train-tokenizer --backend whisper_rvq --tts 400 --seed 0 --out models/tokenizer_whisper_rvq
 
 step "corpora"
 corpus semantic 10 1

@@ -19,7 +19,7 @@ MODEL_DIR = paths.models_dir() / "tokenizer_rvq"
 
 @pytest.fixture(scope="module")
 def tok() -> RvqMelTokenizer:
-    t = make_tokenizer()  # the configured default: config/tokenizer.yaml -> rvq_mel
+    t = make_tokenizer({"backend": "rvq_mel"})  # (config/tokenizer.yaml's default is whisper_rvq, which uses it)
     assert isinstance(t, RvqMelTokenizer)
     return t
 
@@ -116,8 +116,10 @@ def test_reconstruction_error_falls_as_codebooks_are_added(tok, speech, speech_e
 
 
 def test_backend_switch_is_one_config_value(tmp_path):
-    spec = tokenizer_spec()
-    assert (spec.name, spec.frame_rate, spec.num_codebooks) == ("rvq_mel", 50.0, make_tokenizer().num_codebooks)
+    spec = tokenizer_spec()  # config/tokenizer.yaml
+    assert (spec.name, spec.frame_rate, spec.num_codebooks) == ("whisper_rvq", 50.0, make_tokenizer().num_codebooks)
+    rvq = tokenizer_spec({"backend": "rvq_mel"})
+    assert (rvq.name, rvq.frame_rate, rvq.num_codebooks, rvq.codebook_size) == ("rvq_mel", 50.0, 8, 256)
     mimi = tokenizer_spec({"backend": "mimi"})
     assert (mimi.name, mimi.sample_rate, mimi.frame_size, mimi.frame_rate) == ("mimi", 24000, 1920, 12.5)
     assert (mimi.num_codebooks, mimi.codebook_size) == (8, 2048)
@@ -129,7 +131,9 @@ def test_backend_switch_is_one_config_value(tmp_path):
     with pytest.raises(ValueError, match="not one of"):
         load_config({"backend": "encodec"})
     with pytest.raises(FileNotFoundError, match="train-tokenizer"):
-        make_tokenizer({"rvq_mel": {"model_dir": str(tmp_path / "missing")}})
+        make_tokenizer({"backend": "rvq_mel", "rvq_mel": {"model_dir": str(tmp_path / "missing")}})
+    with pytest.raises(FileNotFoundError, match="train-tokenizer --backend whisper_rvq"):
+        make_tokenizer({"backend": "whisper_rvq", "whisper_rvq": {"model_dir": str(tmp_path / "missing")}})
 
 
 def test_encode_rejects_what_the_chunker_must_handle(tok):

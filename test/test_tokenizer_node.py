@@ -1,7 +1,8 @@
 """The installed ``tokenizer`` executable as a real process with its params file.
 
 1. ``source: file`` on speech the test makes with espeak-ng (16 kHz float wav, not a whole number of
-   frames): one /audio/chunk + /audio/tokens per 20 ms frame, the same codes as the offline
+   frames): one /audio/chunk per 20 ms frame and one /audio/tokens per block of the configured
+   tokenizer (whisper_rvq: 50 frames; a frame-by-frame backend: 1), the same codes as the offline
    tokenizer, the same samples as the file, stamps 20 ms apart on a timeline starting at the ROS time
    streaming started, end_of_utterance on the last frame, /pipeline/timing per frame.
 2. ``source: topic``: the test publishes AudioChunks with a NaN block and a repeated (out-of-order)
@@ -90,6 +91,20 @@ def listener():
     rclpy.try_shutdown()
 
 
+def layout(frames: int, block: int, marker: bool) -> list[tuple[int, int, bool]]:
+    """(seq, frames, end_of_utterance) of the AudioTokens for an utterance of ``frames`` frames with
+    audio; ``marker``: its end came as an extra empty frame (the audio ended on a frame boundary)."""
+    out = [(k * block, block, False) for k in range(frames // block)]
+    rest = frames % block
+    if rest:
+        out.append((frames - rest, rest, True))
+    elif marker:
+        out.append((frames, 0, True))
+    else:
+        out[-1] = (out[-1][0], block, True)
+    return out
+
+
 def codes_of(tokens: list[AudioTokens]) -> np.ndarray:
     return np.concatenate([np.asarray(t.codes, np.int32).reshape(t.frames, t.num_codebooks) for t in tokens])
 
@@ -119,25 +134,24 @@ def test_file_source_streams_frames_with_the_offline_codes(launch_node, listener
     listener.wait_for(lambda: len(listener.diag) > n_diag, 5, "diagnostics", proc)
 
     chunks, tokens = listener.chunks, listener.tokens
-    assert len(chunks) == len(tokens) == n_frames
-    assert [c.seq for c in chunks] == [t.seq for t in tokens] == list(range(n_frames))
+    assert len(chunks) == n_frames and [c.seq for c in chunks] == list(range(n_frames))
+    assert [(t.seq, t.frames, t.end_of_utterance) for t in tokens] == layout(n_frames, tokenizer.block_frames, False)
     assert len({c.utterance_id for c in chunks}) == 1 and chunks[0].utterance_id.startswith("speech")
     assert [c.end_of_utterance for c in chunks] == [False] * (n_frames - 1) + [True]
-    assert [t.end_of_utterance for t in tokens] == [False] * (n_frames - 1) + [True]
     # the same audio, sample for sample (the last frame carries only its real samples)
     assert all(c.sample_rate == SR for c in chunks)
     assert all(len(c.samples) == FRAME for c in chunks[:-1]) and len(chunks[-1].samples) == len(wav) % FRAME
     np.testing.assert_array_equal(np.concatenate([np.asarray(c.samples) for c in chunks]), wav)
     # the same codes as the offline tokenizer on the file's audio
-    assert all(t.frames == 1 and t.num_codebooks == tokenizer.num_codebooks for t in tokens)
+    assert all(t.num_codebooks == tokenizer.num_codebooks for t in tokens)
     assert tokens[0].tokenizer == tokenizer.name and tokens[0].frame_rate == pytest.approx(50.0)
     np.testing.assert_array_equal(codes_of(tokens), tokenizer.encode(wav, pad_end=True))
     # stamps: one frame apart on a timeline that starts when streaming started
     stamps = np.array([to_sec(c.header.stamp) for c in chunks])
     assert started_before < stamps[0] < listener.chunk_recv[0]
     np.testing.assert_allclose(np.diff(stamps), FRAME / SR, atol=2e-6)
-    np.testing.assert_array_equal(stamps, [to_sec(t.header.stamp) for t in tokens])
-    np.testing.assert_array_equal(stamps, [to_sec(t.first_frame_stamp) for t in tokens])
+    np.testing.assert_array_equal(stamps[[t.seq for t in tokens]], [to_sec(t.header.stamp) for t in tokens])
+    np.testing.assert_array_equal(stamps[[t.seq for t in tokens]], [to_sec(t.first_frame_stamp) for t in tokens])
     # realtime: a frame is published only once the audio of its last sample has been reached
     recv = np.array(listener.chunk_recv)
     assert np.all(recv[:-1] >= stamps[:-1] + FRAME / SR)
@@ -196,10 +210,11 @@ def test_topic_source_rejects_nan_and_out_of_order_and_keeps_streaming(launch_no
 
     first = [t for t in listener.tokens if t.utterance_id == "ext-1"]
     second = [t for t in listener.tokens if t.utterance_id == "ext-2"]
-    # the utterances end on a frame boundary: their last message is an empty end-of-utterance marker
-    assert len(first) == 10 * block // FRAME + 1 and len(second) == 6 * block // FRAME + 1
-    for utt in (first, second):
-        assert utt[-1].frames == 0 and len(utt[-1].codes) == 0 and utt[-1].end_of_utterance
+    # the utterances end on a frame boundary: their end is an empty end-of-utterance frame, which
+    # carries the last partial block of a block tokenizer (else it is an empty marker)
+    B = tokenizer.block_frames
+    assert [(t.seq, t.frames, t.end_of_utterance) for t in first] == layout(10 * block // FRAME, B, True)
+    assert [(t.seq, t.frames, t.end_of_utterance) for t in second] == layout(6 * block // FRAME, B, True)
     chunks1 = [c for c in listener.chunks if c.utterance_id == "ext-1"]
     assert len(chunks1[-1].samples) == 0 and chunks1[-1].end_of_utterance
     # the NaN block became silence of its length: the stream continued with the same timeline
@@ -209,10 +224,9 @@ def test_topic_source_rejects_nan_and_out_of_order_and_keeps_streaming(launch_no
     samples = np.concatenate([np.asarray(c.samples) for c in chunks1])
     np.testing.assert_array_equal(samples, expected)
     stamps = np.array([to_sec(t.header.stamp) for t in first])
-    np.testing.assert_allclose(stamps, t0 + np.arange(len(first)) * FRAME / SR, atol=2e-6)  # marker: the end
+    np.testing.assert_allclose(stamps, t0 + np.array([t.seq for t in first]) * FRAME / SR, atol=2e-6)
     # a new utterance: fresh streaming state, seq from 0, its own timeline
     np.testing.assert_array_equal(codes_of(second), tokenizer.encode(b))
-    assert [t.seq for t in second] == list(range(len(second)))
     assert to_sec(second[0].header.stamp) == pytest.approx(t1, abs=2e-6)
     assert second[-1].end_of_utterance and not any(t.end_of_utterance for t in second[:-1])
     d = listener.diag[-1]

@@ -17,7 +17,10 @@ deliver it; without, as fast as possible (tests).
 
 Per tokenizer frame: one AudioChunk (header.stamp = audio time of its first sample; seq = frame
 index within the utterance; the real samples, so a zero-padded last frame is shorter and an empty
-end marker has none), one AudioTokens with the frame's codes, and one sensor_msgs/TimeReference on
+end marker has none), one AudioTokens with the frame's codes (a block tokenizer such as
+``whisper_rvq``: one AudioTokens per block of frames, published with the frame that completes it,
+seq and stamps those of the block's first frame; the utterance's last frame carries the last
+partial block and ``end_of_utterance``), and one sensor_msgs/TimeReference on
 /pipeline/timing (audio time of the frame's end, wall time its audio was received; see
 :mod:`robogesture_nodes.pipeline_timing`). Bad input (NaN/Inf, other rates, several channels,
 out-of-order seq) is handled by the chunker and counted on /diagnostics; it never stops the node.
@@ -198,19 +201,19 @@ class TokenizerNode(Node):
         chunk.sample_rate = f.sample_rate
         chunk.samples = np.ascontiguousarray(f.samples[: f.valid], dtype=np.float32)
         chunk.end_of_utterance = f.end_of_utterance
-        tokens = AudioTokens()
-        tokens.header.stamp = stamp
-        tokens.seq = f.index
-        tokens.utterance_id = f.utterance_id
-        tokens.tokenizer = self.tokenizer.name
-        tokens.frame_rate = float(self.tokenizer.frame_rate)
-        tokens.num_codebooks = self.tokenizer.num_codebooks
-        tokens.frames = int(tf.codes.shape[0])
-        tokens.codes = np.ascontiguousarray(tf.codes, dtype=np.int32).ravel()
-        tokens.first_frame_stamp = stamp
-        tokens.end_of_utterance = f.end_of_utterance
         self.chunk_pub.publish(chunk)
-        self.tokens_pub.publish(tokens)
+        if len(tf.codes) or f.end_of_utterance:  # a block tokenizer completes codes once per block
+            tokens = AudioTokens()
+            tokens.header.stamp = tokens.first_frame_stamp = to_stamp(tf.codes_stamp)
+            tokens.seq = tf.codes_seq
+            tokens.utterance_id = f.utterance_id
+            tokens.tokenizer = self.tokenizer.name
+            tokens.frame_rate = float(self.tokenizer.frame_rate)
+            tokens.num_codebooks = self.tokenizer.num_codebooks
+            tokens.frames = int(tf.codes.shape[0])
+            tokens.codes = np.ascontiguousarray(tf.codes, dtype=np.int32).ravel()
+            tokens.end_of_utterance = f.end_of_utterance
+            self.tokens_pub.publish(tokens)
         end = f.stamp + self.frame_s
         if f.valid:
             timing = TimeReference()

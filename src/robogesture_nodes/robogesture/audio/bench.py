@@ -41,6 +41,27 @@ def _bench_stream(tok, reps: int, warmup: int) -> dict:
     }
 
 
+def _bench_blocks(tok, reps: int, warmup: int) -> dict:
+    """A block tokenizer: the cost of pushing one block's audio (all of its codes come out)."""
+    n = tok.block_frames
+    wav = _speech_like(tok.sample_rate, (reps + warmup + 1) * n * tok.frame_size / tok.sample_rate)
+    blocks = wav[: (reps + warmup) * n * tok.frame_size].reshape(-1, n * tok.frame_size)
+    enc = tok.stream()
+    it = iter(blocks)
+    stats = time_calls(lambda: enc.push(next(it)), repeats=reps, warmup=warmup)
+    enc.close()
+    block_ms = 1e3 * n * tok.frame_size / tok.sample_rate
+    return {
+        "frame_ms": round(1e3 * tok.frame_size / tok.sample_rate, 3),
+        "block_frames": n,
+        "sample_rate": tok.sample_rate,
+        "num_codebooks": tok.num_codebooks,
+        "codebook_size": tok.codebook_size,
+        "per_block_ms": {k: round(v, 4) if isinstance(v, float) else v for k, v in stats.items()},
+        "realtime_factor": round(stats["median"] / block_ms, 4),
+    }
+
+
 def bench_tokenizers(quick: bool = False) -> dict:
     import os
 
@@ -55,6 +76,12 @@ def bench_tokenizers(quick: bool = False) -> dict:
         out["rvq_mel"] = _bench_stream(tok, reps=100 if quick else 1000, warmup=20)
     except (FileNotFoundError, ValueError) as exc:
         out["rvq_mel"] = {"error": str(exc)}
+    try:
+        tok = make_tokenizer({"backend": "whisper_rvq"})
+        out["whisper_rvq"] = _bench_blocks(tok, reps=5 if quick else 50, warmup=2)
+        out["whisper_rvq"]["threads"] = int(load_config()["whisper_rvq"].get("threads", 1))
+    except (FileNotFoundError, ValueError, ImportError) as exc:
+        out["whisper_rvq"] = {"error": str(exc)}
     threads_before = torch.get_num_threads()
     threads = int(load_config()["mimi"].get("threads") or threads_before)  # as the node would run it
     try:

@@ -1,9 +1,13 @@
 """The tokenizer stage: chunker + streaming tokenizer, one object for the tokenizer node.
 
 ``AudioFrontEnd.push(...)`` takes any audio block and returns one ``TokenFrame`` per tokenizer
-frame completed: the frame's audio (for /audio/chunk) and its codes (for /audio/tokens), both
-stamped on the audio timeline. A new utterance (new id, or after ``end_of_utterance``) resets the
-streaming tokenizer state. Diagnostics combine the chunker's counters with the encode latency.
+frame completed: the frame's audio (for /audio/chunk) and the codes that frame completed (for
+/audio/tokens), both stamped on the audio timeline. With a frame-by-frame tokenizer those are the
+frame's own codes; with a block tokenizer (``block_frames`` > 1) most frames complete no codes and
+the frame that completes a block carries the whole block's (``codes_seq`` / ``codes_stamp``: its
+first frame). The utterance's last frame also carries its last partial block. A new utterance (new
+id, or after ``end_of_utterance``) resets the streaming tokenizer state. Diagnostics combine the
+chunker's counters with the encode latency.
 """
 
 from __future__ import annotations
@@ -22,7 +26,15 @@ from .tokenizer import Tokenizer
 @dataclass
 class TokenFrame:
     frame: Frame
-    codes: np.ndarray  # (1, K) int32, or (0, K) for an empty end-of-utterance marker
+    codes: np.ndarray  # (n, K) int32: n = 1 frame by frame; 0 for an empty end-of-utterance marker
+    codes_seq: int = -1  # frame index of codes[0] (-1: the frame's own)
+    codes_stamp: float | None = None  # audio time of codes[0] (None: the frame's own)
+
+    def __post_init__(self) -> None:
+        if self.codes_seq < 0:
+            self.codes_seq = self.frame.index
+        if self.codes_stamp is None:
+            self.codes_stamp = self.frame.stamp
 
     @property
     def stamp(self) -> float:
@@ -42,6 +54,7 @@ class AudioFrontEnd:
         self.encoder = tokenizer.stream()
         self.latency = RollingStats()
         self._utt: str | None = None
+        self._waiting: list[tuple[int, float]] = []  # (index, stamp) of frames whose codes are held back
 
     def push(
         self,
@@ -63,18 +76,27 @@ class AudioFrontEnd:
 
     def _encode(self, frame: Frame) -> TokenFrame:
         if self._utt is not None and frame.utterance_id != self._utt:
-            self.encoder.reset()
+            self._reset()  # (the chunker ends every utterance with an end-of-utterance frame first)
         self._utt = frame.utterance_id
-        if frame.valid == 0:
-            codes = np.zeros((0, self.tokenizer.num_codebooks), np.int32)
-        else:
-            t = time.perf_counter()
+        codes = np.zeros((0, self.tokenizer.num_codebooks), np.int32)
+        t = time.perf_counter()
+        if frame.valid > 0:
+            self._waiting.append((frame.index, frame.stamp))
             codes = self.encoder.push(frame.samples)
-            self.latency.add((time.perf_counter() - t) * 1e3)
         if frame.end_of_utterance:
-            self.encoder.reset()
-            self._utt = None
-        return TokenFrame(frame, codes)
+            codes = np.concatenate([codes, self.encoder.flush()])
+        if len(codes) or frame.valid > 0:
+            self.latency.add((time.perf_counter() - t) * 1e3)
+        first = self._waiting[0] if len(codes) else (frame.index, frame.stamp)
+        del self._waiting[: len(codes)]
+        if frame.end_of_utterance:
+            self._reset()
+        return TokenFrame(frame, codes, first[0], first[1])
+
+    def _reset(self) -> None:
+        self.encoder.reset()
+        self._utt = None
+        self._waiting = []
 
     def diagnostics(self) -> dict[str, float]:
         d = self.chunker.diagnostics()

@@ -28,6 +28,8 @@ def add_parser(sub) -> None:
     p.add_argument("--max-steps", type=int, default=None)
     p.add_argument("--synthetic", action="store_true", help="train on the built-in synthetic task (smoke run)")
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
+    p.add_argument("--tokenizer-config", type=Path, default=None, metavar="YAML",
+                   help="tokenizer selector to train on instead of the model config's (e.g. config/tokenizer_rvq_mel.yaml)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
 
@@ -82,6 +84,10 @@ def run(args) -> int:
         model_path = args.model_config or resolve(data.get("model_config", "model.yaml"), base)
         root = base.parent  # repository root: relative paths in the configs are taken from there
         model_cfg = load_model_config(model_path, root=root)
+        if args.tokenizer_config is not None:
+            if not args.tokenizer_config.is_file():
+                raise FileNotFoundError(f"--tokenizer-config {args.tokenizer_config}: no such file")
+            model_cfg = load_model_config(model_path, root=root, tokenizer_config=args.tokenizer_config.resolve())
         train_section = dict(data.get("train") or {})
         train_section["stage"] = args.stage
         if args.max_steps is not None:

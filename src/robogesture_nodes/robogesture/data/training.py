@@ -176,9 +176,19 @@ def tokenizer_fingerprint(tok_cfg: Mapping[str, Any]) -> dict[str, Any]:
     """What the codes depend on: the backend, its settings and its weights (file hashes or size/mtime)."""
     backend = tok_cfg["backend"]
     fp: dict[str, Any] = {"backend": backend, "settings": tok_cfg.get(backend)}
+    def files(d: Path) -> dict[str, str]:
+        return {p.name: _sha(p.read_bytes()) for p in sorted(d.glob("*")) if p.suffix in (".json", ".safetensors")}
+
     if backend == "rvq_mel":
-        d = _resolve(tok_cfg["rvq_mel"]["model_dir"])
-        fp["files"] = {p.name: _sha(p.read_bytes()) for p in sorted(d.glob("*")) if p.suffix in (".json", ".safetensors")}
+        fp["files"] = files(_resolve(tok_cfg["rvq_mel"]["model_dir"]))
+    elif backend == "whisper_rvq":
+        from robogesture.audio.tokenizer.whisper_rvq import WhisperRvqTokenizer
+
+        fp["settings"] = {k: v for k, v in dict(tok_cfg["whisper_rvq"]).items() if k != "threads"}  # same codes
+        d = _resolve(tok_cfg["whisper_rvq"]["model_dir"])
+        acoustic = Path(WhisperRvqTokenizer.read_config(d).acoustic_model_dir)
+        fp["files"] = files(d)
+        fp["acoustic_files"] = files(acoustic if acoustic.is_absolute() else (d / acoustic).resolve())
     else:
         w = tok_cfg["mimi"].get("weights")
         if w:

@@ -40,6 +40,18 @@ class ChunkSample:
     features: object  # the aligner features of that chunk
 
 
+def model_tokenizer(aligner_dir: str | Path) -> dict:
+    """``{"name", "config"}`` of the tokenizer an exported aligner was trained with ({} if not recorded)."""
+    import json
+
+    try:
+        meta = json.loads((Path(aligner_dir) / "config.json").read_text()).get("meta") or {}
+    except (OSError, ValueError):
+        return {}
+    tok = meta.get("tokenizer")
+    return tok if isinstance(tok, dict) else {}
+
+
 class ModelBackend:
     """Tokenizer + aligner + generator loaded from ``model_dir`` (holding ``aligner/`` and ``generator/``)."""
 
@@ -53,11 +65,16 @@ class ModelBackend:
         self.model_dir = model_dir
         self.aligner = AlignerStage.from_dir(model_dir / "aligner", num_threads=num_threads)
         self.generator = GeneratorStage.from_dir(model_dir / "generator", {"num_threads": num_threads})
+        trained_with = model_tokenizer(model_dir / "aligner")
         if tokenizer is None:
             from robogesture.audio.tokenizer import make_tokenizer
 
-            tokenizer = make_tokenizer()
+            # the tokenizer the aligner was trained with (its export records it), else the configured one
+            tokenizer = make_tokenizer(trained_with.get("config") or None)
         self.tokenizer = tokenizer
+        if trained_with.get("name") and tokenizer.name != trained_with["name"]:
+            raise ValueError(f"the aligner in {model_dir} was trained on {trained_with['name']} codes, "
+                             f"not {tokenizer.name}")  # fmt: skip
         a = self.aligner.cfg
         if (tokenizer.num_codebooks, tokenizer.codebook_size) != (a.num_codebooks, a.codebook_size) or \
                 abs(tokenizer.frame_rate - a.frame_rate) > 1e-6:  # fmt: skip

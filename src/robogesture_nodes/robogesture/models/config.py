@@ -493,15 +493,21 @@ def load_yaml(path: str | Path) -> dict[str, Any]:
     return dict(data)
 
 
-def load_model_config(path: str | Path, root: str | Path | None = None, require_tokenizer: bool = False) -> ModelConfig:
+def load_model_config(
+    path: str | Path, root: str | Path | None = None, require_tokenizer: bool = False,
+    tokenizer_config: str | Path | None = None,
+) -> ModelConfig:  # fmt: skip
     """Load config/model.yaml; the tokenizer fields come from the tokenizer's config when it exists.
 
     ``root`` resolves a relative ``tokenizer_config`` path (default: the repository root, i.e. the
     parent of the YAML's folder). With ``require_tokenizer`` a missing tokenizer config is an error;
     otherwise the aligner keeps the YAML's values (used by random-weight benchmarks and tests).
+    ``tokenizer_config`` replaces the YAML's (``robogesture train --tokenizer-config``).
     """
     path = Path(path)
     cfg = from_dict(ModelConfig, load_yaml(path))
+    if tokenizer_config is not None:
+        cfg.tokenizer_config = str(tokenizer_config)
     if cfg.tokenizer_config:
         tok = Path(cfg.tokenizer_config)
         if not tok.is_absolute():

@@ -5,7 +5,8 @@
     spec = tokenizer_spec()                # frame rate, codebooks ... without loading weights
 
 Backends: ``rvq_mel`` (the project's embedded residual VQ over causal log-mel, 16 kHz, 50 Hz,
-8 x 256) and ``mimi`` (moshi's Mimi, 24 kHz, 12.5 Hz, 8 x 2048). Consumers such as the aligner
+8 x 256), ``whisper_rvq`` (3 semantic codebooks over whisper-base encoder states + 5 of rvq_mel's,
+16 kHz, 50 Hz, 8 x 256, codes in 1 s blocks) and ``mimi`` (moshi's Mimi, 24 kHz, 12.5 Hz, 8 x 2048). Consumers such as the aligner
 size themselves from ``tokenizer_spec`` so a backend switch is one config value.
 """
 
@@ -18,12 +19,13 @@ from typing import Any
 
 from .base import StreamingEncoder, StreamState, Tokenizer, TokenizerSpec
 
-BACKENDS = ("rvq_mel", "mimi")
+BACKENDS = ("rvq_mel", "whisper_rvq", "mimi")
 CONFIG_NAME = "tokenizer.yaml"
 
 DEFAULT_CONFIG: dict[str, Any] = {
     "backend": "rvq_mel",
     "rvq_mel": {"model_dir": "models/tokenizer_rvq"},
+    "whisper_rvq": {"model_dir": "models/tokenizer_whisper_rvq", "threads": 1},
     "mimi": {"weights": None, "num_codebooks": 8, "device": "cpu", "threads": 1},
 }
 
@@ -81,6 +83,11 @@ def make_tokenizer(config: dict | str | Path | None = None) -> Tokenizer:
         from .rvq_mel import RvqMelTokenizer
 
         return RvqMelTokenizer.load(_resolve(cfg["rvq_mel"]["model_dir"]))
+    if backend == "whisper_rvq":
+        from .whisper_rvq import WhisperRvqTokenizer
+
+        w = cfg["whisper_rvq"]
+        return WhisperRvqTokenizer.load(_resolve(w["model_dir"]), int(w.get("threads", 1)))
     from .mimi import MimiTokenizer
 
     m = cfg["mimi"]
@@ -102,6 +109,13 @@ def tokenizer_spec(config: dict | str | Path | None = None) -> TokenizerSpec:
             raise FileNotFoundError(f"rvq_mel tokenizer config not found: {path}")
         c = json.loads(path.read_text())
         return TokenizerSpec("rvq_mel", int(c["sample_rate"]), int(c["hop"]), int(c["num_codebooks"]), int(c["codebook_size"]))
+    if cfg["backend"] == "whisper_rvq":
+        path = _resolve(cfg["whisper_rvq"]["model_dir"]) / "config.json"
+        if not path.is_file():
+            raise FileNotFoundError(f"whisper_rvq tokenizer config not found: {path}")
+        c = json.loads(path.read_text())
+        return TokenizerSpec("whisper_rvq", int(c["sample_rate"]), int(c["frame_size"]), int(c["num_codebooks"]),
+                             int(c["codebook_size"]))  # fmt: skip
     from .mimi import CODEBOOK_SIZE, FRAME_SIZE, SAMPLE_RATE
 
     return TokenizerSpec("mimi", SAMPLE_RATE, FRAME_SIZE, int(cfg["mimi"].get("num_codebooks", 8)), CODEBOOK_SIZE)

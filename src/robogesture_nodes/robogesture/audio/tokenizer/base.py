@@ -3,13 +3,16 @@
 A tokenizer turns mono audio at its ``sample_rate`` into integer codes, one row of
 ``num_codebooks`` codes per frame of ``frame_size`` samples (first codebook coarse, the others
 residual). Frame ``k`` covers samples ``[k * frame_size, (k + 1) * frame_size)``; a frame's codes may
-depend on earlier audio but never on later audio, so streaming gives the codes of ``encode``.
+depend on earlier audio but never on audio after its block, so streaming gives the codes of
+``encode``. Frame-by-frame backends have blocks of one frame; a block backend (``block_frames``
+> 1, e.g. ``whisper_rvq``'s 1 s blocks starting at the utterance's first frame) returns the codes of
+a block once all of its frames are in, and ``flush`` returns the last partial one.
 
     codes = tok.encode(wav)                       # offline: (frames, codebooks) int32
     enc = tok.stream()                            # streaming: StreamingEncoder
     for block in blocks:
         rows = enc.push(block)                    # codes of the frames this block completed
-    rows = enc.flush()                            # last partial frame, zero-padded
+    rows = enc.flush()                            # last partial frame, zero-padded (+ a partial block)
     enc.reset()                                   # next utterance
 """
 
@@ -89,6 +92,11 @@ class Tokenizer(ABC):
     def codebook_size(self) -> int:
         return self.spec.codebook_size
 
+    @property
+    def block_frames(self) -> int:
+        """Frames whose codes come out together when streaming (1: every frame at once)."""
+        return 1
+
     def encode(self, wav: np.ndarray, pad_end: bool = False) -> np.ndarray:
         """Codes ``(frames, num_codebooks)`` int32 of a whole clip (mono float32 at sample_rate).
 
@@ -117,7 +125,15 @@ class Tokenizer(ABC):
 
     @abstractmethod
     def encode_frames(self, state: Any, frames: np.ndarray) -> np.ndarray:
-        """Streaming step: ``frames`` ``(n, frame_size)`` in time order -> codes ``(n, K)``; updates state."""
+        """Streaming step: ``frames`` ``(n, frame_size)`` in time order -> codes ``(m, K)``; updates state.
+
+        ``m == n`` for frame-by-frame backends; a block backend (``block_frames > 1``) returns the
+        codes of the blocks completed so far, in order, and keeps the rest for later.
+        """
+
+    def flush_state(self, state: Any) -> np.ndarray:
+        """Codes of the frames still held back (a block backend's partial block) at the end of an utterance."""
+        return np.zeros((0, self.num_codebooks), np.int32)
 
     def close_state(self, state: Any) -> None:  # noqa: B027 - optional hook
         """Release what ``new_state`` acquired (a streaming context, for instance)."""
@@ -148,12 +164,13 @@ class StreamingEncoder:
         return codes
 
     def flush(self) -> np.ndarray:
-        """Codes of the zero-padded partial frame (if any); then call ``reset`` for a new utterance."""
+        """Codes of the zero-padded partial frame (if any) and of every frame still held back in a
+        block; then call ``reset`` for a new utterance."""
         tok = self.tokenizer
-        if self.state.pending.size == 0:
-            return np.zeros((0, tok.num_codebooks), np.int32)
-        pad = np.zeros(tok.frame_size - self.state.pending.size, np.float32)
-        return self.push(pad)
+        codes = np.zeros((0, tok.num_codebooks), np.int32)
+        if self.state.pending.size:
+            codes = self.push(np.zeros(tok.frame_size - self.state.pending.size, np.float32))
+        return np.concatenate([codes, tok.flush_state(self.state.backend)])
 
     def reset(self) -> None:
         self.tokenizer.close_state(self.state.backend)
