@@ -79,9 +79,17 @@ def corpus_dir(tmp_path_factory):
     return root
 
 
+def rvq_mel():
+    """rvq_mel: frame-causal codes, so one chunk's audio alone has the codes it has in its utterance
+    (whisper_rvq's semantic codes depend on up to 3 s of context)."""
+    from robogesture.audio.tokenizer import make_tokenizer
+
+    return make_tokenizer({"backend": "rvq_mel"})
+
+
 @pytest.fixture(scope="module")
 def backend(corpus_dir):
-    return RetrievalBackend.build([corpus_dir / "corpus"], progress=False)
+    return RetrievalBackend.build([corpus_dir / "corpus"], progress=False, tokenizer=rvq_mel())
 
 
 def test_index_and_shapes(backend, corpus_dir):
@@ -110,7 +118,7 @@ def test_deterministic(backend, corpus_dir):
     test = corp.load(corp.split("test")[1]["id"])
     a = backend.utterance(test.audio, SR)
     matches = list(backend.last_matches)
-    again = RetrievalBackend.build([corpus_dir / "corpus"], progress=False)
+    again = RetrievalBackend.build([corpus_dir / "corpus"], progress=False, tokenizer=rvq_mel())
     b = again.utterance(test.audio, SR)
     assert np.array_equal(a.raw, b.raw) and again.last_matches == matches
 
