@@ -11,7 +11,10 @@
 # evaluation models are made only when missing, so re-running after an interruption picks up where
 # it stopped. Logs: $RUNS/*.log. Data and runs live outside the repository (not committed):
 #   ROBOGESTURE_DATA (default ~/.cache/robogesture): corpus/<name>, cache/
-#   RUNS (default $ROBOGESTURE_DATA/train_v2): stage1/, stage2/ (codes of config/tokenizer.yaml's backend)
+#   RUNS (default $ROBOGESTURE_DATA/train): stage1/, stage2/
+#   TOKENIZER_CONFIG (default config/tokenizer.yaml): the tokenizer the models are trained on, e.g.
+#   TOKENIZER_CONFIG=config/tokenizer_whisper_rvq.yaml RUNS=~/.cache/robogesture/train_v2 (then set
+#   config/tokenizer.yaml's backend to match the shipped models)
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 ROOT=$PWD
@@ -20,7 +23,8 @@ ROOT=$PWD
 . scripts/env.sh
 
 DATA=${ROBOGESTURE_DATA:-$HOME/.cache/robogesture}
-RUNS=${RUNS:-$DATA/train_v2}  # v2: whisper_rvq codes (the v1 runs on rvq_mel, $DATA/train, serve scripts/ablations.sh)
+RUNS=${RUNS:-$DATA/train}
+TOKENIZER_CONFIG=${TOKENIZER_CONFIG:-config/tokenizer.yaml}  # the codes the models learn (config/tokenizer_*.yaml)
 STAGE1_STEPS=${STAGE1_STEPS:-3000}
 STAGE2_STEPS=${STAGE2_STEPS:-4000}
 BATCH=${BATCH:-32}
@@ -46,7 +50,7 @@ step "corpora"
 corpus semantic 10 1
 corpus beat 3 2
 
-common=(--no-progress --resume --set "train.batch_size=$BATCH" --set train.num_threads=2
+common=(--no-progress --resume --tokenizer-config "$TOKENIZER_CONFIG" --set "train.batch_size=$BATCH" --set train.num_threads=2
         --set "data.options.cache_dir=$DATA/cache")
 
 step "stage 1: the aligner ($STAGE1_STEPS steps)"

@@ -19,7 +19,7 @@ MODEL_DIR = paths.models_dir() / "tokenizer_rvq"
 
 @pytest.fixture(scope="module")
 def tok() -> RvqMelTokenizer:
-    t = make_tokenizer({"backend": "rvq_mel"})  # (config/tokenizer.yaml's default is whisper_rvq, which uses it)
+    t = make_tokenizer({"backend": "rvq_mel"})  # the configured default (config/tokenizer.yaml); whisper_rvq uses it too
     assert isinstance(t, RvqMelTokenizer)
     return t
 
@@ -117,9 +117,9 @@ def test_reconstruction_error_falls_as_codebooks_are_added(tok, speech, speech_e
 
 def test_backend_switch_is_one_config_value(tmp_path):
     spec = tokenizer_spec()  # config/tokenizer.yaml
-    assert (spec.name, spec.frame_rate, spec.num_codebooks) == ("whisper_rvq", 50.0, make_tokenizer().num_codebooks)
-    rvq = tokenizer_spec({"backend": "rvq_mel"})
-    assert (rvq.name, rvq.frame_rate, rvq.num_codebooks, rvq.codebook_size) == ("rvq_mel", 50.0, 8, 256)
+    assert (spec.name, spec.frame_rate, spec.num_codebooks) == ("rvq_mel", 50.0, make_tokenizer().num_codebooks)
+    w = tokenizer_spec({"backend": "whisper_rvq"})
+    assert (w.name, w.frame_rate, w.num_codebooks, w.codebook_size) == ("whisper_rvq", 50.0, 8, 256)
     mimi = tokenizer_spec({"backend": "mimi"})
     assert (mimi.name, mimi.sample_rate, mimi.frame_size, mimi.frame_rate) == ("mimi", 24000, 1920, 12.5)
     assert (mimi.num_codebooks, mimi.codebook_size) == (8, 2048)

@@ -1,8 +1,8 @@
 """The installed ``tokenizer`` executable as a real process with its params file.
 
 1. ``source: file`` on speech the test makes with espeak-ng (16 kHz float wav, not a whole number of
-   frames): one /audio/chunk per 20 ms frame and one /audio/tokens per block of the configured
-   tokenizer (whisper_rvq: 50 frames; a frame-by-frame backend: 1), the same codes as the offline
+   frames), once per backend: one /audio/chunk per 20 ms frame and one /audio/tokens per block of
+   the tokenizer (rvq_mel: every frame; whisper_rvq: 50 frames), the same codes as the offline
    tokenizer, the same samples as the file, stamps 20 ms apart on a timeline starting at the ROS time
    streaming started, end_of_utterance on the last frame, /pipeline/timing per frame.
 2. ``source: topic``: the test publishes AudioChunks with a NaN block and a repeated (out-of-order)
@@ -42,6 +42,10 @@ FRAME = 320
 @pytest.fixture(scope="module")
 def tokenizer():
     return make_tokenizer()
+
+
+BACKENDS = {"rvq_mel": "backend: rvq_mel\n",  # frame by frame
+            "whisper_rvq": "backend: whisper_rvq\n"}  # codes in 1 s blocks  # fmt: skip
 
 
 class Listener(Node):
@@ -117,15 +121,19 @@ def speech_16k() -> np.ndarray:
     return x
 
 
-def test_file_source_streams_frames_with_the_offline_codes(launch_node, listener, tokenizer, tmp_path):
+@pytest.mark.parametrize("backend", sorted(BACKENDS))
+def test_file_source_streams_frames_with_the_offline_codes(launch_node, listener, tmp_path, backend):
+    tok_cfg = tmp_path / "tokenizer.yaml"
+    tok_cfg.write_text(BACKENDS[backend])
+    tokenizer = make_tokenizer(tok_cfg)
     wav = speech_16k()
     path = tmp_path / "speech.wav"
     sf.write(str(path), wav, SR, subtype="FLOAT")
     wav = sf.read(str(path), dtype="float32")[0]  # exactly what the node reads
     n_frames = -(-len(wav) // FRAME)
     started_before = listener.now()
-    proc = launch_node("robogesture_nodes", "tokenizer", "-p", "source:=file", "-p", f"audio_path:={path}", params=PARAMS,
-                       log_name="file")
+    proc = launch_node("robogesture_nodes", "tokenizer", "-p", "source:=file", "-p", f"audio_path:={path}",
+                       "-p", f"tokenizer_config:={tok_cfg}", params=PARAMS, log_name=f"file_{backend}")  # fmt: skip
     listener.wait_for(lambda: listener.tokens and listener.tokens[-1].end_of_utterance, 60,
                       "the end of the utterance", proc)  # fmt: skip
     listener.wait_for(lambda: len(listener.timing) >= n_frames and len(listener.chunks) >= n_frames, 10,
