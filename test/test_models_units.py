@@ -167,6 +167,48 @@ def test_aligner_shapes_and_padding_mask(tiny, front):
         assert float(U[1, 0]) == pytest.approx(1 - 1 / cfg.conv_stride)
 
 
+def test_semantic_bag_pools_the_first_codebooks_by_content(tiny):
+    cfg = dataclasses.replace(tiny.aligner, semantic_bag=2)
+    a = Aligner(cfg).eval()
+    B, L, K, V = 2, cfg.window_frames, cfg.num_codebooks, cfg.codebook_size
+    n = a.chunk_tokens
+    assert n == round(cfg.chunk_frames / cfg.fps * cfg.frame_rate)
+    codes = torch.randint(0, V, (B, L, K), generator=torch.Generator().manual_seed(1))
+    pad = torch.zeros(B, L, dtype=torch.bool)
+    pad[:, :30] = True
+    bag = a._bag(codes, pad)
+    SV = 2 * V
+    assert bag.shape == (B, 2 * SV)
+    # the two halves are histograms: each sums to the number of pooled codebooks
+    torch.testing.assert_close(bag[:, :SV].sum(1), torch.full((B,), 2.0))
+    torch.testing.assert_close(bag[:, SV:].sum(1), torch.full((B,), 2.0))
+    assert float(bag[0, int(codes[0, -1, 0])]) > 0 and float(bag[0, SV + V + int(codes[0, -1, 1])]) > 0
+    # a bag: the order of frames inside the chunk and inside the rest of the window does not matter
+    perm = codes.clone()
+    perm[:, -n:] = codes[:, -n:].flip(1)
+    perm[:, 30:-n] = codes[:, 30:-n].flip(1)
+    torch.testing.assert_close(a._bag(perm, pad), bag)
+    # padding and the codebooks after the first semantic_bag do not enter it
+    other = codes.clone()
+    other[:, :30] = (codes[:, :30] + 5) % V
+    other[..., 2:] = (codes[..., 2:] + 3) % V
+    torch.testing.assert_close(a._bag(other, pad), bag)
+    # a code of a pooled codebook in the chunk moves both halves; one earlier in the window only the first
+    moved = codes.clone()
+    moved[:, -1, 0] = (codes[:, -1, 0] + 1) % V
+    d = (a._bag(moved, pad) - bag).abs()
+    assert bool((d[:, :SV].amax(1) > 0).all() and (d[:, SV:].amax(1) > 0).all())
+    early = codes.clone()
+    early[:, 40, 1] = (codes[:, 40, 1] + 1) % V
+    d = (a._bag(early, pad) - bag).abs()
+    assert bool((d[:, :SV].amax(1) > 0).all()) and float(d[:, SV:].max()) == 0.0
+    # the head uses it: the logits change with a pooled code, and stay finite for an all-padding window
+    assert not torch.allclose(a(moved, pad).logits, a(codes, pad).logits)
+    assert torch.isfinite(a(codes, torch.ones(B, L, dtype=torch.bool)).logits).all()
+    with pytest.raises(ValueError, match="semantic_bag"):
+        AlignerConfig(num_codebooks=4, semantic_bag=5)
+
+
 # ----- generator ----------------------------------------------------------------------------
 def _generator(tiny: ModelConfig, ab: Ablations | None = None, blocks: int = 4) -> Generator:
     cfg = dataclasses.replace(tiny.generator, num_blocks=blocks)

@@ -117,6 +117,15 @@ class Aligner(nn.Module):
             nn.Linear(d, d), nn.GELU(), nn.Dropout(cfg.dropout), nn.Linear(d, cfg.num_outputs)
         )
         self.semantic_proj = nn.Linear(d + cfg.num_outputs, cfg.semantic_dim)
+        S = cfg.semantic_bag
+        if S:
+            # code histograms, standardised per entry by running statistics (rare, word-specific codes
+            # count as much as frequent ones), then an MLP
+            self.register_buffer("bag_offsets", torch.arange(S) * V, persistent=False)
+            self.bag_norm = nn.BatchNorm1d(2 * S * V)
+            self.bag_proj = nn.Sequential(nn.Linear(2 * S * V, d), nn.GELU(), nn.Dropout(cfg.dropout), nn.Linear(d, d))
+        # code frames of the current chunk at the window's end (the bag's second half)
+        self.chunk_tokens = max(1, int(round(cfg.chunk_frames / cfg.fps * cfg.frame_rate)))
         self.keyword_head = nn.Linear(d, cfg.num_outputs)  # training only: per-token keyword spotting
         R = window_resample_matrix(cfg.window_frames, cfg.frame_rate, cfg.window_motion_frames, cfg.fps)
         self.register_buffer("default_resample", torch.from_numpy(R), persistent=False)
@@ -159,6 +168,7 @@ class Aligner(nn.Module):
             raise ValueError(f"aligner expects {cfg.num_codebooks} codebooks, got {K}")
         if L > self.max_tokens:
             raise ValueError(f"aligner window holds at most {self.max_tokens} token frames, got {L}")
+        code_pad_in = code_pad
         idx = codes.long().clamp(0, cfg.codebook_size - 1)
         if code_pad is not None:
             idx = torch.where(code_pad[..., None], torch.full_like(idx, cfg.codebook_size), idx)
@@ -198,9 +208,28 @@ class Aligner(nn.Module):
         current = deep[:, -T:]
         scores = (self.pool_key(current) @ self.pool_query) / math.sqrt(cfg.d_model)
         pooled = (F.softmax(scores, dim=1)[..., None] * current).sum(dim=1)
+        if cfg.semantic_bag:
+            pooled = pooled + self.bag_proj(self.bag_norm(self._bag(codes, code_pad_in)))
         logits = self.semantic_head(pooled)
         global_semantic = self.semantic_proj(torch.cat([pooled, F.softmax(logits, dim=-1)], dim=-1))
         return AlignerOutput(first, shallow, deep, beat, logits, global_semantic, tokens)
+
+    def _bag(self, codes: torch.Tensor, code_pad: torch.Tensor | None) -> torch.Tensor:
+        """(B, 2 S V): the histograms of the first ``S = semantic_bag`` codebooks over the window's real
+        frames and over the current chunk's (each normalised by its number of frames)."""
+        S, V = self.cfg.semantic_bag, self.cfg.codebook_size
+        B, L = codes.shape[:2]
+        idx = codes[..., :S].long().clamp(0, V - 1) + self.bag_offsets  # (B, L, S)
+        valid = torch.ones(B, L, device=codes.device) if code_pad is None else (~code_pad).float()
+        n = self.chunk_tokens
+        in_chunk = torch.zeros(B, L, device=codes.device)
+        in_chunk[:, -n:] = 1.0
+        out = []
+        for w in (valid, valid * in_chunk):
+            h = torch.zeros(B, S * V, device=codes.device)
+            h.scatter_add_(1, idx.reshape(B, -1), w[..., None].expand(B, L, S).reshape(B, -1))
+            out.append(h / w.sum(1, keepdim=True).clamp(min=1.0))
+        return torch.cat(out, dim=1)
 
     def keyword_logits(self, out: AlignerOutput) -> torch.Tensor:
         """Per-token class logits (B, n, C) of the deep features (the auxiliary keyword loss)."""

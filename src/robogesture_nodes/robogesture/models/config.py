@@ -80,11 +80,19 @@ class AlignerConfig:
     conv_layers: int = 0
     conv_kernel: int = 5
     conv_stride: int = 1
+    # bag-of-codes path of the semantic head (0: none): the first ``semantic_bag`` codebooks (a
+    # semantic tokenizer's, e.g. whisper_rvq's 3) embedded on their own and mean-pooled over the
+    # window and over the current chunk, added to the head's attention-pooled deep features
+    semantic_bag: int = 0
 
     def __post_init__(self) -> None:
         _check(
             isinstance(self.conv_layers, int) and self.conv_layers >= 0,
             f"AlignerConfig.conv_layers must be >= 0, got {self.conv_layers!r}",
+        )
+        _check(
+            isinstance(self.semantic_bag, int) and 0 <= self.semantic_bag <= self.num_codebooks,
+            f"AlignerConfig.semantic_bag must be 0..num_codebooks, got {self.semantic_bag!r}",
         )
         _check(
             isinstance(self.conv_kernel, int) and self.conv_kernel >= 1 and self.conv_kernel % 2 == 1,
