@@ -38,8 +38,9 @@ step() { printf '\n== %s (%s)\n' "$1" "$(date '+%H:%M:%S')"; }
 [[ -f models/fgd_encoder/config.json ]] || echo "warning: no models/fgd_encoder: FGD figures will be n/a" >&2
 
 # the full model's stage-2 settings (scripts/train_models.sh: `common` + the stage-2 --set options)
-# the full model of this study is the v1 stack: trained on rvq_mel codes (config/tokenizer_rvq_mel.yaml)
-common=(--no-progress --resume --tokenizer-config config/tokenizer_rvq_mel.yaml
+# the full model of this study is the v1 stack: trained on rvq_mel codes (config/tokenizer_rvq_mel.yaml),
+# its aligner without the semantic bag (config/model.yaml has semantic_bag: 3 since)
+common=(--no-progress --resume --tokenizer-config config/tokenizer_rvq_mel.yaml --set model.aligner.semantic_bag=0
         --set "train.batch_size=$BATCH" --set train.num_threads=2
         --set "data.options.cache_dir=$DATA/cache")
 stage2=(--set "train.max_steps=$STAGE2_STEPS" --set "train.init_aligner=$RUNS/stage1/aligner"

@@ -73,8 +73,12 @@ def run(args) -> int:
     try:
         cfg_path = (args.config or _default_config(args.stage)).resolve()
         data = load_yaml(cfg_path)
-        for item in args.overrides:
-            _apply_override(data, item)
+        model_over: dict[str, Any] = {}
+        for item in args.overrides:  # model.* keys go to config/model.yaml, the rest to the stage config
+            if item.strip().startswith("model."):
+                _apply_override(model_over, item.strip()[len("model."):])
+            else:
+                _apply_override(data, item)
         unknown = sorted(set(data) - {"stage", "model_config", "out_dir", "data", "train"})
         if unknown:
             raise ValueError(f"{cfg_path}: unknown top-level key(s) {unknown}")
@@ -83,11 +87,12 @@ def run(args) -> int:
         base = cfg_path.parent
         model_path = args.model_config or resolve(data.get("model_config", "model.yaml"), base)
         root = base.parent  # repository root: relative paths in the configs are taken from there
-        model_cfg = load_model_config(model_path, root=root)
+        tok_path = None
         if args.tokenizer_config is not None:
             if not args.tokenizer_config.is_file():
                 raise FileNotFoundError(f"--tokenizer-config {args.tokenizer_config}: no such file")
-            model_cfg = load_model_config(model_path, root=root, tokenizer_config=args.tokenizer_config.resolve())
+            tok_path = args.tokenizer_config.resolve()
+        model_cfg = load_model_config(model_path, root=root, tokenizer_config=tok_path, overrides=model_over)
         train_section = dict(data.get("train") or {})
         train_section["stage"] = args.stage
         if args.max_steps is not None:
@@ -99,7 +104,8 @@ def run(args) -> int:
         if args.synthetic:
             data_section = {"kind": "synthetic", "options": data_section.get("synthetic_options", {})}
         if data_section.get("kind") == "loader":
-            load_model_config(model_path, root=root, require_tokenizer=True)  # a real corpus needs the real tokenizer
+            load_model_config(model_path, root=root, require_tokenizer=True, tokenizer_config=tok_path,
+                              overrides=model_over)  # a real corpus needs the real tokenizer
         bundle = build_data(data_section, model_cfg, train_cfg)
         out_dir = args.out or resolve(data.get("out_dir", f"out/train/stage{args.stage}"), root)
     except (ValueError, TypeError, FileNotFoundError) as exc:

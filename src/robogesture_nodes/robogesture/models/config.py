@@ -503,17 +503,28 @@ def load_yaml(path: str | Path) -> dict[str, Any]:
 
 def load_model_config(
     path: str | Path, root: str | Path | None = None, require_tokenizer: bool = False,
-    tokenizer_config: str | Path | None = None,
+    tokenizer_config: str | Path | None = None, overrides: dict | None = None,
 ) -> ModelConfig:  # fmt: skip
     """Load config/model.yaml; the tokenizer fields come from the tokenizer's config when it exists.
 
     ``root`` resolves a relative ``tokenizer_config`` path (default: the repository root, i.e. the
     parent of the YAML's folder). With ``require_tokenizer`` a missing tokenizer config is an error;
     otherwise the aligner keeps the YAML's values (used by random-weight benchmarks and tests).
-    ``tokenizer_config`` replaces the YAML's (``robogesture train --tokenizer-config``).
+    ``tokenizer_config`` replaces the YAML's (``robogesture train --tokenizer-config``);
+    ``overrides`` (nested dict) is merged into the YAML first (``--set model.aligner.x=...``).
     """
     path = Path(path)
-    cfg = from_dict(ModelConfig, load_yaml(path))
+    data = load_yaml(path)
+
+    def merge(dst: dict, src: dict) -> None:
+        for k, v in src.items():
+            if isinstance(v, dict) and isinstance(dst.get(k), dict):
+                merge(dst[k], v)
+            else:
+                dst[k] = v
+
+    merge(data, dict(overrides or {}))
+    cfg = from_dict(ModelConfig, data)
     if tokenizer_config is not None:
         cfg.tokenizer_config = str(tokenizer_config)
     if cfg.tokenizer_config:
