@@ -111,6 +111,8 @@ class _State:
 
 
 class WhisperRvqTokenizer(Tokenizer):
+    """Semantic codebooks (whisper-base states, in blocks) + acoustic codebooks (rvq_mel): the module docstring."""
+
     def __init__(self, cfg: WhisperRvqConfig, semantic_books: np.ndarray, acoustic: RvqMelTokenizer,
                  encoder: WhisperEncoder | None = None, threads: int = 1) -> None:  # fmt: skip
         S, C = cfg.semantic_codebooks, cfg.codebook_size
