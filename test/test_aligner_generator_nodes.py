@@ -40,6 +40,7 @@ from robogesture.audio.tokenizer import make_tokenizer  # noqa: E402
 from robogesture.models.inference import AlignerStage, GeneratorStage, generate_clip  # noqa: E402
 from robogesture_msgs.msg import AlignerFeatures, AudioTokens, MotionChunk  # noqa: E402
 from robogesture_nodes.common import QOS_CHUNKS, QOS_DIAGNOSTICS, diagnostic_values, to_sec, to_stamp  # noqa: E402
+from ros_wait import wait_for as spin_wait  # noqa: E402
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 REPO = Path(__file__).resolve().parents[1]
@@ -81,12 +82,7 @@ class Probe(Node):
                                            **diagnostic_values(st)})  # fmt: skip
 
     def wait_for(self, cond, timeout: float, what: str, procs=()) -> None:
-        deadline = time.monotonic() + timeout
-        while not cond():
-            for p in procs:
-                assert p.poll() is None, f"{p.args[0]} exited ({p.returncode}) while waiting for {what}"
-            assert time.monotonic() < deadline, f"timed out after {timeout} s waiting for {what}"
-            rclpy.spin_once(self, timeout_sec=0.01)
+        spin_wait(self, cond, timeout, what, procs)
 
     def spin_until(self, cond, timeout: float, procs=()) -> bool:
         deadline = time.monotonic() + timeout

@@ -11,7 +11,6 @@ counted and change nothing.
 from __future__ import annotations
 
 import json
-import time
 
 import numpy as np
 import pytest
@@ -20,6 +19,7 @@ import torch
 from robogesture.dialogue.responder import style_table
 from robogesture.dialogue.style import GestureStyle, StyleBook, scale_motion
 from robogesture.robot import RobotConfig
+from ros_wait import wait_for as spin_wait
 
 torch.set_num_threads(1)
 
@@ -120,11 +120,7 @@ def test_generator_scales_an_announced_reply(tiny_gesture_model, launch_node, cf
     style_pub = node.create_publisher(String, dt.STYLE, dt.QOS_DIALOGUE)
 
     def wait_for(cond, timeout: float, what: str) -> None:
-        deadline = time.monotonic() + timeout
-        while not cond():
-            assert generator.poll() is None, f"the generator exited ({generator.returncode}) waiting for {what}"
-            assert time.monotonic() < deadline, f"timed out after {timeout} s waiting for {what}"
-            rclpy.spin_once(node, timeout_sec=0.01)
+        spin_wait(node, cond, timeout, what, (generator,))
 
     def speak(utt: str) -> None:
         t0 = node.get_clock().now().nanoseconds * 1e-9

@@ -11,7 +11,6 @@ from __future__ import annotations
 import os
 import signal
 import subprocess
-import time
 from pathlib import Path
 
 import numpy as np
@@ -27,6 +26,7 @@ from std_msgs.msg import Bool  # noqa: E402
 
 from robogesture_msgs.msg import AudioChunk  # noqa: E402
 from robogesture_nodes.common import QOS_CHUNKS, QOS_DIAGNOSTICS, QOS_ESTOP, QOS_JOINT_CMD, diagnostic_values, to_stamp  # noqa: E402
+from ros_wait import wait_for as spin_wait  # noqa: E402
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 REPO = Path(__file__).resolve().parents[1]
@@ -50,11 +50,7 @@ class Source(Node):
                 self.diag.append({"message": st.message, **diagnostic_values(st)})
 
     def wait_for(self, cond, timeout: float, what: str, proc) -> None:
-        deadline = time.monotonic() + timeout
-        while not cond():
-            assert proc.poll() is None, f"recorder exited ({proc.returncode}) waiting for {what}"
-            assert time.monotonic() < deadline, f"timed out after {timeout} s waiting for {what}"
-            rclpy.spin_once(self, timeout_sec=0.01)
+        spin_wait(self, cond, timeout, what, (proc,))
 
 
 def chunk_msg(i: int) -> AudioChunk:

@@ -26,6 +26,7 @@ from std_msgs.msg import Bool  # noqa: E402
 from robogesture.robot import RobotConfig  # noqa: E402
 from robogesture_msgs.msg import MotorCommand  # noqa: E402
 from robogesture_nodes.common import QOS_ESTOP, QOS_JOINT_CMD, QOS_STATE_SUB, diagnostic_values, to_sec  # noqa: E402
+from ros_wait import wait_for as spin_wait  # noqa: E402
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 REPO = Path(__file__).resolve().parents[1]
@@ -117,12 +118,7 @@ class Probe(Node):
         self.cmd_pub.publish(msg)
 
     def wait_for(self, cond, timeout: float, what: str, procs=()) -> None:
-        deadline = time.monotonic() + timeout
-        while not cond():
-            for p in procs:
-                assert p.poll() is None, f"a graph process exited with {p.returncode} while waiting for {what}"
-            assert time.monotonic() < deadline, f"timed out after {timeout} s waiting for {what}"
-            rclpy.spin_once(self, timeout_sec=0.01)
+        spin_wait(self, cond, timeout, what, procs)
 
     def spin_for(self, seconds: float) -> None:
         """Keep the probe working (publishing, recording) for a span of time that is the test's input."""
