@@ -7,10 +7,11 @@ aligner:
                               # taken from the project root (the folder holding config/ and models/).
                               # Missing -> exit 2 with the path and the `robogesture train` commands
     threads: 1                # torch threads; 1 on 2 shared cores (docs/MODELS.md: 2 threads wait on each other)
-    lookahead_s: 0.0          # s of audio after a chunk's end heard before the chunk is emitted: the window
+    lookahead_s: -1.0         # s of audio after a chunk's end heard before the chunk is emitted: the window
                               # (same length) ends that much later, so a gesture can anticipate a keyword
-                              # near the next chunk's start; adds as much latency. Meaningful only with an
-                              # aligner trained that way (meta.lookahead_s; otherwise the node warns)
+                              # near the next chunk's start; adds as much latency. < 0 = as the aligner was
+                              # trained (its config.json aligner.lookahead_s, `--set model.aligner.lookahead_s`
+                              # in `robogesture train`; the shipped models: 0). Another value: the node warns
     topk: 5                   # top classes per message
     tokenizer: ""             # expected AudioTokens.tokenizer; "" = the checkpoint's meta.tokenizer, else
                               # config/tokenizer.yaml's backend if its geometry fits the checkpoint

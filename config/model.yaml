@@ -25,7 +25,8 @@ aligner:
   conv_layers: 2            # convolutional front-end (kernel 5) over the summed code embeddings ...
   conv_kernel: 5
   conv_stride: 2            # ... whose first layer halves the token rate (50 -> 25 Hz; use 1 for Mimi's 12.5 Hz)
-  semantic_bag: 3           # semantic head: + mean-pooled embeddings of the first 3 codebooks (whisper_rvq's semantic ones) over the window and the chunk; 0 = off
+  semantic_bag: 3           # semantic head: + standardised histograms of the first 3 codebooks (whisper_rvq's semantic ones) over the window and the chunk; 0 = off
+  lookahead_s: 0.0          # s of audio past the chunk's end in its window (trained; adds as much latency; docs/MODELS.md)
 
 generator:
   num_joints: 41            # 17 upper body + 24 hand, config/robot.yaml order

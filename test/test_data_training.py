@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import types
 from pathlib import Path
 
 import numpy as np
@@ -182,6 +183,42 @@ def test_code_windows_equal_the_streaming_stage(bundle1, model_cfg, corpora):
             m = truth["motion"]
             want = np.concatenate([np.repeat(m[:1], max(0, H - k * CHUNK), 0), m[max(0, k * CHUNK - H) : (k + 1) * CHUNK]])
             assert np.array_equal(a["motion"][0], want)
+            checked += 1
+    assert checked == 24
+
+
+def test_code_windows_with_a_trained_lookahead_equal_the_streaming_stage(model_cfg, corpora):
+    """aligner.lookahead_s = 0.5: training windows end 0.5 s after the chunk, as the stage's windows do."""
+    la = dataclasses.replace(model_cfg.aligner, lookahead_s=0.5, d_model=16, num_heads=2, num_layers=2, semantic_dim=4)
+    src = _source(gesture_data(_options(corpora), dataclasses.replace(model_cfg, aligner=la), _tcfg(1)), "semantic")
+
+    class Recorder(AlignerStage):
+        def process_window(self, codes, code_pad=None, chunk_index=0, resample=None):
+            return types.SimpleNamespace(chunk_index=chunk_index, codes=codes.copy(), pad=code_pad.copy(),
+                                         resample=resample)  # fmt: skip
+
+    stage = Recorder(Aligner(la), num_threads=1)  # lookahead: the model's
+    assert stage.lookahead_s == 0.5 and stage.shift == 0
+    tok, L = make_tokenizer(), la.window_frames
+    checked = 0
+    for uid, truth in corpora["semantic"].items():
+        if truth["split"] != "train":
+            continue
+        whole = tok.encode(truth["audio"], pad_end=True)
+        stage.reset()
+        windows = [w for start in range(0, len(whole), 7) for w in stage.push(whole[start : start + 7])]
+        windows += stage.flush()
+        assert [w.chunk_index for w in windows] == list(range(len(truth["labels"]) // CHUNK))
+        for w in windows:
+            assert w.resample is None  # the model's own matrix: the one it was trained with
+            a = src.arrays(np.array([src.window_index(uid, w.chunk_index)]))
+            assert np.array_equal(a["codes"][0], w.codes) and np.array_equal(a["code_pad"][0], w.pad)
+            # the window: code frames [end - L, end), end = the chunk's end + 0.5 s; outside the utterance: padding
+            end = (w.chunk_index + 1) * int(la.frame_rate) + int(la.frame_rate) // 2
+            idx = np.arange(end - L, end)
+            inside = (idx >= 0) & (idx < len(whole))
+            assert np.array_equal(~a["code_pad"][0], inside)
+            assert np.array_equal(a["codes"][0][inside], whole[idx[inside]])
             checked += 1
     assert checked == 24
 

@@ -246,3 +246,14 @@ def test_eval_md_states_beats_or_trails_the_paper():
     assert "| eclipse.shuffle_delta | 11 | 8.527 (higher better) | beats |" in markdown(report)
     missing = "\n".join(paper_summary({"eclipse": {"ratio": "unavailable: no val split"}}))
     assert "eclipse ratio 2.04 (history-swap / audio-swap MSE): ours n/a (not computed" in missing
+
+
+def test_compare_ranking_shows_ties():
+    from robogesture.evaluation.compare import markdown
+
+    def row(name, fgd):
+        return {"name": name, "error": None, "values": {"fgd": fgd}, "bc_gt": None}
+
+    text = markdown([row("full", 5.0), row("full_no_filter", 5.0), row("only_dit", 6.0), row("retrieval", 3.0)])
+    assert "FGD ranking (best first): retrieval < full = full_no_filter < only_dit." in text
+    assert "ranks 2 of 4" in text

@@ -134,6 +134,25 @@ def test_chunk_code_window_for_integer_and_fractional_frame_rates():
     assert (i0, i1) == (-25, 13) and off == pytest.approx(0.04)
 
 
+def test_lookahead_moves_the_window_and_the_default_resample_matrix(tiny):
+    # 0.5 s at 50 Hz = 25 frames; 0.3 s at 12.5 Hz = 3.75 -> 4 frames (rounded up)
+    assert chunk_code_window(AlignerConfig(frame_rate=50.0, lookahead_s=0.5), 0) == (-75, 75, 0.5)
+    i0, i1, off = chunk_code_window(AlignerConfig(frame_rate=12.5, lookahead_s=0.3), 0)
+    assert (i0, i1) == (-21, 17) and off == pytest.approx(0.36)
+    cfg = dataclasses.replace(tiny.aligner, lookahead_s=0.5)
+    a = Aligner(cfg)
+    shift = int(np.ceil(0.5 * cfg.frame_rate - 1e-9))
+    assert a.default_offset == pytest.approx(shift / cfg.frame_rate)
+    R = window_resample_matrix(cfg.window_frames, cfg.frame_rate, cfg.window_motion_frames, cfg.fps, a.default_offset)
+    np.testing.assert_array_equal(a.default_resample.numpy(), R)
+    # the last `shift` tokens are past the chunk: the chunk's last motion frame reads the token `shift`
+    # (give or take the interpolation's neighbour) before the window's end
+    assert abs((cfg.window_frames - 1 - int(np.argmax(R[-1]))) - shift) <= 1
+    for bad in (-0.1, 2.5, float("nan")):
+        with pytest.raises(ValueError, match="lookahead_s"):
+            AlignerConfig(lookahead_s=bad)
+
+
 @pytest.mark.parametrize("front", [(0, 1), (2, 2), (1, 3)], ids=["no-conv", "conv-stride2", "conv-stride3"])
 def test_aligner_shapes_and_padding_mask(tiny, front):
     cfg = dataclasses.replace(tiny.aligner, conv_layers=front[0], conv_stride=front[1])

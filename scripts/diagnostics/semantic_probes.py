@@ -8,6 +8,16 @@
     python scripts/diagnostics/semantic_probes.py codes TOKENIZER_YAML [CODEBOOKS]
         an MLP on histograms of the first CODEBOOKS (default 3) codebooks over the window and the
         current chunk, scored on the val split after 250 ... 5000 batch-32 steps
+    python scripts/diagnostics/semantic_probes.py oracle [SPLIT]
+        the headroom of a causal head (no model, no audio): per-chunk top-1 of a listener who knows
+        the transcript and maps each trigger phrase to the class it had most often in the training
+        split, counting a labelled chunk as knowable when its keyword has started (or ended) by the
+        chunk's end, or ended by the chunk's end + 0.25 / 0.5 / 1.0 s of lookahead
+    python scripts/diagnostics/semantic_probes.py asr [UTTERANCES]
+        could a speech recogniser be the semantic front end? whisper-base (faster-whisper, int8, 1
+        thread, greedy) transcribes each chunk's causal 3 s window of the first UTTERANCES (default
+        40) test utterances; prints how often the labelled chunk's trigger phrase is in the
+        transcript (chunks whose keyword has started by the chunk's end) and the time per window
 
 Data: the semantic corpus and code caches under $ROBOGESTURE_DATA (default ~/.cache/robogesture),
 as scripts/train_models.sh makes them; the codes come from the cache (built when missing).
@@ -137,6 +147,71 @@ def codes(tok_yaml: str, S: int = 3) -> None:
     mlp_probe(*feats(tr, 20000), *feats(va, 1840))
 
 
+def oracle(split: str = "test") -> None:
+    from collections import Counter, defaultdict
+
+    corpus = Corpus(DATA / "corpus/semantic")
+    by_trigger: dict[str, Counter] = defaultdict(Counter)
+    for e in corpus.split("train"):
+        for g in e["semantic"]:
+            by_trigger[g["trigger"].lower()][g["class_id"]] += 1
+    ambiguous = sum(len(c) > 1 for c in by_trigger.values())
+    rules = {"keyword started": lambda g, end: g["keyword_start"] < end}
+    rules.update({f"keyword ended + {la:g} s": (lambda la: lambda g, end: g["keyword_end"] <= end + la)(la)
+                  for la in (0.0, 0.25, 0.5, 1.0)})  # fmt: skip
+    hits, n, none, unseen = Counter(), 0, 0, 0
+    for e in corpus.split(split):
+        for k, y in enumerate(e["chunk_labels"]):
+            n += 1
+            if y == 0:
+                none += 1
+                hits.update(list(rules))  # nothing spoken that maps to a class: "none" is right
+                continue
+            g = next(g for g in e["semantic"] if g["class_id"] == y and g["start_frame"] < (k + 1) * 30
+                     and g["end_frame"] > k * 30)  # fmt: skip
+            seen = by_trigger.get(g["trigger"].lower())
+            if not seen or seen.most_common(1)[0][0] != y:
+                unseen += 1
+                continue
+            hits.update(name for name, rule in rules.items() if rule(g, k + 1.0))
+    print(f"{split} split: {n} chunks, always 'none' {none / n:.4f}; {len(by_trigger)} trigger phrases in "
+          f"train ({ambiguous} map to more than one class); {unseen} labelled chunks whose trigger is not "
+          "learnable from train")  # fmt: skip
+    for name in rules:
+        print(f"  transcript oracle, {name} by the chunk's end: top-1 {hits[name] / n:.4f}")
+
+
+def asr(utterances: int = 40) -> None:
+    import re
+    import time
+
+    from faster_whisper import WhisperModel
+
+    from robogesture.dialogue.asr import whisper_base_dir
+
+    corpus = Corpus(DATA / "corpus/semantic")
+    model = WhisperModel(str(whisper_base_dir()), device="cpu", compute_type="int8", cpu_threads=1)
+    sr = int(corpus.meta["sample_rate"])
+    words = lambda text: " " + re.sub(r"[^a-z' ]", " ", text.lower()) + " "  # noqa: E731
+    hit = miss = 0
+    seconds = []
+    for e in corpus.split("test")[:utterances]:
+        audio = corpus.audio(e).astype(np.float32)
+        for k, y in enumerate(e["chunk_labels"]):
+            t0 = time.perf_counter()
+            segments, _ = model.transcribe(audio[max(0, (k - 2) * sr) : (k + 1) * sr], language="en", beam_size=1,
+                                           without_timestamps=True, condition_on_previous_text=False)  # fmt: skip
+            text = words(" ".join(s.text for s in segments))
+            seconds.append(time.perf_counter() - t0)
+            g = next((g for g in e["semantic"] if g["class_id"] == y and g["keyword_start"] < k + 1), None) if y else None
+            if g is not None:
+                found = " " + " ".join(g["trigger"].lower().split()) + " " in text
+                hit, miss = hit + found, miss + (not found)
+    print(f"{utterances} test utterances: trigger phrase in the window's transcript for {hit} of {hit + miss} "
+          f"labelled chunks ({hit / max(1, hit + miss):.3f}); per 3 s window median "
+          f"{1000 * np.median(seconds):.0f} ms, p90 {1000 * np.percentile(seconds, 90):.0f} ms")  # fmt: skip
+
+
 if __name__ == "__main__":
     cmd, *args = sys.argv[1:] or ["-h"]
     if cmd == "test-split" and len(args) == 2:
@@ -145,6 +220,10 @@ if __name__ == "__main__":
         deep(*args)
     elif cmd == "codes" and len(args) in (1, 2):
         codes(args[0], *(int(a) for a in args[1:]))
+    elif cmd == "oracle" and len(args) <= 1:
+        oracle(*args)
+    elif cmd == "asr" and len(args) <= 1:
+        asr(*(int(a) for a in args))
     else:
         print(__doc__)
         sys.exit(2)

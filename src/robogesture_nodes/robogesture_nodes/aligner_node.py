@@ -116,7 +116,8 @@ class AlignerNode(Node):
 
         ckpt = resolve_checkpoint(p("checkpoint", "models/aligner", "aligner checkpoint directory"), "aligner")
         threads = p("threads", 1, "torch threads of the aligner")
-        self.lookahead_s = p("lookahead_s", 0.0, "s of audio after a chunk's end heard before it is emitted")
+        lookahead_s = p("lookahead_s", -1.0, "s of audio after a chunk's end heard before it is emitted; "
+                        "< 0 = as the aligner was trained")  # fmt: skip
         topk = p("topk", 5, "number of top classes in each message")
         expected_tokenizer = p("tokenizer", "", "expected tokenizer name; '' = from the checkpoint / config")
         labels_path = p("labels", "", "class names: corpus meta.json, or a JSON/YAML list; '' = auto")
@@ -125,18 +126,19 @@ class AlignerNode(Node):
             raise ValueError("parameters threads and topk must be >= 1")
         if not self.max_gap_s >= 0:
             raise ValueError(f"parameter max_gap_s must be >= 0, got {self.max_gap_s}")
-        if not (math.isfinite(self.lookahead_s) and 0.0 <= self.lookahead_s <= 2.0):
-            raise ValueError(f"parameter lookahead_s must be in [0, 2] s, got {self.lookahead_s}")
+        if not (math.isfinite(lookahead_s) and lookahead_s <= 2.0):
+            raise ValueError(f"parameter lookahead_s must be in [0, 2] s (or < 0: as trained), got {lookahead_s}")
         try:
             meta = read_config(ckpt, "aligner").get("meta") or {}
             aligner = load_aligner(ckpt)
         except (OSError, ValueError, KeyError, TypeError, RuntimeError) as exc:
             raise ValueError(f"parameter checkpoint: cannot load the aligner from {ckpt}: {exc}") from None
         self.cfg = aligner.cfg
-        self.stage = AlignerStage(aligner, threads, topk, self.lookahead_s)
+        self.stage = AlignerStage(aligner, threads, topk, lookahead_s if lookahead_s >= 0 else None)
+        self.lookahead_s = self.stage.lookahead_s
         self.checkpoint = ckpt
         self.checkpoint_sha = file_sha256(ckpt / WEIGHTS)[:16]
-        trained_lookahead = float(meta.get("lookahead_s", 0.0) or 0.0)
+        trained_lookahead = self.cfg.lookahead_s
         self.lookahead_trained = abs(trained_lookahead - self.lookahead_s) < 1e-6
         self.tokenizer_name = expected_tokenizer or self._tokenizer_name(meta)
         self.labels, self.labels_source = self._labels(meta, labels_path)

@@ -127,7 +127,11 @@ def markdown(rows: Sequence[dict], title: str = "Ablations and baselines", refer
               "'reasonable ratio'), measured with its own FGD encoder: compare rankings, not FGD values.", ""]  # fmt: skip
     fgd_rank = ranking(ok, "fgd", "lower")
     if fgd_rank:
-        lines.append("FGD ranking (best first): " + " < ".join(fgd_rank) + ".")
+        fgd = {r["name"]: r["values"]["fgd"] for r in ok}
+        ranked = fgd_rank[0]
+        for prev, name in zip(fgd_rank, fgd_rank[1:]):
+            ranked += (" = " if fgd[name] == fgd[prev] else " < ") + name  # equal FGD is a tie
+        lines.append("FGD ranking (best first): " + ranked + ".")
         if reference and reference in fgd_rank:
             pos = fgd_rank.index(reference) + 1
             lines.append(f"The `{reference}` model ranks {pos} of {len(fgd_rank)} by FGD; in the paper the full "

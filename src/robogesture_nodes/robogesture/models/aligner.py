@@ -62,14 +62,22 @@ def chunk_code_window(cfg: AlignerConfig, k: int) -> tuple[int, int, float]:
 
     Indices count token frames from the utterance start (negative = before it, i.e. padding);
     ``offset`` is how far the last token frame reaches past the chunk end (0 when a chunk is a
-    whole number of token frames). Training windows must be cut the same way.
+    whole number of token frames and the model has no lookahead; with ``cfg.lookahead_s`` the window
+    moves :func:`lookahead_frames` later). Training windows must be cut the same way.
     """
     fr = cfg.frame_rate
     end_t = (k + 1) * cfg.chunk_frames / cfg.fps
     start_t = end_t - cfg.window_seconds
-    i_end = int(math.ceil(end_t * fr - TIME_EPS))
-    i_start = int(math.floor(start_t * fr + TIME_EPS))
+    shift = lookahead_frames(cfg)
+    i_end = int(math.ceil(end_t * fr - TIME_EPS)) + shift
+    i_start = int(math.floor(start_t * fr + TIME_EPS)) + shift
     return i_start, i_end, i_end / fr - end_t
+
+
+def lookahead_frames(cfg: AlignerConfig, lookahead_s: float | None = None) -> int:
+    """Token frames a window reaches past its chunk's end: ``lookahead_s`` (default the model's), rounded up."""
+    s = cfg.lookahead_s if lookahead_s is None else lookahead_s
+    return int(math.ceil(s * cfg.frame_rate - TIME_EPS)) if s > 0 else 0
 
 
 def _subsampled(length: int, stride: int) -> int:
@@ -124,10 +132,14 @@ class Aligner(nn.Module):
             self.register_buffer("bag_offsets", torch.arange(S) * V, persistent=False)
             self.bag_norm = nn.BatchNorm1d(2 * S * V)
             self.bag_proj = nn.Sequential(nn.Linear(2 * S * V, d), nn.GELU(), nn.Dropout(cfg.dropout), nn.Linear(d, d))
-        # code frames of the current chunk at the window's end (the bag's second half)
+        # code frames of the current chunk at the window's end (the bag's second half; with a lookahead,
+        # the last chunk's length of audio heard)
         self.chunk_tokens = max(1, int(round(cfg.chunk_frames / cfg.fps * cfg.frame_rate)))
         self.keyword_head = nn.Linear(d, cfg.num_outputs)  # training only: per-token keyword spotting
-        R = window_resample_matrix(cfg.window_frames, cfg.frame_rate, cfg.window_motion_frames, cfg.fps)
+        # the window's end past the chunk's end that ``default_resample`` is for: the lookahead
+        self.default_offset = lookahead_frames(cfg) / cfg.frame_rate
+        R = window_resample_matrix(cfg.window_frames, cfg.frame_rate, cfg.window_motion_frames, cfg.fps,
+                                   self.default_offset)  # fmt: skip
         self.register_buffer("default_resample", torch.from_numpy(R), persistent=False)
         self._init_weights()
 

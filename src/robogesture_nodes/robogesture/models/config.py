@@ -81,11 +81,19 @@ class AlignerConfig:
     conv_kernel: int = 5
     conv_stride: int = 1
     # bag-of-codes path of the semantic head (0: none): the first ``semantic_bag`` codebooks (a
-    # semantic tokenizer's, e.g. whisper_rvq's 3) embedded on their own and mean-pooled over the
-    # window and over the current chunk, added to the head's attention-pooled deep features
+    # semantic tokenizer's, e.g. whisper_rvq's 3) as code histograms over the window and over the
+    # current chunk, standardised, through an MLP added to the head's attention-pooled deep features
     semantic_bag: int = 0
+    # s of audio after a chunk's end inside its window (rounded up to whole token frames): the window
+    # keeps its length and moves that much later, so a keyword at the chunk's end is heard whole
+    # before the chunk is made (METHOD_NOTES "optional lookahead"); a trained property of the model
+    lookahead_s: float = 0.0
 
     def __post_init__(self) -> None:
+        _check(
+            isinstance(self.lookahead_s, (int, float)) and math.isfinite(self.lookahead_s) and 0 <= self.lookahead_s <= 2,
+            f"AlignerConfig.lookahead_s must be in [0, 2] s, got {self.lookahead_s!r}",
+        )
         _check(
             isinstance(self.conv_layers, int) and self.conv_layers >= 0,
             f"AlignerConfig.conv_layers must be >= 0, got {self.conv_layers!r}",

@@ -12,7 +12,6 @@ token frame containing the chunk end and the time resampling accounts for the of
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -20,7 +19,7 @@ import numpy as np
 import torch
 
 from . import flow
-from .aligner import TIME_EPS, Aligner, chunk_code_window, window_resample_matrix
+from .aligner import TIME_EPS, Aligner, chunk_code_window, lookahead_frames, window_resample_matrix
 from .checkpoint import load_aligner, load_generator
 from .config import InferenceConfig
 from .dit import Generator, GeneratorInputs
@@ -53,16 +52,19 @@ class AlignerFeatures:
 class AlignerStage:
     """Buffers streaming codes and emits one :class:`AlignerFeatures` per completed motion chunk.
 
-    ``lookahead_s`` > 0: chunk windows end that much (rounded up to whole token frames) after the
-    chunk end, so a chunk waits for that audio. The window keeps its length (the trained positional
+    ``lookahead_s``: chunk windows end that much (rounded up to whole token frames) after the chunk
+    end, so a chunk waits for that audio; ``None`` = the lookahead the aligner was trained with
+    (``AlignerConfig.lookahead_s``, default 0). The window keeps its length (the trained positional
     range); the features are still resampled onto the chunk's own motion frames. A model gives
-    meaningful anticipation only if it was trained on windows cut the same way.
+    meaningful anticipation only with the lookahead it was trained on.
     """
 
-    def __init__(self, aligner: Aligner, num_threads: int = 2, topk: int = 5, lookahead_s: float = 0.0) -> None:
+    def __init__(self, aligner: Aligner, num_threads: int = 2, topk: int = 5, lookahead_s: float | None = None) -> None:
         self.model = aligner.eval()
         self.cfg = aligner.cfg
-        self.shift = int(math.ceil(lookahead_s * self.cfg.frame_rate - TIME_EPS)) if lookahead_s > 0 else 0
+        self.lookahead_s = self.cfg.lookahead_s if lookahead_s is None else float(lookahead_s)
+        # frames moved relative to chunk_code_window, which already holds the trained lookahead
+        self.shift = lookahead_frames(self.cfg, self.lookahead_s) - lookahead_frames(self.cfg)
         self.num_threads = num_threads
         self.topk = min(topk, self.cfg.num_outputs)
         _set_threads(num_threads)
@@ -70,7 +72,8 @@ class AlignerStage:
         self.reset()
 
     @classmethod
-    def from_dir(cls, directory: str | Path, num_threads: int = 2, topk: int = 5, lookahead_s: float = 0.0) -> AlignerStage:
+    def from_dir(cls, directory: str | Path, num_threads: int = 2, topk: int = 5,
+                 lookahead_s: float | None = None) -> AlignerStage:  # fmt: skip
         return cls(load_aligner(directory), num_threads, topk, lookahead_s)
 
     def reset(self) -> None:
@@ -89,7 +92,7 @@ class AlignerStage:
         return i_start + self.shift, i_end + self.shift, offset + self.shift / self.cfg.frame_rate
 
     def _resample(self, length: int, offset: float) -> torch.Tensor | None:
-        if length == self.cfg.window_frames and abs(offset) < TIME_EPS:
+        if length == self.cfg.window_frames and abs(offset - self.model.default_offset) < TIME_EPS:
             return None  # the model's default matrix
         key = (length, int(round(offset * 1e6)))
         if key not in self._resample_cache:
