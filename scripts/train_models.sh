@@ -15,6 +15,8 @@
 #   TOKENIZER_CONFIG (default config/tokenizer.yaml): the tokenizer the models are trained on, e.g.
 #   TOKENIZER_CONFIG=config/tokenizer_whisper_rvq.yaml RUNS=~/.cache/robogesture/train_v2 (then set
 #   config/tokenizer.yaml's backend to match the shipped models)
+#   MODEL_SET (default empty): config/model.yaml values for both stages, space-separated, e.g.
+#   MODEL_SET="model.aligner.lookahead_s=0.5" (a 0.5 s lookahead aligner: docs/MODELS.md)
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 ROOT=$PWD
@@ -52,6 +54,10 @@ corpus beat 3 2
 
 common=(--no-progress --resume --tokenizer-config "$TOKENIZER_CONFIG" --set "train.batch_size=$BATCH" --set train.num_threads=2
         --set "data.options.cache_dir=$DATA/cache")
+for kv in ${MODEL_SET:-}; do
+    [[ $kv == model.*=* ]] || { echo "MODEL_SET: expected model.<key>=<value> items, got '$kv'" >&2; exit 2; }
+    common+=(--set "$kv")
+done
 
 step "stage 1: the aligner ($STAGE1_STEPS steps)"
 robogesture train --stage 1 --out "$RUNS/stage1" "${common[@]}" --set "train.max_steps=$STAGE1_STEPS" \
