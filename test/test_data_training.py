@@ -149,37 +149,43 @@ def test_batches_fit_the_contract(bundle1, model_cfg, corpora):
     assert mean.shape == std.shape == rest.shape == (41,)
 
 
-def test_code_windows_equal_the_streaming_stage(bundle1, model_cfg, corpora):
-    """Codes of the whole utterance (tokenized once) cut exactly as AlignerStage cuts them."""
-    cfg = dataclasses.replace(model_cfg.aligner, d_model=16, num_heads=2, num_layers=2, semantic_dim=4)
+class _Recorder(AlignerStage):
+    """The streaming stage's windows, not its features."""
 
-    class Recorder(AlignerStage):
-        def process_window(self, codes, code_pad=None, chunk_index=0, resample=None):
-            return chunk_index, codes.copy(), code_pad.copy()
+    def process_window(self, codes, code_pad=None, chunk_index=0, resample=None):
+        return types.SimpleNamespace(chunk_index=chunk_index, codes=codes.copy(), pad=code_pad.copy(), resample=resample)
 
-    stage = Recorder(Aligner(cfg), num_threads=1)
+
+def _streamed_windows(stage: AlignerStage, corpora):
+    """(utterance id, truth, whole-utterance codes, the stage's windows) of every training utterance,
+    its codes streamed in pieces of 7 code frames."""
     tok = make_tokenizer()
-    src = _source(bundle1, "semantic")
-    L = model_cfg.aligner.window_frames
-    checked = 0
     for uid, truth in corpora["semantic"].items():
         if truth["split"] != "train":
             continue
         whole = tok.encode(truth["audio"], pad_end=True)
         stage.reset()
-        windows = []
-        for start in range(0, len(whole), 7):  # streamed in pieces of 7 code frames
-            windows += stage.push(whole[start : start + 7])
+        windows = [w for start in range(0, len(whole), 7) for w in stage.push(whole[start : start + 7])]
         windows += stage.flush()
-        assert [w[0] for w in windows] == list(range(len(truth["labels"]) // CHUNK))
-        for k, codes, pad in windows:
+        assert [w.chunk_index for w in windows] == list(range(len(truth["labels"]) // CHUNK))
+        yield uid, truth, whole, windows
+
+
+def test_code_windows_equal_the_streaming_stage(bundle1, model_cfg, corpora):
+    """Codes of the whole utterance (tokenized once) cut exactly as AlignerStage cuts them."""
+    cfg = dataclasses.replace(model_cfg.aligner, d_model=16, num_heads=2, num_layers=2, semantic_dim=4)
+    src = _source(bundle1, "semantic")
+    L, H = model_cfg.aligner.window_frames, model_cfg.aligner.history_frames
+    checked = 0
+    for uid, truth, _, windows in _streamed_windows(_Recorder(Aligner(cfg), num_threads=1), corpora):
+        for w in windows:
+            k = w.chunk_index
             a = src.arrays(np.array([src.window_index(uid, k)]))
-            assert np.array_equal(a["codes"][0], codes) and np.array_equal(a["code_pad"][0], pad)
+            assert np.array_equal(a["codes"][0], w.codes) and np.array_equal(a["code_pad"][0], w.pad)
             # padding = exactly the code frames before the utterance start
             expected_pad = max(0, L - (k + 1) * int(model_cfg.aligner.frame_rate))
             assert int(a["code_pad"][0].sum()) == expected_pad and not a["code_pad"][0][expected_pad:].any()
             # the motion window: history padded with the first frame, then the chunk
-            H = model_cfg.aligner.history_frames
             m = truth["motion"]
             want = np.concatenate([np.repeat(m[:1], max(0, H - k * CHUNK), 0), m[max(0, k * CHUNK - H) : (k + 1) * CHUNK]])
             assert np.array_equal(a["motion"][0], want)
@@ -191,30 +197,17 @@ def test_code_windows_with_a_trained_lookahead_equal_the_streaming_stage(model_c
     """aligner.lookahead_s = 0.5: training windows end 0.5 s after the chunk, as the stage's windows do."""
     la = dataclasses.replace(model_cfg.aligner, lookahead_s=0.5, d_model=16, num_heads=2, num_layers=2, semantic_dim=4)
     src = _source(gesture_data(_options(corpora), dataclasses.replace(model_cfg, aligner=la), _tcfg(1)), "semantic")
-
-    class Recorder(AlignerStage):
-        def process_window(self, codes, code_pad=None, chunk_index=0, resample=None):
-            return types.SimpleNamespace(chunk_index=chunk_index, codes=codes.copy(), pad=code_pad.copy(),
-                                         resample=resample)  # fmt: skip
-
-    stage = Recorder(Aligner(la), num_threads=1)  # lookahead: the model's
+    stage = _Recorder(Aligner(la), num_threads=1)  # lookahead: the model's
     assert stage.lookahead_s == 0.5 and stage.shift == 0
-    tok, L = make_tokenizer(), la.window_frames
+    L, fr = la.window_frames, int(la.frame_rate)
     checked = 0
-    for uid, truth in corpora["semantic"].items():
-        if truth["split"] != "train":
-            continue
-        whole = tok.encode(truth["audio"], pad_end=True)
-        stage.reset()
-        windows = [w for start in range(0, len(whole), 7) for w in stage.push(whole[start : start + 7])]
-        windows += stage.flush()
-        assert [w.chunk_index for w in windows] == list(range(len(truth["labels"]) // CHUNK))
+    for uid, _, whole, windows in _streamed_windows(stage, corpora):
         for w in windows:
             assert w.resample is None  # the model's own matrix: the one it was trained with
             a = src.arrays(np.array([src.window_index(uid, w.chunk_index)]))
             assert np.array_equal(a["codes"][0], w.codes) and np.array_equal(a["code_pad"][0], w.pad)
             # the window: code frames [end - L, end), end = the chunk's end + 0.5 s; outside the utterance: padding
-            end = (w.chunk_index + 1) * int(la.frame_rate) + int(la.frame_rate) // 2
+            end = (w.chunk_index + 1) * fr + fr // 2
             idx = np.arange(end - L, end)
             inside = (idx >= 0) & (idx < len(whole))
             assert np.array_equal(~a["code_pad"][0], inside)
