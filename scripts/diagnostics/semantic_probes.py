@@ -160,6 +160,7 @@ def oracle(split: str = "test") -> None:
     rules.update({f"keyword ended + {la:g} s": (lambda la: lambda g, end: g["keyword_end"] <= end + la)(la)
                   for la in (0.0, 0.25, 0.5, 1.0)})  # fmt: skip
     hits, n, none, unseen = Counter(), 0, 0, 0
+    T, chunk_s = corpus.chunk, corpus.chunk / corpus.fps
     for e in corpus.split(split):
         for k, y in enumerate(e["chunk_labels"]):
             n += 1
@@ -167,13 +168,13 @@ def oracle(split: str = "test") -> None:
                 none += 1
                 hits.update(list(rules))  # nothing spoken that maps to a class: "none" is right
                 continue
-            g = next(g for g in e["semantic"] if g["class_id"] == y and g["start_frame"] < (k + 1) * 30
-                     and g["end_frame"] > k * 30)  # fmt: skip
+            g = next(g for g in e["semantic"] if g["class_id"] == y and g["start_frame"] < (k + 1) * T
+                     and g["end_frame"] > k * T)  # fmt: skip
             seen = by_trigger.get(g["trigger"].lower())
             if not seen or seen.most_common(1)[0][0] != y:
                 unseen += 1
                 continue
-            hits.update(name for name, rule in rules.items() if rule(g, k + 1.0))
+            hits.update(name for name, rule in rules.items() if rule(g, (k + 1) * chunk_s))
     print(f"{split} split: {n} chunks, always 'none' {none / n:.4f}; {len(by_trigger)} trigger phrases in "
           f"train ({ambiguous} map to more than one class); {unseen} labelled chunks whose trigger is not "
           "learnable from train")  # fmt: skip
@@ -191,7 +192,8 @@ def asr(utterances: int = 40) -> None:
 
     corpus = Corpus(DATA / "corpus/semantic")
     model = WhisperModel(str(whisper_base_dir()), device="cpu", compute_type="int8", cpu_threads=1)
-    sr = int(corpus.meta["sample_rate"])
+    sr, chunk_s = corpus.sample_rate, corpus.chunk / corpus.fps
+    window = int(round(3 * chunk_s * sr))  # the aligner's window: the chunk + 2 chunks of history
     words = lambda text: " " + re.sub(r"[^a-z' ]", " ", text.lower()) + " "  # noqa: E731
     hit = miss = 0
     seconds = []
@@ -199,11 +201,12 @@ def asr(utterances: int = 40) -> None:
         audio = corpus.audio(e).astype(np.float32)
         for k, y in enumerate(e["chunk_labels"]):
             t0 = time.perf_counter()
-            segments, _ = model.transcribe(audio[max(0, (k - 2) * sr) : (k + 1) * sr], language="en", beam_size=1,
+            end = int(round((k + 1) * chunk_s * sr))
+            segments, _ = model.transcribe(audio[max(0, end - window) : end], language="en", beam_size=1,
                                            without_timestamps=True, condition_on_previous_text=False)  # fmt: skip
             text = words(" ".join(s.text for s in segments))
             seconds.append(time.perf_counter() - t0)
-            g = next((g for g in e["semantic"] if g["class_id"] == y and g["keyword_start"] < k + 1), None) if y else None
+            g = next((g for g in e["semantic"] if g["class_id"] == y and g["keyword_start"] < (k + 1) * chunk_s), None) if y else None
             if g is not None:
                 found = " " + " ".join(g["trigger"].lower().split()) + " " in text
                 hit, miss = hit + found, miss + (not found)
