@@ -86,6 +86,17 @@ def test_window_frames_follow_the_tokenizer_frame_rate():
     assert AlignerConfig(frame_rate=25.0).window_frames == 75
 
 
+def test_model_yaml_overrides_merge_into_nested_sections(repo_root):
+    """`robogesture train --set model.aligner.x=v`: one nested value changes, its siblings stay."""
+    path = repo_root / "config" / "model.yaml"
+    plain = load_model_config(path, root=repo_root)
+    over = load_model_config(path, root=repo_root, overrides={"aligner": {"lookahead_s": 0.5, "semantic_bag": 0}})
+    assert (over.aligner.lookahead_s, over.aligner.semantic_bag) == (0.5, 0)
+    assert dataclasses.replace(over.aligner, lookahead_s=plain.aligner.lookahead_s,
+                               semantic_bag=plain.aligner.semantic_bag) == plain.aligner  # fmt: skip
+    assert over.generator == plain.generator
+
+
 def test_model_yaml_loads_and_tokenizer_fields_come_from_the_tokenizer_config(repo_root, tmp_path):
     cfg = load_model_config(repo_root / "config" / "model.yaml", root=repo_root)
     assert cfg.generator.audio_dim == cfg.aligner.d_model

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 from pathlib import Path
 
 import yaml
@@ -23,3 +24,14 @@ def read_yaml(path: str | Path | None, default_name: str, error: type[Exception]
         raise error(f"cannot read {path}: {exc}") from exc
     except yaml.YAMLError as exc:
         raise error(f"{path} is not valid YAML: {exc}") from exc
+
+
+def deep_merge(base: dict, over: dict) -> dict:
+    """A copy of ``base`` with ``over`` merged in: nested mappings merge, anything else replaces."""
+    out = copy.deepcopy(base)
+    for k, v in over.items():
+        if isinstance(v, dict) and isinstance(out.get(k), dict):
+            out[k] = deep_merge(out[k], v)
+        else:
+            out[k] = copy.deepcopy(v)
+    return out

@@ -15,7 +15,6 @@ swapped). Class ids are 1..N in sorted name order (0 means "no semantic gesture"
 
 from __future__ import annotations
 
-import copy
 import hashlib
 import json
 import re
@@ -24,6 +23,8 @@ from pathlib import Path
 
 import numpy as np
 import yaml
+
+from ..config_files import deep_merge
 
 CATEGORIES = (
     "greeting",
@@ -318,16 +319,6 @@ def _key_pose(spec: dict, where: str, presets: dict) -> KeyPose:
     return KeyPose(arms=arms, waist=waist)
 
 
-def _deep_merge(base: dict, over: dict) -> dict:
-    out = copy.deepcopy(base)
-    for k, v in over.items():
-        if isinstance(v, dict) and isinstance(out.get(k), dict):
-            out[k] = _deep_merge(out[k], v)
-        else:
-            out[k] = copy.deepcopy(v)
-    return out
-
-
 _REQUIRED = ("name", "category", "family", "description", "meanings", "triggers", "examples", "poses", "stroke")
 _ALLOWED = set(_REQUIRED) | {
     "extends", "handedness", "amplitude", "tempo", "hold", "repeat", "segment_s", "prep_s", "retract_s", "emotion",
@@ -483,7 +474,7 @@ def load_library(directory: str | Path | None = None) -> GestureLibrary:
         # annotations are never inherited: every class states its own meaning and triggers
         for k in ("name", "description", "meanings", "triggers", "examples", "family", "emotion"):
             base.pop(k, None)
-        return _deep_merge(base, {k: v for k, v in entry.items() if k != "extends"})
+        return deep_merge(base, {k: v for k, v in entry.items() if k != "extends"})
 
     classes = [_build_class(resolve(n), by_name[n][1], presets) for n in sorted(by_name)]
     for i, c in enumerate(classes):

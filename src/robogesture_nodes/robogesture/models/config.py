@@ -18,6 +18,8 @@ from typing import Any, TypeVar
 
 import yaml
 
+from ..config_files import deep_merge
+
 C = TypeVar("C")
 
 SOLVERS = ("euler", "midpoint")
@@ -522,17 +524,7 @@ def load_model_config(
     ``overrides`` (nested dict) is merged into the YAML first (``--set model.aligner.x=...``).
     """
     path = Path(path)
-    data = load_yaml(path)
-
-    def merge(dst: dict, src: dict) -> None:
-        for k, v in src.items():
-            if isinstance(v, dict) and isinstance(dst.get(k), dict):
-                merge(dst[k], v)
-            else:
-                dst[k] = v
-
-    merge(data, dict(overrides or {}))
-    cfg = from_dict(ModelConfig, data)
+    cfg = from_dict(ModelConfig, deep_merge(load_yaml(path), overrides or {}))
     if tokenizer_config is not None:
         cfg.tokenizer_config = str(tokenizer_config)
     if cfg.tokenizer_config:
