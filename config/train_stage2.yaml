@@ -51,6 +51,8 @@ train:
     hand_weight: 4.0                       # W_s on the 24 hand joints
     semantic_frame_weight: 5.0             # W_t inside semantic intervals (paper: 5 or 10)
     kin_tau_min: 0.0                       # 0.3: kinetic loss only at low-to-moderate noise
+    lambda_limit: 0.0                      # hinge on M1_hat beyond the joint limits (not in the paper)
+    limit_tau_min: 0.5                     # ... only where tau >= this
     tau_sampling: uniform
   ablations:
     only_dit: false

@@ -7,6 +7,7 @@
 #   TRAIN=0 ./scripts/ablations.sh              # no training: score and compare what exists
 #   ABLATIONS="only_dit no_film" ./scripts/ablations.sh
 #   EVAL_ARGS="--max-utterances 100" ./scripts/ablations.sh   # the same extra options for every eval
+#   THREADS=1 ABLATIONS=no_film ./scripts/ablations.sh &      # two runs side by side on 2 cores
 #
 # Needs what scripts/train_models.sh makes: $RUNS/stage1 (the aligner every stage-2 run starts from),
 # $RUNS/stage2 (the full model), models/fgd_encoder and models/gesture_classifier. Every ablation
@@ -25,6 +26,7 @@ RUNS=${RUNS:-$DATA/train}
 STAGE2_STEPS=${STAGE2_STEPS:-4000}
 BATCH=${BATCH:-32}
 TRAIN=${TRAIN:-1}
+THREADS=${THREADS:-2}  # torch threads per training run (two runs side by side: THREADS=1 each)
 ABLATIONS=${ABLATIONS:-only_dit no_history_mask no_film reversed_history_injection no_kinetic_loss}
 read -r -a EXTRA <<< "${EVAL_ARGS:-}"
 CORPUS=$DATA/corpus/semantic
@@ -41,7 +43,7 @@ step() { printf '\n== %s (%s)\n' "$1" "$(date '+%H:%M:%S')"; }
 # the full model of this study is the v1 stack: trained on rvq_mel codes (config/tokenizer_rvq_mel.yaml),
 # its aligner without the semantic bag (config/model.yaml has semantic_bag: 3 since)
 common=(--no-progress --resume --tokenizer-config config/tokenizer_rvq_mel.yaml --set model.aligner.semantic_bag=0
-        --set "train.batch_size=$BATCH" --set train.num_threads=2
+        --set "train.batch_size=$BATCH" --set "train.num_threads=$THREADS"
         --set "data.options.cache_dir=$DATA/cache")
 stage2=(--set "train.max_steps=$STAGE2_STEPS" --set "train.init_aligner=$RUNS/stage1/aligner"
         --set train.warmup_steps=200 --set train.ckpt_every=250 --set train.val_every=500

@@ -17,6 +17,8 @@
 #   config/tokenizer.yaml's backend to match the shipped models)
 #   MODEL_SET (default empty): config/model.yaml values for both stages, space-separated, e.g.
 #   MODEL_SET="model.aligner.lookahead_s=0.5" (a 0.5 s lookahead aligner: docs/MODELS.md)
+#   STAGE2_SET (default empty): train.* values for stage 2 only, e.g. STAGE2_SET="train.losses.lambda_limit=10"
+#   (the joint-limit hinge: docs/MODELS.md)
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 ROOT=$PWD
@@ -58,6 +60,11 @@ for kv in ${MODEL_SET:-}; do
     [[ $kv == model.*=* ]] || { echo "MODEL_SET: expected model.<key>=<value> items, got '$kv'" >&2; exit 2; }
     common+=(--set "$kv")
 done
+stage2_set=()
+for kv in ${STAGE2_SET:-}; do
+    [[ $kv == train.*=* ]] || { echo "STAGE2_SET: expected train.<key>=<value> items, got '$kv'" >&2; exit 2; }
+    stage2_set+=(--set "$kv")
+done
 
 step "stage 1: the aligner ($STAGE1_STEPS steps)"
 robogesture train --stage 1 --out "$RUNS/stage1" "${common[@]}" --set "train.max_steps=$STAGE1_STEPS" \
@@ -67,7 +74,7 @@ robogesture train --stage 1 --out "$RUNS/stage1" "${common[@]}" --set "train.max
 step "stage 2: aligner + generator ($STAGE2_STEPS steps)"
 robogesture train --stage 2 --out "$RUNS/stage2" "${common[@]}" --set "train.max_steps=$STAGE2_STEPS" \
     --set "train.init_aligner=$RUNS/stage1/aligner" --set train.warmup_steps=200 \
-    --set train.ckpt_every=250 --set train.val_every=500 --set train.ema_decay=0.995 \
+    --set train.ckpt_every=250 --set train.val_every=500 --set train.ema_decay=0.995 "${stage2_set[@]}" \
     2>&1 | tee -a "$RUNS/stage2.log"
 
 step "evaluation models"

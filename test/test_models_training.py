@@ -77,6 +77,30 @@ def test_loss_decreases_on_a_fixed_batch(tiny, data, stage, tmp_path):
     assert after < 0.7 * before, (before, after)
 
 
+def test_limit_loss_pulls_the_prediction_inside_the_joint_limits(tiny, data, tmp_path):
+    """lambda_limit > 0: the hinge is logged and training on it shrinks M1_hat's excess; 0: no term."""
+    batch = next(data.train(0))
+    narrow = JointSpace.placeholder(4, 2, limit=0.05)  # the synthetic motion leaves these limits
+    off = _cfg(2, p_history_drop=0.0)
+    on = _cfg(2, max_steps=40, lr=3e-3, warmup_steps=0, p_history_drop=0.0,
+              losses=LossConfig(lambda_limit=20.0, limit_tau_min=0.0))  # fmt: skip
+    bundle = DataBundle([batch], narrow, None, data.normalization)
+    quiet = dict(progress=False, log=lambda m: None)
+    assert "limit" not in Trainer(tiny, off, bundle, tmp_path / "off", **quiet)._loss(batch, torch.Generator())[1]
+    trainer = Trainer(tiny, on, bundle, tmp_path / "on", **quiet)
+
+    def excess() -> float:
+        trainer.model.eval()
+        with torch.no_grad():
+            return trainer._loss(batch, torch.Generator().manual_seed(0))[1]["limit"]
+
+    before = excess()
+    assert before > 0
+    for _ in range(40):
+        trainer.train_step(batch)
+    assert excess() < 0.5 * before
+
+
 def test_training_is_deterministic_for_a_seed(tiny, data, tmp_path):
     runs = []
     for name in ("a", "b"):

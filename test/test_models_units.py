@@ -405,6 +405,16 @@ def test_loss_weights_follow_the_paper():
         jump, torch.cat([m1[:1], jump[1:]]), w_t.expand(2, -1), w_s, tau=torch.tensor([0.5, 0.1]), tau_min=0.3
     )
     assert float(gated) == pytest.approx(float(per))
+    # joint-limit hinge: 0 inside [lo, hi]; the weighted squared excess outside; gated by tau
+    lo, hi = torch.tensor([-1.0, 0.0, -2.0]), torch.tensor([1.0, 0.5, 2.0])
+    inside = torch.tensor([[[0.9, 0.0, -2.0], [-1.0, 0.5, 1.5]]])
+    assert float(losses.limit_loss(inside, lo, hi, w_s)) == 0.0
+    out = torch.tensor([[[1.5, -0.25, 0.0], [0.0, 0.5, 0.0]]])  # 0.5 above joint 0, 0.25 below joint 1
+    w = torch.tensor([1.0, 4.0, 1.0])
+    assert float(losses.limit_loss(out, lo, hi, w)) == pytest.approx((0.25 + 4.0 * 0.0625) / 6)
+    both = torch.cat([out, inside])
+    gated = losses.limit_loss(both, lo, hi, w, tau=torch.tensor([0.2, 0.9]), tau_min=0.5)
+    assert float(gated) == 0.0
 
 
 # ----- batch contract -----------------------------------------------------------------------

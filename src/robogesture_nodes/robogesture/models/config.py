@@ -324,6 +324,10 @@ class LossConfig:
     hand_weight: float = 4.0  # W_s on hand joints
     semantic_frame_weight: float = 5.0  # W_t inside semantic intervals (paper: 5 or 10)
     kin_tau_min: float = 0.0  # apply L_kin only where tau >= this (paper tried 0.3)
+    # joint-limit hinge on the predicted clean motion M1_hat (not in the paper): where the training
+    # motion rests on a limit (open fingers), flow matching alone puts samples on both sides of it
+    lambda_limit: float = 0.0
+    limit_tau_min: float = 0.5  # L_limit only where tau >= this (M1_hat at low tau is mostly noise)
     tau_sampling: str = "uniform"
 
     def __post_init__(self) -> None:
@@ -337,6 +341,7 @@ class LossConfig:
             )
         _check(self.hand_weight > 0 and self.semantic_frame_weight > 0, "LossConfig weights W_s, W_t must be > 0")
         _check(self.kin_tau_min < 1.0, "LossConfig.kin_tau_min must be < 1")
+        _check(self.limit_tau_min < 1.0, "LossConfig.limit_tau_min must be < 1")
         _check(self.tau_sampling in TAU_SAMPLING, f"LossConfig.tau_sampling must be one of {TAU_SAMPLING}")
 
 

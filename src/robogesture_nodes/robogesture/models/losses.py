@@ -6,6 +6,9 @@ Stage 2:  L_vel + lambda_kin * L_kin + lambda_sem * CE(Y_hat, Y_target)
 L_vel = E[ sum_t sum_d W_t[t] W_s[d] (v_theta - (M1 - M0))^2 ]
 L_kin = E[ sum_{t<T} sum_d Wbar_t[t] W_s[d] (dM1_hat[t] - dM1[t])^2 ],  M1_hat = M_tau + (1 - tau) v_theta,
         dM[t] = M[t+1] - M[t], Wbar_t[t] = (W_t[t] + W_t[t+1]) / 2
+Optional (not in the paper): + lambda_limit * L_limit,
+L_limit = E[ sum_t sum_d W_s[d] (relu(lo[d] - M1_hat[t, d]) + relu(M1_hat[t, d] - hi[d]))^2 ], the part of
+        the predicted clean motion beyond the joint limits (in normalized units), for tau >= limit_tau_min
 The sums are taken as means over frames and joints (a constant factor), so the loss scale does
 not depend on T or D.
 """
@@ -44,6 +47,25 @@ def kinetic_loss(
     d_ref = m1[:, 1:] - m1[:, :-1]
     w_bar = 0.5 * (w_t[:, 1:] + w_t[:, :-1])
     per_sample = ((d_hat - d_ref).square() * w_bar[:, :, None] * w_s[None, None, :]).mean(dim=(1, 2))
+    return _gated_mean(per_sample, tau, tau_min)
+
+
+def limit_loss(
+    m1_hat: torch.Tensor,
+    lower: torch.Tensor,
+    upper: torch.Tensor,
+    w_s: torch.Tensor,
+    tau: torch.Tensor | None = None,
+    tau_min: float = 0.0,
+) -> torch.Tensor:
+    """Squared excess of ``m1_hat`` (B, T, D) beyond [lower, upper] (D,); 0 inside the limits."""
+    excess = F.relu(lower[None, None, :] - m1_hat) + F.relu(m1_hat - upper[None, None, :])
+    per_sample = (excess.square() * w_s[None, None, :]).mean(dim=(1, 2))
+    return _gated_mean(per_sample, tau, tau_min)
+
+
+def _gated_mean(per_sample: torch.Tensor, tau: torch.Tensor | None, tau_min: float) -> torch.Tensor:
+    """Mean over the samples with tau >= tau_min (all of them when tau_min <= 0)."""
     if tau is None or tau_min <= 0.0:
         return per_sample.mean()
     keep = (tau >= tau_min).float()

@@ -108,11 +108,17 @@ class GestureModel(nn.Module):
         l_vel = losses.velocity_loss(v, flow.velocity_target(m0, m1), w_t, w_s)
         loss = l_vel
         metrics = {"vel": _f(l_vel)}
+        m1_hat = flow.predicted_clean(m_tau, tau, v)
         lam_kin = cfg.effective_lambda_kin
         if lam_kin > 0:
-            l_kin = losses.kinetic_loss(flow.predicted_clean(m_tau, tau, v), m1, w_t, w_s, tau, lc.kin_tau_min)
+            l_kin = losses.kinetic_loss(m1_hat, m1, w_t, w_s, tau, lc.kin_tau_min)
             loss = loss + lam_kin * l_kin
             metrics["kin"] = _f(l_kin)
+        if lc.lambda_limit > 0:
+            lower, upper = (gen.normalize(torch.tensor(b)) for b in (self.joints.lower, self.joints.upper))
+            l_lim = losses.limit_loss(m1_hat, lower, upper, w_s, tau, lc.limit_tau_min)
+            loss = loss + lc.lambda_limit * l_lim
+            metrics["limit"] = _f(l_lim)
         if out is not None:
             lam_sem = cfg.effective_lambda_sem
             l_ce = losses.semantic_loss(out.logits, batch.label)

@@ -44,7 +44,7 @@ TRAINER_STATE = "trainer_state.pt"
 EMA_WEIGHTS = "ema.safetensors"
 STAGE_COLUMNS = {
     1: ["loss", "beat_mse", "ce", "top1", "top5", "kw_ce"],
-    2: ["loss", "vel", "kin", "ce", "top1", "beat_mse", "kw_ce", "hist_drop_frac"],
+    2: ["loss", "vel", "kin", "limit", "ce", "top1", "beat_mse", "kw_ce", "hist_drop_frac"],
 }
 
 
