@@ -2,7 +2,7 @@
 # Reproduce the shipped gesture models on this 2-core CPU budget:
 #   tokenizers (when missing) -> corpora (10 h semantic-centric, 3 h beat-centric) -> stage 1 (aligner) -> stage 2 (aligner +
 #   generator) -> evaluation models (motion classifier, FGD encoder) -> robogesture eval -> models/
-#   with model cards (robogesture ship).
+#   with model cards (robogesture ship, which refuses a pair that fails the shipping bars) + reports/eval.*
 #
 #   ./scripts/train_models.sh            # every step; each one skips what is already done
 #   STAGE2_STEPS=6000 ./scripts/train_models.sh
@@ -82,8 +82,11 @@ step "evaluation models"
 [[ -f models/fgd_encoder/config.json ]] || robogesture eval --train-fgd-encoder --corpus "$DATA/corpus/semantic" --out models/fgd_encoder
 
 step "evaluation of the stage-2 export"
-robogesture eval --corpus "$DATA/corpus/semantic" --models "$RUNS/stage2" --out reports/eval.json --no-progress
+robogesture eval --corpus "$DATA/corpus/semantic" --models "$RUNS/stage2" --out "$RUNS/eval/eval.json" --no-progress
 
 step "ship to models/"
-robogesture ship --stage1 "$RUNS/stage1" --stage2 "$RUNS/stage2" --eval reports/eval.json --out "$ROOT/models"
+# refused (and models/, reports/ left as they are) when the pair leaves the joint limits before the
+# filter, collides after it or trails the ground truth's beat consistency: see $RUNS/eval/eval.md
+robogesture ship --stage1 "$RUNS/stage1" --stage2 "$RUNS/stage2" --eval "$RUNS/eval/eval.json" --out "$ROOT/models"
+cp "$RUNS"/eval/eval.json "$RUNS"/eval/eval.md "$RUNS"/eval/eval_*.png reports/
 echo "done: models/aligner, models/generator (see their MODEL_CARD.md), reports/eval.md"

@@ -312,6 +312,21 @@ def test_cli_trains_both_stages_and_resumes(tiny, tmp_path, repo_root, capsys):
     assert all(torch.equal(v, g2.state_dict()[k]) for k, v in g1.state_dict().items())
     assert cli_main(["ship", "--stage1", str(s2), "--stage2", str(s1), "--out", str(shipped)]) == 2
     assert "stage-1 run" in capsys.readouterr().err
+    # with an evaluation report, a pair that leaves the joint limits before the filter is refused
+    report = {"bc": 0.50, "bc_gt": 0.48, "col_filtered": 0.0, "details": {"limit_violations": {"raw": 3}}}
+    (tmp_path / "eval.json").write_text(json.dumps(report))
+    gated = tmp_path / "gated"
+    ship = ["ship", "--stage1", str(s1), "--stage2", str(s2), "--out", str(gated), "--eval", str(tmp_path / "eval.json")]
+    assert cli_main(ship) == 2
+    assert "joint-limit violations before the filter: 3" in capsys.readouterr().err and not gated.exists()
+    assert cli_main([*ship, "--force"]) == 0 and (gated / "generator" / "model.safetensors").is_file()
+    report["details"]["limit_violations"]["raw"] = 0
+    report["bc"] = 0.47  # below the ground truth's beat consistency
+    (tmp_path / "eval.json").write_text(json.dumps(report))
+    assert cli_main(ship) == 2 and "beat consistency 0.47 below" in capsys.readouterr().err
+    report["bc"] = 0.5
+    (tmp_path / "eval.json").write_text(json.dumps(report))
+    assert cli_main(ship) == 0
     # the stage-2 run started from the stage-1 aligner (frozen aligner => identical)
     assert (
         cli_main(

@@ -1,7 +1,9 @@
 """robogesture ship --stage1 RUN1 --stage2 RUN2 [--eval REPORT.json] [--out models]
 
 Copies the stage-2 run's exported aligner/ and generator/ into the models folder and writes their
-MODEL_CARD.md from the runs' records and the evaluation report (robogesture.models.card).
+MODEL_CARD.md from the runs' records and the evaluation report (robogesture.models.card). With
+--eval, a pair that leaves the joint limits before the filter, collides after it or falls below
+the ground truth's beat consistency is refused (exit 2, models/ untouched) unless --force.
 """
 
 from __future__ import annotations
@@ -17,6 +19,7 @@ def add_parser(sub) -> None:
     p.add_argument("--eval", dest="eval_report", type=Path, default=None,
                    help="evaluation report of the shipped pair (robogesture eval --out ...json)")  # fmt: skip
     p.add_argument("--out", type=Path, default=None, help="models folder (default: the project's models/)")
+    p.add_argument("--force", action="store_true", help="ship even if the report fails the shipping bars")
     p.add_argument("--reproduce", default="scripts/train_models.sh", help="the command the cards name")
     p.set_defaults(func=run)
 
@@ -26,7 +29,8 @@ def run(args) -> int:
     from robogesture.models.card import write_cards
 
     try:
-        out = write_cards(args.stage1, args.stage2, args.out or paths.models_dir(), args.eval_report, args.reproduce)
+        out = write_cards(args.stage1, args.stage2, args.out or paths.models_dir(), args.eval_report, args.reproduce,
+                          args.force)
     except (FileNotFoundError, ValueError, KeyError) as exc:
         print(f"robogesture ship: {exc}", file=sys.stderr)
         return 2

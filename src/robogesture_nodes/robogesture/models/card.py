@@ -144,18 +144,49 @@ def _eval_section(report: dict[str, Any] | None, keys: Sequence[str]) -> str:
     return "\n".join(lines)
 
 
+def _number(x: Any) -> float | None:
+    return float(x) if isinstance(x, int | float) and not isinstance(x, bool) else None
+
+
+def shipping_problems(report: dict[str, Any]) -> list[str]:
+    """What keeps an evaluated pair out of models/: the bars a shipped model must hold (issue #6).
+
+    Zero joint-limit violations before the filter, zero collisions after it, and beat consistency
+    at least the ground truth's. A figure the report does not have counts as a problem.
+    """
+    problems = []
+    raw = _number((report.get("details", {}).get("limit_violations") or {}).get("raw"))
+    if raw is None or raw > 0:
+        problems.append(f"joint-limit violations before the filter: {'not measured' if raw is None else int(raw)}")
+    col = _number(report.get("col_filtered"))
+    if col is None or col > 0:
+        problems.append(f"collisions after the filter: {'not measured' if col is None else f'{col:.4%}'}")
+    bc, bc_gt = _number(report.get("bc")), _number(report.get("bc_gt"))
+    if bc is None or bc_gt is None or bc < bc_gt:
+        problems.append(f"beat consistency {_fmt(report.get('bc'))} below the ground truth's {_fmt(report.get('bc_gt'))}")
+    return problems
+
+
 def write_cards(
     stage1: str | Path,
     stage2: str | Path,
     out: str | Path,
     eval_report: str | Path | None = None,
     reproduce: str | None = None,
+    force: bool = False,
 ) -> list[Path]:
-    """Copy ``stage2``'s exported aligner/generator into ``out`` and write their MODEL_CARD.md."""
+    """Copy ``stage2``'s exported aligner/generator into ``out`` and write their MODEL_CARD.md.
+
+    With an ``eval_report`` the pair must pass :func:`shipping_problems` (else ValueError, nothing
+    copied) unless ``force``.
+    """
     r1, r2 = RunRecord(stage1), RunRecord(stage2)
     if r1.stage != 1 or r2.stage != 2:
         raise ValueError(f"--stage1 must be a stage-1 run and --stage2 a stage-2 run (got {r1.stage}, {r2.stage})")
     report = json.loads(Path(eval_report).read_text()) if eval_report else None
+    problems = shipping_problems(report) if report is not None else []
+    if problems and not force:
+        raise ValueError(f"not shipped ({eval_report}): " + "; ".join(problems) + " (--force ships anyway)")
     out = Path(out)
     written = []
     for name in SHIPPED:
