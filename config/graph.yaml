@@ -10,6 +10,9 @@
 # `graph.sh restart NODE` brings it back).
 supervisor:
   heartbeat_timeout: 10.0     # s: 10 diagnostics periods; a model step or TTS call never blocks that long
+  hearing_timeout: 6.0        # s: a node that hears none of the running nodes (or not one that others hear)
+                              # that long leaves the graph (exit 75) and is restarted: a restart after a
+                              # SIGKILL can come back deaf (Fast DDS shared memory; robogesture/hearing.py)
 nodes:
   sim:        {package: robogesture_sim,   executable: sim,        params: sim.yaml}
   g1_bridge:  {package: robogesture_nodes, executable: g1_bridge,  params: g1_bridge.yaml}
@@ -45,4 +48,8 @@ profiles:
           "recorder:topics:=[/audio/chunk, /audio/tokens, /gesture/features, /gesture/motion_raw, /robot/joint_cmd, /robot/motor_cmd, /joint_states, /robot/estop, /diagnostics, /pipeline/timing, /pipeline/playout_delay, /dialogue/utterance, /dialogue/reply, /dialogue/style, /dialogue/speech]"]
   bridge:
     nodes: [sim, g1_bridge]                      # robot side only (tests, tuning)
+    set: ["g1_bridge:return_to_rest:=true"]
+  safety:
+    # the safety chain without the models: feed /gesture/motion_raw yourself (tuning the filter)
+    nodes: [[sim, g1_bridge], mpc_filter]
     set: ["g1_bridge:return_to_rest:=true"]

@@ -10,6 +10,12 @@
 # of this project (see docs/ROBOT_MODEL.md for why).
 # Units: metres, radians, rad/s, Nm, Nm/rad, Nm s/rad, kg.
 
+# Names on the robot-facing ROS topics (/robot/joint_cmd, /joint_states, /robot/motor_cmd, the
+# URDF on /robot_description): joint name + this suffix, Unitree's G1 description names
+# (left_shoulder_pitch_joint ...), so robot_state_publisher, RViz, Foxglove and stacks built on
+# Unitree's URDF use the stream as is. Inputs accept either form.
+ros_joint_suffix: _joint
+
 motion:
   fps: 30          # motion frame rate (paper)
   chunk: 30        # frames per generated chunk, T (paper)

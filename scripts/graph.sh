@@ -3,7 +3,7 @@
 #
 #   ./scripts/graph.sh up [--profile sim|robot|converse|bridge] [--audio FILE | --text "..."]
 #                         [--listen FILE.wav] [--run-dir DIR] [--foreground] [--set NODE:PARAM:=VALUE ...]
-#                         [--no-restart NODE ...]
+#                         [--no-restart NODE ...] [--remap NODE:FROM:=TO ...]
 #   ./scripts/graph.sh down   [--run-dir DIR]
 #   ./scripts/graph.sh status [--run-dir DIR]
 #   ./scripts/graph.sh restart NODE [--run-dir DIR]   (a node its profile does not restart by itself)
@@ -17,7 +17,8 @@
 # RUN_DIR/<node>.restarts; a profile's no_restart nodes wait for `restart NODE`), treats a node whose
 # heartbeat (its /diagnostics, RUN_DIR/ready/<node>.alive) is older than config/graph.yaml's
 # supervisor.heartbeat_timeout (or $ROBOGESTURE_HEARTBEAT_TIMEOUT) as hung (SIGKILL, then as if it
-# died), and on SIGINT/SIGTERM or
+# died), restarts a node that left because it could not hear the graph (exit 75 after
+# supervisor.hearing_timeout s; RUN_DIR/<node>.deaf says why: robogesture/hearing.py), and on SIGINT/SIGTERM or
 # `down` stops every node (SIGINT, then SIGTERM,
 # then SIGKILL) so that no process is left behind. Without --foreground, `up` returns once the graph
 # is ready and the supervisor keeps running in the background.
@@ -45,6 +46,7 @@ READY_TIMEOUT="${ROBOGESTURE_READY_TIMEOUT:-60}"
 MAX_RESTARTS="${ROBOGESTURE_MAX_RESTARTS:-10}"
 STOP_GRACE="${ROBOGESTURE_STOP_GRACE:-5}"
 EXTRA=()      # "node:param:=value" overrides
+REMAPS=()     # "node:from:=to" topic remappings (--remap)
 HOLD_DOWN=()  # --no-restart NODE: nodes not restarted by themselves (beside the profile's no_restart)
 
 log() { printf '[graph %s] %s\n' "$(date +%H:%M:%S)" "$*" >&2; }
@@ -62,6 +64,7 @@ parse_args() {
       --run-dir) RUN_DIR="$(realpath -m "$2")"; shift 2 ;;
       --foreground) FOREGROUND=1; shift ;;
       --set) EXTRA+=("$2"); shift 2 ;;
+      --remap) [[ "$2" == *:*:=* ]] || die "--remap takes NODE:FROM:=TO, got $2"; REMAPS+=("$2"); shift 2 ;;
       --no-restart) HOLD_DOWN+=("$2"); shift 2 ;;
       -h|--help) sed -n '2,/^set -uo/p' "${BASH_SOURCE[0]}" | sed '$d'; exit 0 ;;
       *) die "unknown argument: $1 (see --help)" ;;
@@ -93,13 +96,17 @@ node_cmd() {  # node_cmd NAME PACKAGE EXECUTABLE PARAMS -> prints the argv, one 
   for kv in "${EXTRA[@]+"${EXTRA[@]}"}"; do
     if [ "${kv%%:*}" = "$name" ]; then printf '%s\n' -p "${kv#*:}"; fi
   done
+  for kv in "${REMAPS[@]+"${REMAPS[@]}"}"; do
+    if [ "${kv%%:*}" = "$name" ]; then printf '%s\n' -r "${kv#*:}"; fi
+  done
 }
 
 start_node() {
   local name=$1
   local -a argv
   mapfile -t argv <<<"${CMD_OF[$name]}"
-  rm -f "$ROBOGESTURE_READY_DIR/$name.ready" "$ROBOGESTURE_READY_DIR/$name.alive" "$RUN_DIR/$name.restart_request"
+  rm -f "$ROBOGESTURE_READY_DIR/$name.ready" "$ROBOGESTURE_READY_DIR/$name.alive" "$ROBOGESTURE_READY_DIR/$name.deaf" \
+    "$RUN_DIR/$name.restart_request"
   printf '\n===== start %s (restart %s) =====\n' "$(date -Is)" "${RESTARTS[$name]}" >>"$RUN_DIR/logs/$name.log"
   setsid "${argv[@]}" >>"$RUN_DIR/logs/$name.log" 2>&1 </dev/null &
   PID[$name]=$!
@@ -165,9 +172,10 @@ supervise() {
   EXTRA=("${profile_sets[@]+"${profile_sets[@]}"}" "${EXTRA[@]+"${EXTRA[@]}"}")
   HEARTBEAT_TIMEOUT=${ROBOGESTURE_HEARTBEAT_TIMEOUT:-$(sed -n 's/^heartbeat //p' <<<"$spec")}
   HEARTBEAT_TIMEOUT=${HEARTBEAT_TIMEOUT%.*}  # whole seconds (the .alive files' mtime resolution)
+  export ROBOGESTURE_HEARING_TIMEOUT=${ROBOGESTURE_HEARING_TIMEOUT:-$(sed -n 's/^hearing //p' <<<"$spec")}
   for name in $(sed -n 's/^norestart //p' <<<"$spec") "${HOLD_DOWN[@]+"${HOLD_DOWN[@]}"}"; do NO_RESTART[$name]=1; done
   while read -r name pkg exe params wave; do
-    case "$name" in set|heartbeat|norestart) continue ;; esac
+    case "$name" in set|heartbeat|hearing|norestart) continue ;; esac
     NAMES+=("$name")
     WAVE[$name]=$wave
     CMD_OF[$name]=$(node_cmd "$name" "$pkg" "$exe" "$params") || { stop_all; exit 2; }
@@ -218,6 +226,10 @@ supervise() {
         if [ "${NEXT_START[$name]}" = 0 ]; then
           wait "${PID[$name]}" 2>/dev/null; local rc=$?
           rm -f "$ROBOGESTURE_READY_DIR/$name.ready" "$ROBOGESTURE_READY_DIR/$name.alive"  # it is not up any more
+          if [ -f "$ROBOGESTURE_READY_DIR/$name.deaf" ]; then  # it left by itself: it could not hear the graph
+            log "$name left the graph ($(cat "$ROBOGESTURE_READY_DIR/$name.deaf" 2>/dev/null))"
+            mv -f "$ROBOGESTURE_READY_DIR/$name.deaf" "$RUN_DIR/$name.deaf"
+          fi
           if [ -n "${NO_RESTART[$name]:-}" ]; then
             log "$name died (rc=$rc); its profile does not restart it: ./scripts/graph.sh restart $name --run-dir $RUN_DIR"
             echo down >"$RUN_DIR/$name.state"; continue
@@ -252,6 +264,7 @@ cmd_up() {
   rm -f "$RUN_DIR/graph.ready"
   local args=(_supervise --profile "$PROFILE" --run-dir "$RUN_DIR")
   local kv; for kv in "${EXTRA[@]+"${EXTRA[@]}"}"; do args+=(--set "$kv"); done
+  for kv in "${REMAPS[@]+"${REMAPS[@]}"}"; do args+=(--remap "$kv"); done
   for kv in "${HOLD_DOWN[@]+"${HOLD_DOWN[@]}"}"; do args+=(--no-restart "$kv"); done
   setsid "$ROOT/scripts/graph.sh" "${args[@]}" >>"$RUN_DIR/supervisor.log" 2>&1 </dev/null &
   local sup=$! deadline=$((SECONDS + READY_TIMEOUT * 8))
@@ -347,6 +360,7 @@ cmd_demo() {
       --audio) [ -f "$2" ] || die "no such audio file: $2"; audio="$(realpath "$2")"; shift 2 ;;
       --timeout) timeout="$2"; shift 2 ;;
       --set) EXTRA+=("$2"); shift 2 ;;
+      --remap) [[ "$2" == *:*:=* ]] || die "--remap takes NODE:FROM:=TO, got $2"; REMAPS+=("$2"); shift 2 ;;
       *) die "unknown demo argument: $1 (see --help)" ;;
     esac
   done
@@ -366,6 +380,7 @@ cmd_demo() {
   local args=(up --profile sim --run-dir "$RUN_DIR" --audio "$audio" --set "recorder:output:=$out/bag"
               --set "tokenizer:wait_for_subscribers:=2")
   local kv; for kv in "${EXTRA[@]+"${EXTRA[@]}"}"; do args+=(--set "$kv"); done
+  for kv in "${REMAPS[@]+"${REMAPS[@]}"}"; do args+=(--remap "$kv"); done
   trap '"$ROOT/scripts/graph.sh" down --run-dir "$RUN_DIR"; exit 130' INT TERM
   "$ROOT/scripts/graph.sh" "${args[@]}" || die "the graph did not come up; logs in $RUN_DIR/logs"
   log "graph up; streaming ${seconds} s of speech"
@@ -392,6 +407,7 @@ cmd_faults() {
       --audio) [ -f "$2" ] || die "no such audio file: $2"; audio="$(realpath "$2")"; shift 2 ;;
       --only) only="$2"; shift 2 ;;
       --set) EXTRA+=("$2"); shift 2 ;;
+      --remap) [[ "$2" == *:*:=* ]] || die "--remap takes NODE:FROM:=TO, got $2"; REMAPS+=("$2"); shift 2 ;;
       *) die "unknown faults argument: $1 (see --help)" ;;
     esac
   done
@@ -403,6 +419,7 @@ cmd_faults() {
   export ROBOGESTURE_HEARTBEAT_TIMEOUT=${ROBOGESTURE_HEARTBEAT_TIMEOUT:-2}
   local args=(up --profile sim --run-dir "$RUN_DIR" --set "recorder:output:=$out/bag" --set "recorder:topics:=[/diagnostics]")
   local kv; for kv in "${EXTRA[@]+"${EXTRA[@]}"}"; do args+=(--set "$kv"); done
+  for kv in "${REMAPS[@]+"${REMAPS[@]}"}"; do args+=(--remap "$kv"); done
   trap '"$ROOT/scripts/graph.sh" down --run-dir "$RUN_DIR"; exit 130' INT TERM
   "$ROOT/scripts/graph.sh" "${args[@]}" || die "the graph did not come up; logs in $RUN_DIR/logs"
   python -m robogesture_nodes.faults --run-dir "$RUN_DIR" --audio "$audio" --out "$out/faults.json" \
@@ -423,6 +440,7 @@ cmd_converse() {
       --listen) [ -f "$2" ] || die "no such audio file: $2"; listen="$(realpath "$2")"; shift 2 ;;
       --timeout) timeout="$2"; shift 2 ;;
       --set) EXTRA+=("$2"); shift 2 ;;
+      --remap) [[ "$2" == *:*:=* ]] || die "--remap takes NODE:FROM:=TO, got $2"; REMAPS+=("$2"); shift 2 ;;
       *) die "unknown converse argument: $1 (see --help)" ;;
     esac
   done
@@ -438,6 +456,7 @@ cmd_converse() {
   local args=(up --profile converse --listen "$listen" --run-dir "$RUN_DIR" --set "recorder:output:=$out/bag"
               --set "listener:wait_for_subscribers:=2")
   local kv; for kv in "${EXTRA[@]+"${EXTRA[@]}"}"; do args+=(--set "$kv"); done
+  for kv in "${REMAPS[@]+"${REMAPS[@]}"}"; do args+=(--remap "$kv"); done
   trap '"$ROOT/scripts/graph.sh" down --run-dir "$RUN_DIR"; exit 130' INT TERM
   "$ROOT/scripts/graph.sh" "${args[@]}" || die "the graph did not come up; logs in $RUN_DIR/logs"
   log "graph up; the listener hears ${seconds} s of $listen"

@@ -362,7 +362,7 @@ def violation_details(bag: Path) -> list[dict]:
 
     cfg = RobotConfig.load()
     data = read_bag(bag)
-    Q, st = commanded_frames(data, list(cfg.joint_names)), np.asarray(data.cmd_stamp)
+    Q, st = commanded_frames(data, list(cfg.ros_joint_names)), np.asarray(data.cmd_stamp)
     out = []
     for s in _stretches(st, cfg.fps):
         lv = limit_violations(Q[s], cfg)

@@ -261,7 +261,7 @@ def test_speech_through_the_graph_then_a_killed_generator(running, wav, cfg):
     steps = np.diff(stamps)
     assert np.allclose(steps[steps < 1.5 / FPS], 1.0 / FPS, atol=1e-6)  # the stream's own clock: exact
     assert abs(rate - FPS) <= 1.5  # the receipts: headroom for a loaded machine's jitter
-    assert all(c[2] == list(cfg.joint_names) for c in cmds)
+    assert all(c[2] == list(cfg.ros_joint_names) for c in cmds)  # Unitree's names (robot.yaml ros_joint_suffix)
     assert np.all(np.diff(stamps) > 0)
     assert np.all(np.isfinite(Q)) and np.all(Q >= cfg.lower - 1e-6) and np.all(Q <= cfg.upper + 1e-6)
     assert abs(len(cmds) - FPS * seconds) <= FPS  # one chunk of slack: the last one is partial

@@ -121,6 +121,41 @@ def test_a_hung_node_is_killed_and_restarted_and_a_no_restart_node_waits_for_res
     wait_for(lambda: not any(alive(p) for p in all_pids), 15, "all nodes to exit")
 
 
+def test_a_node_that_cannot_hear_the_graph_leaves_and_is_restarted(tmp_path):
+    """robogesture/hearing.py, on the `safety` profile (sim, g1_bridge, mpc_filter): g1_bridge's
+    /diagnostics remapped away, it neither hears the others nor is heard by them, who hear each
+    other (as a node cut off by its transport): it exits 75 and the supervisor restarts it. The sim and the filter stay: not hearing
+    the bridge is not their fault (nobody hears it)."""
+    run = tmp_path / "graph"
+    env = {**os.environ, "ROBOGESTURE_HEARING_TIMEOUT": "3"}
+    up = subprocess.run(["bash", str(GRAPH), "up", "--profile", "safety", "--run-dir", str(run),
+                         "--remap", "g1_bridge:/diagnostics:=/diagnostics_nowhere"],
+                        capture_output=True, text=True, timeout=120, env=env)  # fmt: skip
+    assert up.returncode == 0, up.stderr
+    all_pids = list(node_pids(run).values())
+    try:
+        t0 = time.monotonic()
+        wait_for(lambda: (run / "g1_bridge.deaf").is_file(), 60, "the deaf g1_bridge to leave")
+        print(f"deaf g1_bridge left {time.monotonic() - t0:.1f} s after the graph was up (hearing timeout 3 s)")
+        reason = (run / "g1_bridge.deaf").read_text()
+        # either verdict fits: it misses peers the others hear, and it is heard by nobody
+        assert reason.startswith(("deaf: no /diagnostics from", "mute: none of the")), reason
+        wait_for(lambda: int((run / "g1_bridge.restarts").read_text()) >= 1, 30, "g1_bridge restarted")
+        all_pids.append(int((run / "g1_bridge.pid").read_text()))
+        log = (run / "supervisor.log").read_text()
+        assert f"g1_bridge left the graph ({reason.strip()})" in log and "g1_bridge died (rc=75)" in log
+        bridge_log = (run / "logs" / "g1_bridge.log").read_text()
+        assert "leaving the graph so that the supervisor restarts this node" in bridge_log
+        time.sleep(4.0)  # more than the hearing timeout again: the others still stay
+        for name in ("sim", "mpc_filter"):
+            assert (run / f"{name}.restarts").read_text().strip() == "0" and not (run / f"{name}.deaf").exists()
+            assert f"{name} left the graph" not in (run / "supervisor.log").read_text()
+    finally:
+        down = graph("down", "--run-dir", str(run))
+    assert down.returncode == 0
+    wait_for(lambda: not any(alive(p) for p in all_pids), 15, "all nodes to exit")
+
+
 def test_sigint_to_foreground_supervisor_stops_every_node(tmp_path):
     run = tmp_path / "graph"
     sup = subprocess.Popen(["bash", str(GRAPH), "up", "--profile", "bridge", "--run-dir", str(run), "--foreground"],

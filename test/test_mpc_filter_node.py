@@ -156,7 +156,7 @@ def test_mpc_filter_node_plays_safe_frames_on_the_audio_timeline(launch_node, co
     stamps = np.array([c[1] for c in gen.cmds])
     Q = np.stack([c[3] for c in gen.cmds])
     dQ = np.stack([c[4] for c in gen.cmds])
-    assert all(c[2] == names for c in gen.cmds)  # names in config order
+    assert all(c[2] == list(cfg.ros_joint_names) for c in gen.cmds)  # Unitree's names (robot.yaml), config order
     # stamps strictly increasing, each = audio time + k / fps + playout delay (never shifted)
     assert np.all(np.diff(stamps) > 0)
     k_float = (stamps - DELAY - t0) * FPS

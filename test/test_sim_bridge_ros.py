@@ -15,6 +15,7 @@ from __future__ import annotations
 import os
 import signal
 import time
+import xml.etree.ElementTree as ET
 from pathlib import Path
 
 import numpy as np
@@ -25,13 +26,14 @@ rclpy = pytest.importorskip("rclpy")
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from rclpy.node import Node  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
-from std_msgs.msg import Bool  # noqa: E402
+from std_msgs.msg import Bool, String  # noqa: E402
 from std_srvs.srv import Trigger  # noqa: E402
 
 from robogesture.bridge.bridge import move_duration  # noqa: E402
 from robogesture.robot import RobotConfig  # noqa: E402
 from robogesture_msgs.msg import MotorCommand  # noqa: E402
 from robogesture_nodes.common import QOS_ESTOP, QOS_JOINT_CMD, QOS_STATE_SUB, diagnostic_values, to_sec  # noqa: E402
+from robogesture_nodes.description_pub import QOS_ROBOT_DESCRIPTION  # noqa: E402
 from ros_wait import wait_for as spin_wait  # noqa: E402
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
@@ -62,6 +64,23 @@ def test_joint_state_converter_reorders_and_rejects_without_raising():
     assert conv.from_msg(bad[0]) is None and "unknown ['x']" in conv.last_error and "missing ['c']" in conv.last_error
     out = conv.to_msg(np.array([1.0, 2.0, 3.0]), dq=np.zeros(3))
     assert list(out.name) == ["a", "b", "c"] and list(out.position) == [1.0, 2.0, 3.0] and len(out.effort) == 0
+
+
+def test_joint_names_accept_the_bare_aliases_and_publish_unitree_names():
+    from robogesture_nodes.common import JointStateConverter
+
+    cfg = RobotConfig.load()
+    conv = JointStateConverter(cfg.ros_joint_names, aliases=cfg.joint_names)
+    q = np.arange(cfg.dim, dtype=float)
+    for names in (cfg.ros_joint_names, cfg.joint_names):  # Unitree's names, or the bare ones
+        got = conv.from_msg(JointState(name=list(reversed(names)), position=list(reversed(q))))
+        np.testing.assert_array_equal(got[0], q)
+    mixed = [*cfg.joint_names[:3], *cfg.ros_joint_names[3:]]
+    np.testing.assert_array_equal(conv.from_msg(JointState(name=mixed, position=list(q)))[0], q)
+    both = [*cfg.ros_joint_names, cfg.joint_names[0]]  # the same joint under both names
+    assert conv.from_msg(JointState(name=both, position=[0.0] * len(both))) is None and "duplicates" in conv.last_error
+    assert list(conv.to_msg(q).name) == list(cfg.ros_joint_names)
+    assert cfg.ros_joint_names[0] == "waist_yaw_joint" and "left_shoulder_pitch_joint" in cfg.ros_joint_names
 
 
 def test_stamp_conversion_round_trips():
@@ -101,7 +120,7 @@ class Probe(Node):
         return self.get_clock().now().nanoseconds * 1e-9
 
     def _on_js(self, msg: JointState) -> None:
-        assert list(msg.name) == list(self.cfg.joint_names)
+        assert list(msg.name) == list(self.cfg.ros_joint_names)
         self.js.append((time.monotonic(), to_sec(msg.header.stamp), np.array(msg.position)))
 
     def _on_mc(self, msg: MotorCommand, info) -> None:  # info: the sample's DDS timestamps (ns)
@@ -126,7 +145,7 @@ class Probe(Node):
         msg = JointState()
         msg.header.stamp = self.get_clock().now().to_msg()  # stamped at its playout time: now
         self.sent.append((to_sec(msg.header.stamp), q))
-        msg.name = list(self.cfg.joint_names)
+        msg.name = list(self.cfg.ros_joint_names)  # Unitree's names (the bridge also takes the bare ones)
         msg.position = q.tolist()
         msg.velocity = dq.tolist()
         self.cmd_pub.publish(msg)
@@ -254,6 +273,16 @@ def test_sim_and_bridge_processes(launch_node, tmp_path):
         probe.wait_for(lambda: len(probe.js) > 10 and len(probe.mc) > 10, 45, "/joint_states and /robot/motor_cmd",
                        procs)  # fmt: skip
         probe.wait_for(lambda: probe.cmd_pub.get_subscription_count() > 0, 10, "the bridge's joint_cmd reader")
+        # ---- /robot_description: latched by both, so a subscriber that comes later still gets it
+        descriptions: list[str] = []
+        probe.create_subscription(String, "/robot_description", lambda m: descriptions.append(m.data),
+                                  QOS_ROBOT_DESCRIPTION)  # fmt: skip
+        probe.wait_for(lambda: len(descriptions) >= 2, 20,
+                       f"/robot_description from the sim and the bridge (publishers: {probe.count_publishers('/robot_description')})", procs)  # fmt: skip
+        urdf = ET.fromstring(descriptions[0])
+        revolute = [j.get("name") for j in urdf.iter("joint") if j.get("type") == "revolute"]
+        assert urdf.get("name") == "g1_brainco" and revolute == list(cfg.ros_joint_names)
+        assert descriptions[0] == descriptions[1]
 
         # ---- tracking: 4 s of a smooth 30 Hz trajectory
         t0 = probe.now()

@@ -400,7 +400,7 @@ def test_unitree_backend_over_dds(tmp_path):
         # the measured pose is republished as /joint_states for other stacks
         spin_and_command()
         wait_for(lambda: joint_states, 5, "/joint_states from the unitree backend", proc, spin_and_command)
-        assert list(joint_states[-1].name) == list(cfg.joint_names)
+        assert list(joint_states[-1].name) == list(cfg.ros_joint_names)
         js_q = np.array(joint_states[-1].position)
         for name in MOTORS:
             assert js_q[cfg.index(name)] == pytest.approx(q_meas[cfg.index(name)], abs=1e-6)

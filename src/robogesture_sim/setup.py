@@ -8,11 +8,13 @@ setup(
     name=PACKAGE,
     version="0.1.0",
     packages=find_packages(exclude=["test"]),
-    package_data={PACKAGE: ["description/*.xml"]},
+    package_data={PACKAGE: ["description/*.xml", "description/*.urdf"]},
     include_package_data=True,
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),
+        # the URDF where ROS tools look for a description (robot_state_publisher, RViz launch files)
+        (f"share/{PACKAGE}/description", [f"{PACKAGE}/description/g1_brainco.urdf"]),
     ],
     install_requires=["setuptools"],
     zip_safe=False,

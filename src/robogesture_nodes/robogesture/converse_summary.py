@@ -104,7 +104,7 @@ def turns(conv: ConverseBag, data, classifier=None, default_delay: float = 1.5) 
     cfg, lib = RobotConfig.load(), load_library()
     ids = {c.name: c.id for c in lib}
     stamps = np.asarray(data.cmd_stamp)
-    Q = commanded_frames(data, list(cfg.joint_names)) if len(stamps) else np.zeros((0, len(cfg.joint_names)))
+    Q = commanded_frames(data, list(cfg.ros_joint_names)) if len(stamps) else np.zeros((0, cfg.dim))
     out = []
     for u in conv.utterances:
         reply = next((r for r in conv.replies if r.get("utterance_id") == u.get("utterance_id")), None)

@@ -151,7 +151,7 @@ def summarize(data: DemoBag, cfg=None) -> dict:
     from robogesture.safety.metrics import collision_frames, limit_violations
 
     cfg = cfg or RobotConfig.load()
-    Q = commanded_frames(data, list(cfg.joint_names))
+    Q = commanded_frames(data, list(cfg.ros_joint_names))
     stamps = np.asarray(data.cmd_stamp)
     n_col = int(np.sum(collision_frames(Q))) if len(Q) else 0
     violations = sum(limit_violations(Q[s], cfg).total for s in _stretches(stamps, cfg.fps))
@@ -208,7 +208,7 @@ def render_frames(data: DemoBag, t0: float, t_end: float, fps: float = 30.0) -> 
     if not data.js_stamp:
         raise ValueError("the bag has no /joint_states to render")
     index = {n: i for i, n in enumerate(data.js_names)}
-    cols = [index[n] for n in cfg.joint_names]
+    cols = [index[n] for n in cfg.ros_joint_names]
     ts = np.asarray(data.js_stamp)
     P = np.asarray(data.js_pos)[:, cols]
     order = np.argsort(ts, kind="stable")

@@ -24,6 +24,7 @@ from robogesture.paths import config_dir, config_path
 
 
 DEFAULT_HEARTBEAT_TIMEOUT = 10.0  # s without a heartbeat before the supervisor treats a node as hung
+DEFAULT_HEARING_TIMEOUT = 6.0  # s a node may hear none of the running peers before it leaves (robogesture.hearing)
 
 
 @dataclass(frozen=True)
@@ -32,6 +33,7 @@ class Policy:
 
     heartbeat_timeout: float = DEFAULT_HEARTBEAT_TIMEOUT  # s; a node silent longer is killed (then restarted or not)
     no_restart: tuple[str, ...] = ()  # nodes that come back only on `graph.sh restart NODE`
+    hearing_timeout: float = DEFAULT_HEARING_TIMEOUT  # s; a node that cannot hear the graph that long leaves it
 
 
 @dataclass(frozen=True)
@@ -78,14 +80,16 @@ def load_policy(profile: str, path: Path | None = None) -> Policy:
     specs, _ = load_profile(profile, path)
     sup = raw.get("supervisor", {}) or {}
     timeout = float(sup.get("heartbeat_timeout", DEFAULT_HEARTBEAT_TIMEOUT))
-    if not timeout > 0:
-        raise KeyError(f"supervisor.heartbeat_timeout must be positive, got {timeout}")
+    hearing = float(sup.get("hearing_timeout", DEFAULT_HEARING_TIMEOUT))
+    for key, value in (("heartbeat_timeout", timeout), ("hearing_timeout", hearing)):
+        if not value > 0:
+            raise KeyError(f"supervisor.{key} must be positive, got {value}")
     entry = raw["profiles"][profile]
     no_restart = tuple(str(n) for n in (entry.get("no_restart", []) if isinstance(entry, dict) else []))
     unknown = sorted(set(no_restart) - {s.name for s in specs})
     if unknown:
         raise KeyError(f"profile {profile!r}: no_restart names {unknown}, which it does not start")
-    return Policy(timeout, no_restart)
+    return Policy(timeout, no_restart, hearing)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -100,6 +104,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"graph: {exc}", file=sys.stderr)
         return 2
     print("heartbeat", f"{policy.heartbeat_timeout:g}")
+    print("hearing", f"{policy.hearing_timeout:g}")
     for name in policy.no_restart:
         print("norestart", name)
     for o in overrides:

@@ -100,6 +100,8 @@ class RobotConfig:
     # None = no caps section: the motors' velocity limits and no acceleration limit
     cap_vel: np.ndarray | None = None
     cap_acc: np.ndarray | None = None
+    # robot.yaml ``ros_joint_suffix``: the names on robot-facing ROS topics are joint name + suffix
+    ros_joint_suffix: str = "_joint"
 
     def __post_init__(self) -> None:
         n = len(self.joint_names)
@@ -223,12 +225,19 @@ class RobotConfig:
             source=source,
             cap_vel=cap_vel,
             cap_acc=cap_acc,
+            ros_joint_suffix=str(raw.get("ros_joint_suffix", "_joint") or ""),
         )
 
     # ------------------------------------------------------------------ lookups
     @property
     def dim(self) -> int:
         return len(self.joint_names)
+
+    @property
+    def ros_joint_names(self) -> tuple[str, ...]:
+        """The names on robot-facing topics (/robot/joint_cmd, /joint_states, /robot/motor_cmd):
+        Unitree's G1 description names (``left_shoulder_pitch_joint``), in config order."""
+        return tuple(n + self.ros_joint_suffix for n in self.joint_names)
 
     def index(self, name: str) -> int:
         try:

@@ -36,9 +36,11 @@ arrays, validated).
 
 from __future__ import annotations
 
+import functools
 import math
 import os
 import sys
+import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
@@ -52,6 +54,8 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
+
+from robogesture.hearing import HearingCheck, Peer, Topic
 
 
 def _qos(depth: int, reliable: bool = True, latched: bool = False) -> QoSProfile:
@@ -143,6 +147,9 @@ class DiagnosticsPublisher:
         self.hardware_id = hardware_id or node.get_name()
         self._pub = node.create_publisher(DiagnosticArray, "/diagnostics", QOS_DIAGNOSTICS)
         self._timer = node.create_timer(period, self.publish)
+        ready_dir = os.environ.get("ROBOGESTURE_READY_DIR")
+        # under the supervisor: the heartbeat, and the check that this node still hears the graph
+        self._hearing = GraphHearing(node, ready_dir, period) if ready_dir else None
 
     def publish(self) -> None:
         try:
@@ -159,18 +166,142 @@ class DiagnosticsPublisher:
         msg = DiagnosticArray(status=[status])
         msg.header.stamp = self._node.get_clock().now().to_msg()
         self._pub.publish(msg)
-        heartbeat(self._node)
+        if self._hearing is None:
+            heartbeat(self._node)
+        else:
+            self._hearing.beat()
+
+
+class GraphHearing:
+    """The node's side of robogesture.hearing: what it heard, its heartbeat file, and the verdict.
+
+    It listens to /diagnostics (who is heard), counts the node's messages per topic (each publisher's
+    ``publish`` and each subscription's callback are wrapped once they exist: nodes need not do
+    anything), writes them into RUN_DIR/ready/<name>.alive with each heartbeat, reads the other
+    nodes' files, and raises :class:`NodeLeftGraph` (exit 75, RUN_DIR/ready/<name>.deaf says why)
+    when :class:`~robogesture.hearing.HearingCheck` says the node cannot hear the graph or is not heard.
+    """
+
+    SKIP = ("/diagnostics", "/rosout", "/parameter_events")  # /diagnostics is judged per peer, by name
+
+    def __init__(self, node: Node, ready_dir: str, period: float) -> None:
+        self._node = node
+        self.name = node.get_name()
+        self._dir = Path(ready_dir)
+        timeout = float(os.environ.get("ROBOGESTURE_HEARING_TIMEOUT", "6"))
+        self.check = HearingCheck(self.name, timeout=timeout, period=period, fresh_s=3 * period)
+        self.published: dict[str, int] = {}
+        self.received: dict[str, float] = {}
+        self._wrapped: set[int] = set()
+        self._own_sub = node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diagnostics, _qos(50))
+
+    def _on_diagnostics(self, msg: DiagnosticArray) -> None:
+        now = time.time()
+        for status in msg.status:
+            self.check.heard(status.name, now)
+
+    def _wrap(self) -> None:
+        for pub in self._node.publishers:
+            if id(pub) not in self._wrapped and pub.topic_name not in self.SKIP:
+                self._wrapped.add(id(pub))
+                pub.publish = self._counting(pub.publish, pub.topic_name)
+        for sub in self._node.subscriptions:
+            if id(sub) not in self._wrapped and sub is not self._own_sub and sub.topic_name not in self.SKIP:
+                self._wrapped.add(id(sub))
+                sub.callback = self._stamping(sub.callback, sub.topic_name)
+
+    def _counting(self, publish, topic: str):
+        @functools.wraps(publish)
+        def counted(*args, **kwargs):
+            result = publish(*args, **kwargs)
+            self.published[topic] = self.published.get(topic, 0) + 1
+            return result
+        return counted
+
+    def _stamping(self, callback, topic: str):
+        @functools.wraps(callback)  # rclpy reads the signature (message, or message and info) through it
+        def stamped(*args, **kwargs):
+            self.received[topic] = time.time()
+            return callback(*args, **kwargs)
+        return stamped
+
+    def _topics(self) -> tuple[dict[str, Topic], dict[str, Topic]]:
+        """This node's inputs (their publishers) and outputs (their subscribers), by node name."""
+        inputs, outputs = {}, {}
+        for topic in {s.topic_name for s in self._node.subscriptions if s is not self._own_sub} - set(self.SKIP):
+            names = tuple(i.node_name for i in self._node.get_publishers_info_by_topic(topic))
+            inputs[topic] = Topic(names, last=self.received.get(topic, 0.0))
+        for topic in {p.topic_name for p in self._node.publishers} - set(self.SKIP):
+            names = tuple(i.node_name for i in self._node.get_subscriptions_info_by_topic(topic))
+            outputs[topic] = Topic(names, count=self.published.get(topic, 0))
+        return inputs, outputs
+
+    def beat(self) -> None:
+        self._wrap()
+        now = time.time()
+        lines = [f"hears {p}" for p in self.check.hears(now)]
+        lines += [f"pub {t} {n}" for t, n in sorted(self.published.items())]
+        lines += [f"sub {t} {v:.6f}" for t, v in sorted(self.received.items())]
+        write_heartbeat(self._dir / f"{self.name}.alive", lines)
+        reason = self.check.check(now, read_peers(self._dir, self.check.fresh_s), *self._topics())
+        if reason is None:
+            return
+        self._node.get_logger().error(f"{reason}: leaving the graph so that the supervisor restarts this node")
+        try:
+            (self._dir / f"{self.name}.deaf").write_text(reason + "\n")
+        except OSError:
+            pass
+        raise NodeLeftGraph(reason)
 
 
 def heartbeat(node: Node) -> None:
-    """Touch $ROBOGESTURE_READY_DIR/<name>.alive (scripts/graph.sh treats a silent node as failed)."""
+    """Touch $ROBOGESTURE_READY_DIR/<name>.alive: its mtime is the heartbeat (scripts/graph.sh treats
+    a silent node as failed); under the supervisor, GraphHearing also writes what the node heard."""
     ready_dir = os.environ.get("ROBOGESTURE_READY_DIR")
-    if not ready_dir:
-        return
+    if ready_dir:
+        write_heartbeat(Path(ready_dir) / f"{node.get_name()}.alive", [])
+
+
+def write_heartbeat(path: Path, lines: Sequence[str]) -> None:
+    """Write a heartbeat file through a temporary file and a rename: a reader never sees half of it."""
     try:
-        (Path(ready_dir) / f"{node.get_name()}.alive").touch()
+        tmp = path.with_name(f".{path.name}.tmp")
+        tmp.write_text("".join(f"{line}\n" for line in lines))
+        os.replace(tmp, path)
     except OSError:  # the run folder went away (graph down): nothing to tell
         pass
+
+
+def read_peers(ready_dir: Path, fresh_s: float) -> dict[str, Peer]:
+    """The nodes' heartbeat files: running (newer than ``fresh_s``), whom each hears, its traffic."""
+    peers: dict[str, Peer] = {}
+    now = time.time()
+    for path in ready_dir.glob("*.alive"):
+        try:
+            written = path.stat().st_mtime
+            lines = path.read_text().splitlines()
+        except OSError:  # removed meanwhile (restart, graph down)
+            continue
+        hears, published, received = set(), {}, {}
+        for line in lines:
+            kind, _, rest = line.partition(" ")
+            try:
+                if kind == "hears":
+                    hears.add(rest)
+                elif kind == "pub":
+                    topic, count = rest.rsplit(" ", 1)
+                    published[topic] = int(count)
+                elif kind == "sub":
+                    topic, stamp = rest.rsplit(" ", 1)
+                    received[topic] = float(stamp)
+            except ValueError:  # a line this version does not know: skip it
+                continue
+        peers[path.name[: -len(".alive")]] = Peer(now - written <= fresh_s, frozenset(hears), published, received, written)
+    return peers
+
+
+class NodeLeftGraph(RuntimeError):
+    """Raised out of spin when the node cannot hear the graph (see robogesture.hearing): exit code 75."""
 
 
 def diagnostic_values(status: DiagnosticStatus) -> dict[str, str]:
@@ -221,6 +352,9 @@ def mark_ready(node: Node) -> None:
     node.get_logger().info(f"ready ({path})")
 
 
+EXIT_LEFT_GRAPH = 75  # EX_TEMPFAIL: the node left a graph it could not hear; restart it
+
+
 def run_node(node_cls: Callable[[], Node], args: Sequence[str] | None = None) -> int:
     """The Jazzy main(): init, spin until Ctrl-C / SIGTERM / shutdown, destroy, try_shutdown.
 
@@ -239,6 +373,8 @@ def run_node(node_cls: Callable[[], Node], args: Sequence[str] | None = None) ->
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except NodeLeftGraph:
+        code = EXIT_LEFT_GRAPH
     except ValueError as exc:
         if node is not None:
             raise
@@ -262,19 +398,24 @@ class JointOrder:
     """Maps a message's joint names onto the config order; caches the mapping per name list.
 
     :meth:`indices` returns, for a list of names, the position in the message of each config
-    joint, or raises ``ValueError`` naming the unknown and missing joints.
+    joint, or raises ``ValueError`` naming the unknown and missing joints. ``aliases`` (one per
+    joint, same order) are accepted in place of the names, e.g. the config names without
+    robot.yaml's ``ros_joint_suffix`` on a topic that speaks Unitree's names.
     """
 
-    def __init__(self, joint_names: Sequence[str]) -> None:
+    def __init__(self, joint_names: Sequence[str], aliases: Sequence[str] = ()) -> None:
         self.names = tuple(joint_names)
-        self._pos = {n: i for i, n in enumerate(self.names)}
+        if aliases and len(aliases) != len(self.names):
+            raise ValueError(f"{len(aliases)} aliases for {len(self.names)} joint names")
+        self._canonical = {a: n for a, n in zip(aliases, self.names)} | {n: n for n in self.names}
         self._cache: dict[tuple[str, ...], np.ndarray | None] = {self.names: None}  # None: identity
 
     def indices(self, names: Sequence[str]) -> np.ndarray | None:
         """``perm`` such that ``values[perm]`` is in config order (``None`` when already in order)."""
-        key = tuple(names)
-        if key in self._cache:
-            return self._cache[key]
+        given = tuple(names)
+        if given in self._cache:
+            return self._cache[given]
+        key = tuple(self._canonical.get(n, n) for n in given)
         unknown = sorted(set(key) - set(self.names))
         missing = [n for n in self.names if n not in set(key)]
         if unknown or missing or len(key) != len(self.names):
@@ -287,8 +428,10 @@ class JointOrder:
             )
         where = {n: i for i, n in enumerate(key)}
         perm = np.array([where[n] for n in self.names], dtype=np.intp)
+        if np.array_equal(perm, np.arange(len(perm))):
+            perm = None
         if len(self._cache) < 64:
-            self._cache[key] = perm
+            self._cache[given] = perm
         return perm
 
     def reorder(self, names: Sequence[str], values: Sequence[float], what: str = "values") -> np.ndarray:
@@ -307,8 +450,8 @@ class JointStateConverter:
     unusable message; then ``errors`` is incremented and ``last_error`` says why.
     """
 
-    def __init__(self, joint_names: Sequence[str]) -> None:
-        self.order = JointOrder(joint_names)
+    def __init__(self, joint_names: Sequence[str], aliases: Sequence[str] = ()) -> None:
+        self.order = JointOrder(joint_names, aliases)
         self.errors = 0
         self.last_error = ""
 

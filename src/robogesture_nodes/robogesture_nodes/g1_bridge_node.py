@@ -43,6 +43,7 @@ from robogesture_nodes.common import (
     to_sec,
     to_stamp,
 )
+from robogesture_nodes.description_pub import publish_robot_description
 
 BACKENDS = ("sim", "unitree")
 DEFAULT_RATE = {"sim": 200.0, "unitree": 50.0}  # Hz; unitree: arm_sdk runs at about 50 Hz (facts)
@@ -87,9 +88,10 @@ class G1BridgeNode(Node):
                 f"an e-stop is latched on disk ({self.latch.path}: {self.latch.read()}): starting stopped; "
                 "publish /robot/estop false, then call /robot/rearm"
             )
-        self.names = list(self.cfg.joint_names)
-        self.cmd_conv = JointStateConverter(self.names)
-        self.meas_conv = JointStateConverter(self.names)
+        # robot-facing names: Unitree's (robot.yaml ros_joint_suffix) out, either form in
+        self.names = list(self.cfg.ros_joint_names)
+        self.cmd_conv = JointStateConverter(self.names, aliases=self.cfg.joint_names)
+        self.meas_conv = JointStateConverter(self.names, aliases=self.cfg.joint_names)
 
         self.unitree = None
         self.motor_pub = None
@@ -103,7 +105,7 @@ class G1BridgeNode(Node):
                                      "command takes them over again from the measured pose")  # fmt: skip
             self._release_hold: MotorTargets | None = None  # what is held while the weight ramps down
             self.js_pub = self.create_publisher(JointState, "/joint_states", pub_qos("/joint_states"))
-            self.js_conv = JointStateConverter(self.names)
+            self.js_conv = JointStateConverter(self.names, aliases=self.cfg.joint_names)
             for sig in CATCHABLE_STOPS:  # a hang-up or quit ends like Ctrl-C: release, then exit
                 signal.signal(sig, lambda *_: rclpy.try_shutdown())
             self.get_logger().warn(
@@ -112,6 +114,7 @@ class G1BridgeNode(Node):
             )
         else:
             self.motor_pub = self.create_publisher(MotorCommand, "/robot/motor_cmd", pub_qos("/robot/motor_cmd"))
+        self.description_pub = publish_robot_description(self)  # latched URDF on /robot_description
 
         self.q_meas: np.ndarray | None = None
         self.meas_at: float | None = None

@@ -113,9 +113,10 @@ class MpcFilterNode(Node):
         self.filter = SafetyFilter(filter_config, self.collision)
         self.sched = PlayoutScheduler(self.cfg.fps, self.playout_delay, late_policy, max_lag, stale_after)
         self.continue_within = stale_after  # s: a new utterance this close after the last frame continues it
-        self.order = JointOrder(self.cfg.joint_names)
-        self.conv = JointStateConverter(self.cfg.joint_names)
-        self.meas_conv = JointStateConverter(self.cfg.joint_names)
+        self.order = JointOrder(self.cfg.joint_names)  # /gesture/motion_raw: the model's joint names
+        # robot-facing topics: Unitree's names out (robot.yaml ros_joint_suffix), either form in
+        self.conv = JointStateConverter(self.cfg.ros_joint_names, aliases=self.cfg.joint_names)
+        self.meas_conv = JointStateConverter(self.cfg.ros_joint_names, aliases=self.cfg.joint_names)
         self.arrivals = AudioArrivalLog()
 
         self.lock = threading.Lock()  # guards the scheduler and the playout statistics

@@ -30,6 +30,7 @@ from robogesture_nodes.common import (
     sub_qos,
     to_stamp,
 )
+from robogesture_nodes.description_pub import publish_robot_description
 from robogesture_sim.sim import DEFAULT_TIMESTEP, SimStage
 
 
@@ -58,13 +59,14 @@ class SimNode(Node):
             if not (w.isdigit() and h.isdigit()):
                 raise ValueError(f"video_size must look like 640x480, got {self.video_size!r}")
             self.sim.start_recording(self.video_fps)
-        self.names = list(self.cfg.joint_names)
-        self.order = JointOrder(self.names)
+        self.names = list(self.cfg.ros_joint_names)  # /joint_states: Unitree's names (robot.yaml ros_joint_suffix)
+        self.order = JointOrder(self.names, aliases=self.cfg.joint_names)  # /robot/motor_cmd: either form
         self.bad_commands = 0
         self.last_command_error = ""
         self.last_command_at: float | None = None
 
         self.pub = self.create_publisher(JointState, "/joint_states", pub_qos("/joint_states"))
+        self.description_pub = publish_robot_description(self)  # latched URDF on /robot_description
         self.create_subscription(MotorCommand, "/robot/motor_cmd", self._on_cmd, sub_qos("/robot/motor_cmd"))
         self.t0 = now_sec(self)  # ROS time of sim time 0
         self.dropped = 0.0  # seconds of real time skipped because the physics fell behind

@@ -1,0 +1,62 @@
+"""/robot_description: the URDF of the model we drive, latched, for robot_state_publisher and RViz.
+
+The sim node and the g1 bridge each call :func:`publish_robot_description` once in their
+constructor: the URDF text (``robogesture_sim/description/g1_brainco.urdf``, generated from
+robot.yaml by ``python -m robogesture_sim.urdf --write``) goes out as one ``std_msgs/String``, and
+the node keeps the returned publisher so that late subscribers still get it. Its joint names are
+``<config name>_joint``, those of /joint_states plus the ``_joint`` suffix (Unitree's convention).
+
+QoS (not in ``common.TOPIC_QOS``): reliable, keep_last 1, transient_local, as robot_state_publisher
+publishes and reads it.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
+from rclpy.node import Node
+from rclpy.publisher import Publisher
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from std_msgs.msg import String
+
+from robogesture.paths import project_root
+
+TOPIC = "/robot_description"
+QOS_ROBOT_DESCRIPTION = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=1,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)
+URDF_NAME = "g1_brainco.urdf"
+
+
+def robot_description_path() -> Path:
+    """The installed share/robogesture_sim/description URDF, else the source tree's (found as a file,
+    not imported: robogesture_sim depends on robogesture_nodes, not the other way round)."""
+    try:
+        path = Path(get_package_share_directory("robogesture_sim")) / "description" / URDF_NAME
+        if path.is_file():
+            return path
+    except (PackageNotFoundError, ValueError):
+        pass
+    return project_root() / "src" / "robogesture_sim" / "robogesture_sim" / "description" / URDF_NAME
+
+
+def publish_robot_description(node: Node) -> Publisher:
+    """Publish the URDF once, latched, on /robot_description; keep the returned publisher alive.
+
+    A missing or unreadable URDF is logged as an error and nothing is published: the topic is for
+    tools, never a reason for the sim or the bridge not to start.
+    """
+    pub = node.create_publisher(String, TOPIC, QOS_ROBOT_DESCRIPTION)
+    path = robot_description_path()
+    try:
+        text = path.read_text()
+    except OSError as exc:
+        node.get_logger().error(f"{TOPIC}: cannot read {path} ({exc}); not published")
+        return pub
+    pub.publish(String(data=text))
+    node.get_logger().info(f"{TOPIC}: {path} ({len(text)} bytes, latched)")
+    return pub
