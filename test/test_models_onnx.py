@@ -135,21 +135,27 @@ def test_runtime_default_comes_from_model_yaml_and_bad_names_are_refused():
         InferenceConfig(runtime="tvm")
 
 
-def test_fastest_threads_keeps_the_faster_count():
-    import time
-
+def test_fastest_threads_keeps_the_faster_count(monkeypatch):
+    """On a clock of its own (a loaded machine's sleep overshoots would decide otherwise): run()
+    takes as long as the current thread count says."""
+    from robogesture.models import inference
     from robogesture.models.inference import fastest_threads
 
+    clock = {"t": 0.0}
+    monkeypatch.setattr(inference.time, "perf_counter", lambda: clock["t"])
     current = {"n": 0}
-    best, medians = fastest_threads(lambda: time.sleep(0.004 if current["n"] == 2 else 0.001),
-                                    lambda n: current.update(n=n), (1, 2), rounds=3)  # fmt: skip
-    assert best == 1 and current["n"] == 1 and medians[2] > medians[1]
+
+    def timed(ms_one: float, ms_two: float):
+        def run():
+            clock["t"] += (ms_two if current["n"] == 2 else ms_one) / 1e3
+        return run
+
+    best, medians = fastest_threads(timed(1.0, 4.0), lambda n: current.update(n=n), (1, 2), rounds=3)
+    assert best == 1 and current["n"] == 1 and medians == {1: pytest.approx(1.0), 2: pytest.approx(4.0)}
     # a second thread must be at least 20 % faster to be taken (it costs the other nodes a core)
-    best, _ = fastest_threads(lambda: time.sleep(0.0045 if current["n"] == 2 else 0.005),
-                              lambda n: current.update(n=n), (1, 2), rounds=3)  # fmt: skip
+    best, _ = fastest_threads(timed(5.0, 4.5), lambda n: current.update(n=n), (1, 2), rounds=3)
     assert best == 1 and current["n"] == 1
-    best, _ = fastest_threads(lambda: time.sleep(0.002 if current["n"] == 2 else 0.005),
-                              lambda n: current.update(n=n), (1, 2), rounds=3)  # fmt: skip
+    best, _ = fastest_threads(timed(5.0, 2.0), lambda n: current.update(n=n), (1, 2), rounds=3)
     assert best == 2 and current["n"] == 2
 
 

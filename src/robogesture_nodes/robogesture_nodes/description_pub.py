@@ -7,7 +7,9 @@ the node keeps the returned publisher so that late subscribers still get it. Its
 ``<config name>_joint``, those of /joint_states plus the ``_joint`` suffix (Unitree's convention).
 
 QoS (not in ``common.TOPIC_QOS``): reliable, keep_last 1, transient_local, as robot_state_publisher
-publishes and reads it.
+publishes and reads it. Fast DDS does not always hand a transient_local sample to a late-joining
+reader (eProsima/Fast-DDS#3822: a few per cent of joins; seen in our CI), so the text is also
+published again whenever a new subscriber matches: a reader may get it twice, never not at all.
 """
 
 from __future__ import annotations
@@ -15,6 +17,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
+from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.node import Node
 from rclpy.publisher import Publisher
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -45,18 +48,25 @@ def robot_description_path() -> Path:
 
 
 def publish_robot_description(node: Node) -> Publisher:
-    """Publish the URDF once, latched, on /robot_description; keep the returned publisher alive.
+    """Publish the URDF latched on /robot_description (and again on each new match); keep the
+    returned publisher alive.
 
     A missing or unreadable URDF is logged as an error and nothing is published: the topic is for
     tools, never a reason for the sim or the bridge not to start.
     """
-    pub = node.create_publisher(String, TOPIC, QOS_ROBOT_DESCRIPTION)
     path = robot_description_path()
     try:
-        text = path.read_text()
+        msg = String(data=path.read_text())
     except OSError as exc:
         node.get_logger().error(f"{TOPIC}: cannot read {path} ({exc}); not published")
-        return pub
-    pub.publish(String(data=text))
-    node.get_logger().info(f"{TOPIC}: {path} ({len(text)} bytes, latched)")
+        return node.create_publisher(String, TOPIC, QOS_ROBOT_DESCRIPTION)
+
+    def on_matched(status) -> None:  # a new reader: send it again (transient_local's history can miss it)
+        if status.current_count_change > 0:
+            pub.publish(msg)
+
+    pub = node.create_publisher(String, TOPIC, QOS_ROBOT_DESCRIPTION,
+                                event_callbacks=PublisherEventCallbacks(matched=on_matched))  # fmt: skip
+    pub.publish(msg)
+    node.get_logger().info(f"{TOPIC}: {path} ({len(msg.data)} bytes, latched, and again to each new reader)")
     return pub
