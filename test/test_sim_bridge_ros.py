@@ -25,6 +25,7 @@ import yaml
 rclpy = pytest.importorskip("rclpy")
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from rclpy.node import Node  # noqa: E402
+from rclpy.qos import QoSProfile  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Bool, String  # noqa: E402
 from std_srvs.srv import Trigger  # noqa: E402
@@ -275,8 +276,11 @@ def test_sim_and_bridge_processes(launch_node, tmp_path):
         probe.wait_for(lambda: probe.cmd_pub.get_subscription_count() > 0, 10, "the bridge's joint_cmd reader")
         # ---- /robot_description: latched by both, so a subscriber that comes later still gets it
         descriptions: list[str] = []
-        probe.create_subscription(String, "/robot_description", lambda m: descriptions.append(m.data),
-                                  QOS_ROBOT_DESCRIPTION)  # fmt: skip
+        # depth 10: a depth-1 reader keeps only the newest of the two publishers' samples if both
+        # arrive before it takes one (one history for the keyless topic)
+        reader_qos = QoSProfile(depth=10, reliability=QOS_ROBOT_DESCRIPTION.reliability,
+                                durability=QOS_ROBOT_DESCRIPTION.durability)  # fmt: skip
+        probe.create_subscription(String, "/robot_description", lambda m: descriptions.append(m.data), reader_qos)
         probe.wait_for(lambda: len(descriptions) >= 2, 20,
                        f"/robot_description from the sim and the bridge (publishers: {probe.count_publishers('/robot_description')})", procs)  # fmt: skip
         urdf = ET.fromstring(descriptions[0])
@@ -395,8 +399,6 @@ def test_sim_and_bridge_processes(launch_node, tmp_path):
         assert np.all(np.abs(v[regular]) <= cfg.cap_vel * (1 + 1e-4) + 1e-3), "the resume exceeded the velocity caps"
 
         # ---- a volatile e-stop publisher (the ROS default QoS) reaches the bridge too
-        from rclpy.qos import QoSProfile
-
         volatile = probe.create_publisher(Bool, "/robot/estop", QoSProfile(depth=1))
         probe.wait_for(lambda: volatile.get_subscription_count() > 0, 10, "the bridge's volatile e-stop reader")
         n_mc = len(probe.mc)

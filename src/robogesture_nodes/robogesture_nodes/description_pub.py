@@ -8,7 +8,7 @@ the node keeps the returned publisher so that late subscribers still get it. Its
 
 QoS (not in ``common.TOPIC_QOS``): reliable, keep_last 1, transient_local, as robot_state_publisher
 publishes and reads it. Fast DDS does not always hand a transient_local sample to a late-joining
-reader (eProsima/Fast-DDS#3822: a few per cent of joins; seen in our CI), so the text is also
+reader (eProsima/Fast-DDS#3822: a few per cent of joins), so the text is also
 published again whenever a new subscriber matches: a reader may get it twice, never not at all.
 """
 
