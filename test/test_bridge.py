@@ -261,6 +261,37 @@ def test_bridge_limits_steps_to_joint_limits_and_caps(cfg):
     assert br.clamped_ticks > 0
 
 
+def test_scales_change_while_running_from_the_next_tick(cfg):
+    """vel_scale lowered mid-move: the velocity falls to the new cap within the acceleration cap, no
+    jump; gain_scale scales kp, and kd by its square root; bad values change nothing."""
+    br = G1Bridge(cfg, BridgeConfig(resume_duration=0.0, delay=0.0))
+    br.tick(0.0, cfg.rest)
+    j = cfg.index("left_shoulder_pitch")
+    far = cfg.rest.copy()
+    far[j] = -3.0  # 3.2 rad away: 0.7 s at the 5 rad/s arm cap
+    prev, v_prev = cfg.rest.copy(), np.zeros(cfg.dim)
+    for k in range(1, 300):
+        t = k * DT
+        if k == 60:
+            assert abs(v_prev[j]) == pytest.approx(cfg.cap_vel[j])  # cruising at the full cap
+            br.set_scales(vel_scale=0.2, gain_scale=0.25)
+        br.command(t, far, now=t)
+        o = br.tick(t, None)
+        v = (o.q - prev) / DT
+        assert np.all(np.abs(v - v_prev) <= cfg.cap_acc * DT + 1e-9)  # never a jump, also at the change
+        if k >= 60:
+            np.testing.assert_allclose(o.kp, 0.25 * cfg.kp)
+            np.testing.assert_allclose(o.kd, 0.5 * cfg.kd)
+        if k >= 60 + 20:  # braked down within (5 - 1) / 60 s = 14 ticks
+            assert abs(v[j]) == pytest.approx(0.2 * cfg.cap_vel[j])
+        prev, v_prev = o.q, v
+    for bad in ({"vel_scale": 0.0}, {"gain_scale": 1.5}, {"vel_scale": float("nan")}):
+        with pytest.raises(ValueError):
+            br.set_scales(**bad)
+    assert (br.config.vel_scale, br.config.gain_scale) == (0.2, 0.25)
+    np.testing.assert_allclose(br.limiter.vel_limit, 0.2 * cfg.cap_vel)
+
+
 def caps_exceeded(cfg, Q: np.ndarray, dt: float) -> tuple[float, float]:
     """The largest velocity / cap and acceleration / cap ratio over a sequence of commanded poses."""
     v = np.diff(Q, axis=0) / dt

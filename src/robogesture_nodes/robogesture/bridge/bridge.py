@@ -11,7 +11,8 @@ q_measured)`` returns the :class:`MotorTargets` for control time ``now``:
    the commanded motion, the PD brakes the joint); RAMP_TO_REST moves to the rest pose on a
    minimum-jerk profile; ESTOP damp damps;
 3. the limiter clamps to the joint limits and the gesture caps of robot.yaml (velocity and
-   acceleration per kind of joint, ``vel_scale`` x the velocity caps);
+   acceleration per kind of joint, ``vel_scale`` x the velocity caps; :meth:`G1Bridge.set_scales`
+   changes it, and ``gain_scale``, while running);
 4. the velocity target is the limited motion per tick; the feed-forward torque is gravity
    compensation when a ``feedforward`` function is given (sim backend), else 0.
 
@@ -28,7 +29,7 @@ from __future__ import annotations
 import math
 from collections import Counter
 from collections.abc import Callable
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, fields, replace
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -86,6 +87,9 @@ class BridgeConfig:
         distance needs it within the caps), so a far command is approached smoothly.
     vel_scale:
         Fraction of the velocity caps (robot.yaml ``caps``) the limiter allows.
+    gain_scale:
+        The PD gains sent are robot.yaml's ``kp`` x ``gain_scale`` and ``kd`` x its square root
+        (the same damping ratio); the damp e-stop's kd is robot.yaml's x ``damp_kd_scale``.
     max_lead:
         Commands stamped more than this far in the future (s) are rejected.
     """
@@ -100,6 +104,7 @@ class BridgeConfig:
     estop_mode: str = "hold"
     damp_kd_scale: float = 1.0
     vel_scale: float = 1.0
+    gain_scale: float = 1.0
     max_lead: float = 1.0
     return_to_rest: bool = False
 
@@ -116,8 +121,9 @@ class BridgeConfig:
             raise ValueError(f"estop_mode must be one of {ESTOP_MODES}, got {self.estop_mode!r}")
         if min(self.delay, self.max_lead, self.damp_kd_scale, self.resume_duration) < 0:
             raise ValueError("delay, max_lead, damp_kd_scale and resume_duration must be non-negative")
-        if not 0 < self.vel_scale <= 1:
-            raise ValueError(f"vel_scale must be in (0, 1], got {self.vel_scale}")
+        for name in ("vel_scale", "gain_scale"):
+            if not 0 < getattr(self, name) <= 1:
+                raise ValueError(f"{name} must be in (0, 1], got {getattr(self, name)}")
         if self.command_timeout <= 0 or self.hold_duration < 0 or self.ramp_duration <= 0:
             raise ValueError("need command_timeout > 0, hold_duration >= 0, ramp_duration > 0")
         if not isinstance(self.return_to_rest, bool):
@@ -275,6 +281,15 @@ class G1Bridge:
             self.buffer.clear()  # nothing queued before the e-stop may play after it
         return changed
 
+    def set_scales(self, vel_scale: float | None = None, gain_scale: float | None = None) -> None:
+        """Change ``vel_scale`` / ``gain_scale`` while running (validated; ValueError): from the next tick.
+
+        A lower velocity cap is reached braking within the acceleration cap, never by a jump.
+        """
+        changes = {k: float(v) for k, v in (("vel_scale", vel_scale), ("gain_scale", gain_scale)) if v is not None}
+        self.config = replace(self.config, **changes)
+        self.limiter.set_vel_scale(self.config.vel_scale)
+
     def move_duration(self, a: np.ndarray, b: np.ndarray, minimum: float) -> float:
         """Seconds a minimum-jerk move from ``a`` to ``b`` needs within this bridge's caps."""
         return move_duration(a, b, self.limiter.vel_limit, self.limiter.acc_limit, minimum)
@@ -352,11 +367,11 @@ class G1Bridge:
         self._state = state
 
         prev = self.limiter.q.copy()
-        kp, kd = cfg.kp.copy(), cfg.kd.copy()
+        kp, kd = cfg.kp * c.gain_scale, cfg.kd * math.sqrt(c.gain_scale)
         if state is State.ESTOP and c.estop_mode == "damp":
             q_out = self.limiter.reset(q_measured if q_measured is not None else prev)
-            kp[:] = 0.0
-            kd = kd * c.damp_kd_scale
+            kp = np.zeros(cfg.dim)
+            kd = cfg.kd * c.damp_kd_scale
             dq = np.zeros(cfg.dim)
         else:
             if state is State.ACTIVE:

@@ -41,7 +41,8 @@ class Limiter:
         self.upper = np.asarray(upper, dtype=np.float64)
         if not (dt > 0 and 0 < vel_scale <= 1):
             raise ValueError(f"need dt > 0 and 0 < vel_scale <= 1 (got dt={dt}, vel_scale={vel_scale})")
-        self.vel_limit = np.asarray(vel_limit, dtype=np.float64) * vel_scale
+        self._vel_caps = np.asarray(vel_limit, dtype=np.float64)
+        self.vel_limit = self._vel_caps * vel_scale
         acc = np.full(self.lower.shape, np.inf) if acc_limit is None else np.asarray(acc_limit, dtype=np.float64)
         self.acc_limit = acc
         if not (self.lower.shape == self.upper.shape == self.vel_limit.shape == acc.shape) or np.any(
@@ -55,6 +56,12 @@ class Limiter:
         self.v = np.zeros(self.lower.shape)  # previous output velocity
         self._target: np.ndarray | None = None  # previous (range-clamped) target
         self.clamped = np.zeros(self.lower.shape, dtype=bool)
+
+    def set_vel_scale(self, vel_scale: float) -> None:
+        """Allow ``vel_scale`` (0 < vel_scale <= 1) of the velocity limits from the next tick on."""
+        if not 0 < vel_scale <= 1:
+            raise ValueError(f"need 0 < vel_scale <= 1, got {vel_scale}")
+        self.vel_limit = self._vel_caps * float(vel_scale)
 
     def reset(self, q: np.ndarray) -> np.ndarray:
         """Start at rest from ``q`` (clipped into the limits; NaN entries become the range centre)."""
