@@ -1,5 +1,7 @@
 # g1_bridge node parameters (robogesture_nodes/g1_bridge_node.py; docs/BRIDGE.md).
 # Start: install/robogesture_nodes/lib/robogesture_nodes/g1_bridge --ros-args --params-file config/g1_bridge.yaml
+# Types, ranges and defaults: robogesture/node_params.py (G1BridgeParams); all read-only (read at start)
+# except the two marked run-time.
 g1_bridge:
   ros__parameters:
     backend: sim              # sim: robogesture_msgs/MotorCommand on /robot/motor_cmd. unitree: LowCmd_ on DDS
@@ -22,7 +24,9 @@ g1_bridge:
     rt_priority: 0            # SCHED_FIFO priority of every bridge thread (1-99; root or CAP_SYS_NICE), so the
                               # e-stop and the tick run at once on a loaded CPU; 0 = normal scheduling.
                               # The robot profile uses 40: below the kernel's interrupt threads (50)
-    vel_scale: 1.0            # fraction of robot.yaml's velocity caps the bridge's limiter allows
+    vel_scale: 1.0            # (0, 1]: fraction of robot.yaml's velocity caps the bridge's limiter allows.
+                              # Run-time: `ros2 param set /g1_bridge vel_scale 0.5` acts from the next tick
+    gain_scale: 1.0           # (0, 1]: PD gains sent = robot.yaml kp x this, kd x its square root. Run-time too
     max_lead: 1.0             # s: commands stamped further in the future are rejected
     gravity_ff: true          # sim backend: MotorCommand.tau = gravity torque at the target (MuJoCo qfrc_bias)
     measured_timeout: 0.5     # s: older /joint_states do not count as a measured pose

@@ -8,7 +8,8 @@ stopped, and only the service /robot/rearm (std_srvs/Trigger, after /robot/estop
 releases it. Backend ``sim`` (default) publishes
 robogesture_msgs/MotorCommand with gravity feed-forward; backend ``unitree`` is used only when the
 parameter says so explicitly and publishes LowCmd_ on DDS ``rt/arm_sdk`` plus the BrainCo hand
-commands (see docs/BRIDGE.md). Parameters: config/g1_bridge.yaml.
+commands (see docs/BRIDGE.md). Parameters: robogesture.node_params.G1BridgeParams, set in
+config/g1_bridge.yaml; ``vel_scale`` and ``gain_scale`` can change while it runs (next tick).
 """
 
 from __future__ import annotations
@@ -23,7 +24,8 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool
 from std_srvs.srv import Trigger
 
-from robogesture.bridge import BridgeConfig, EStopLatch, G1Bridge, GravityCompensation, MotorTargets, State
+from robogesture.bridge import EStopLatch, G1Bridge, GravityCompensation, MotorTargets, State
+from robogesture.node_params import G1BridgeParams
 from robogesture.realtime import set_realtime
 from robogesture.robot import RobotConfig
 from robogesture.timing import RollingStats
@@ -35,7 +37,6 @@ from robogesture_nodes.common import (
     WARN,
     DiagnosticsPublisher,
     JointStateConverter,
-    declare,
     now_sec,
     pub_qos,
     run_node,
@@ -44,42 +45,27 @@ from robogesture_nodes.common import (
     to_stamp,
 )
 from robogesture_nodes.description_pub import publish_robot_description
+from robogesture_nodes.params import NodeParams
 
-BACKENDS = ("sim", "unitree")
 DEFAULT_RATE = {"sim": 200.0, "unitree": 50.0}  # Hz; unitree: arm_sdk runs at about 50 Hz (facts)
-BRIDGE_DEFAULTS = BridgeConfig()
 REARM_SETTLE_S = 2.0  # s after the start before /robot/rearm is allowed (a latched true may still be on its way)
-UNITREE_DEFAULTS = {
-    "dds_domain": 0, "interface": "lo", "allow_network": False, "takeover_duration": 3.0,
-    "release_duration": 2.0, "hand_speed": 1.0, "lowstate_timeout": 0.5, "hand_state_wait": 1.0,
-}  # fmt: skip
 CATCHABLE_STOPS = (signal.SIGHUP, signal.SIGQUIT)  # beside SIGINT/SIGTERM (rclpy's): all end in the release
 
 
 class G1BridgeNode(Node):
     def __init__(self) -> None:
         super().__init__("g1_bridge")
-
-        def p(name, default, description=""):
-            return declare(self, name, default, description)
-
-        backend = p("backend", "sim")
-        if backend not in BACKENDS:
-            raise ValueError(f"parameter backend must be one of {BACKENDS}, got {backend!r}")
+        self.params = NodeParams(self, G1BridgeParams, self._apply_params)
+        p = self.params.values
+        backend = p.backend
         self.backend_name = backend
-        rate = p("control_rate", 0.0) or DEFAULT_RATE[backend]
-        settings = {"control_rate": rate}
-        for name in ("interpolation", "delay", "command_timeout", "hold_duration", "ramp_duration",
-                     "resume_duration", "estop_mode", "damp_kd_scale", "vel_scale", "max_lead",
-                     "return_to_rest"):  # fmt: skip
-            settings[name] = p(name, getattr(BRIDGE_DEFAULTS, name))
-        self.bridge_config = BridgeConfig.from_mapping(settings)
-        self.latch = EStopLatch(p("estop_latch_file", "") or None)
+        rate = p.control_rate or DEFAULT_RATE[backend]
+        self.bridge_config = p.bridge_config(rate)  # as started (the bridge's own config has the changes)
+        self.latch = EStopLatch(p.estop_latch_file or None)
         self.latch_error = ""
-        robot_yaml = p("robot_config", "")
-        self.cfg = RobotConfig.load(robot_yaml or None)
-        self.measured_timeout = p("measured_timeout", 0.5)
-        self.gravity_ff = p("gravity_ff", True) and backend == "sim"
+        self.cfg = RobotConfig.load(p.robot_config or None)
+        self.measured_timeout = p.measured_timeout
+        self.gravity_ff = p.gravity_ff and backend == "sim"
         feedforward = GravityCompensation(self.cfg.mujoco_model()) if self.gravity_ff else None
         latched = self.latch.engaged
         self.bridge = G1Bridge(self.cfg, self.bridge_config, feedforward=feedforward, estopped=latched)
@@ -98,11 +84,9 @@ class G1BridgeNode(Node):
         if backend == "unitree":
             from robogesture.bridge.unitree import UnitreeBackend, UnitreeSettings
 
-            values = {k: p(f"unitree.{k}", v) for k, v in UNITREE_DEFAULTS.items()}
+            values = p.unitree.settings()
             self.unitree = UnitreeBackend(self.cfg, UnitreeSettings(**values))
-            self.release_on_idle = p("unitree.release_on_idle", True, "hand the arms back (weight 1 -> 0) once "
-                                     "the stream stopped and the bridge held for hold_duration; the next "
-                                     "command takes them over again from the measured pose")  # fmt: skip
+            self.release_on_idle = p.unitree.release_on_idle
             self._release_hold: MotorTargets | None = None  # what is held while the weight ramps down
             self.js_pub = self.create_publisher(JointState, "/joint_states", pub_qos("/joint_states"))
             self.js_conv = JointStateConverter(self.names, aliases=self.cfg.joint_names)
@@ -133,13 +117,11 @@ class G1BridgeNode(Node):
             self.create_subscription(Bool, "/robot/estop", self._on_estop, qos)
         self.create_service(Trigger, "/robot/rearm", self._on_rearm)
         self.timer = self.create_timer(self.bridge_config.dt, lambda: self._tick(now_sec(self)))
-        self.rt_priority = p("rt_priority", 0, "SCHED_FIFO priority (1-99) of every thread of the bridge, so the "
-                             "e-stop and the tick preempt the other nodes on a loaded CPU (root or CAP_SYS_NICE); "
-                             "0 = normal scheduling")  # fmt: skip
+        self.rt_priority = p.rt_priority
         self.rt_error = set_realtime(self.rt_priority)
         if self.rt_error:
             self.get_logger().warn(f"rt_priority: {self.rt_error}; running at normal priority")
-        self.diagnostics = DiagnosticsPublisher(self, self._status, p("diagnostics_period", 1.0))
+        self.diagnostics = DiagnosticsPublisher(self, self._status, p.diagnostics_period)
         self.get_logger().info(
             f"g1_bridge: backend {backend}, {rate:g} Hz, {self.bridge_config.interpolation} interpolation, "
             f"delay {self.bridge_config.delay * 1e3:.1f} ms, timeout {self.bridge_config.command_timeout} s, "
@@ -147,6 +129,11 @@ class G1BridgeNode(Node):
         )
 
     # ------------------------------------------------------------------ callbacks
+    def _apply_params(self, new: G1BridgeParams, changed: frozenset[str]) -> str | None:
+        """The run-time parameters (vel_scale, gain_scale): the bridge uses them from its next tick."""
+        self.bridge.set_scales(vel_scale=new.vel_scale, gain_scale=new.gain_scale)  # ValueError: refused
+        return None
+
     def _on_cmd(self, msg: JointState) -> None:
         parsed = self.cmd_conv.from_msg(msg)
         if parsed is None:
@@ -284,6 +271,9 @@ class G1BridgeNode(Node):
             "rearms": self.rearms,
             "rearm_refused": self.rearm_refused,
             "return_to_rest": self.bridge_config.return_to_rest,
+            "vel_scale": b.config.vel_scale,
+            "gain_scale": b.config.gain_scale,
+            "parameter_changes": self.params.changes,
             "joint_cmd_errors": self.cmd_conv.errors,
             "joint_cmd_last_error": self.cmd_conv.last_error,
             "gravity_ff": self.gravity_ff,

@@ -1,0 +1,82 @@
+"""The nodes' parameters, one dataclass per node (ROS-free).
+
+Defaults, types, ranges and descriptions live here only: a node declares its parameters from its
+class (``robogesture_nodes.params.NodeParams``), offline tools read a params file into the same
+class (``load_params(G1BridgeParams, "g1_bridge")`` reads config/g1_bridge.yaml). The YAML files
+carry the commented values a deployment uses. ``runtime=True`` marks the parameters a running node
+applies from its next control tick or chunk, e.g. ``ros2 param set /g1_bridge vel_scale 0.5``;
+every other one is read-only (read once at start).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+
+from robogesture.bridge.bridge import ESTOP_MODES, BridgeConfig
+from robogesture.bridge.interpolation import METHODS
+from robogesture.params import load_params, param
+
+__all__ = ["G1BridgeParams", "UnitreeParams", "load_params"]
+
+B = BridgeConfig  # its field defaults are the bridge's defaults
+BACKENDS = ("sim", "unitree")
+
+
+@dataclass(frozen=True)
+class UnitreeParams:
+    """``unitree.*``: the real robot's backend (robogesture.bridge.unitree.UnitreeSettings)."""
+
+    dds_domain: int = param(0, "Cyclone DDS domain of the robot (Unitree default 0)", lo=0, hi=232)
+    interface: str = param("lo", "network interface for Cyclone DDS; lo = loopback only")
+    allow_network: bool = param(False, "must be true (on the robot's own network) for any interface but lo")
+    takeover_duration: float = param(3.0, "s: the arm_sdk blend weight ramps 0 -> 1", lo=0.0, lo_open=True)
+    release_duration: float = param(2.0, "s: and 1 -> 0 on shutdown or release", lo=0.0, lo_open=True)
+    hand_speed: float = param(1.0, "BrainCo dq (1.0 = maximum speed)", lo=0.0, hi=1.0, lo_open=True)
+    lowstate_timeout: float = param(0.5, "s: older rt/lowstate counts as absent", lo=0.0, lo_open=True)
+    hand_state_wait: float = param(1.0, "s after the first rt/lowstate to wait for both BrainCo states", lo=0.0)
+    release_on_idle: bool = param(True, "hand the arms back (weight 1 -> 0) once the stream stopped and the "
+                                  "bridge held for hold_duration; the next command takes them over again")  # fmt: skip
+
+    def settings(self) -> dict[str, object]:
+        """The UnitreeSettings fields (everything but release_on_idle, which is the node's)."""
+        return {f.name: getattr(self, f.name) for f in dataclasses.fields(self) if f.name != "release_on_idle"}
+
+
+@dataclass(frozen=True)
+class G1BridgeParams:
+    """g1_bridge (config/g1_bridge.yaml; docs/BRIDGE.md)."""
+
+    backend: str = param("sim", "sim: MotorCommand on /robot/motor_cmd | unitree: LowCmd_ on rt/arm_sdk + BrainCo "
+                         "hands (only when set explicitly)", choices=BACKENDS)  # fmt: skip
+    control_rate: float = param(0.0, "Hz; 0 = the backend's default (sim 200, unitree 50)", lo=0.0)
+    interpolation: str = param(B.interpolation, "between the 30 fps command frames", choices=METHODS)
+    delay: float = param(B.delay, "s: commands are sampled at now - delay", lo=0.0)
+    command_timeout: float = param(B.command_timeout, "s without a command -> HOLD", lo=0.0, lo_open=True)
+    return_to_rest: bool = param(B.return_to_rest, "after a stream stops: hold hold_duration, then ramp to rest")
+    hold_duration: float = param(B.hold_duration, "s holding the last pose before ramping to rest", lo=0.0)
+    ramp_duration: float = param(B.ramp_duration, "s, the shortest ramp to rest", lo=0.0, lo_open=True)
+    resume_duration: float = param(B.resume_duration, "s, the shortest blend into a (re)starting stream", lo=0.0)
+    estop_mode: str = param(B.estop_mode, "hold: freeze the pose with the normal gains | damp: kp 0, "
+                            "kd x damp_kd_scale", choices=ESTOP_MODES)  # fmt: skip
+    damp_kd_scale: float = param(B.damp_kd_scale, "kd factor of the damp e-stop", lo=0.0)
+    estop_latch_file: str = param("", "'' = $ROBOGESTURE_STATE_DIR/estop_latched.json")
+    rt_priority: int = param(0, "SCHED_FIFO priority (1-99) of every thread of the bridge, so the e-stop and the "
+                             "tick preempt the other nodes on a loaded CPU (root or CAP_SYS_NICE); 0 = normal "
+                             "scheduling", lo=0, hi=99)  # fmt: skip
+    vel_scale: float = param(B.vel_scale, "fraction of robot.yaml's velocity caps the limiter allows (from the "
+                             "next control tick)", lo=0.0, hi=1.0, lo_open=True, runtime=True)  # fmt: skip
+    gain_scale: float = param(B.gain_scale, "robot.yaml's kp x this, kd x its square root (the same damping "
+                              "ratio), from the next control tick", lo=0.0, hi=1.0, lo_open=True,
+                              runtime=True)  # fmt: skip
+    max_lead: float = param(B.max_lead, "s: commands stamped further in the future are rejected", lo=0.0)
+    gravity_ff: bool = param(True, "sim backend: MotorCommand.tau = gravity torque at the target")
+    measured_timeout: float = param(0.5, "s: older /joint_states do not count as a measured pose", lo=0.0)
+    robot_config: str = param("", "path of robot.yaml; '' = the project's config/robot.yaml")
+    diagnostics_period: float = param(1.0, "s between /diagnostics reports", lo=0.0, lo_open=True)
+    unitree: UnitreeParams = field(default_factory=UnitreeParams)
+
+    def bridge_config(self, control_rate: float) -> BridgeConfig:
+        """The stage's settings, at ``control_rate`` Hz (the backend's default when the parameter is 0)."""
+        names = {f.name for f in dataclasses.fields(BridgeConfig)} - {"control_rate"}
+        return BridgeConfig(control_rate=control_rate, **{n: getattr(self, n) for n in names})
