@@ -1,7 +1,8 @@
 # mpc_filter node parameters (robogesture_nodes/mpc_filter_node.py; docs/GRAPH.md).
 # Start: install/robogesture_nodes/lib/robogesture_nodes/mpc_filter --ros-args --params-file config/mpc_filter.yaml
 # The filter's own settings (weights, distances, OSQP) are in config/filter.yaml; joints, limits,
-# fps and the collision pairs in config/robot.yaml.
+# fps and the collision pairs in config/robot.yaml. Types, ranges and defaults: robogesture/node_params.py
+# (MpcFilterParams); all read-only (read at start) except the two marked run-time.
 mpc_filter:
   ros__parameters:
     playout_delay: 1.5        # s: frame k of a chunk stamped with audio time a is commanded at
@@ -43,4 +44,8 @@ mpc_filter:
     robot_config: ""          # path of robot.yaml; "" = the project's config/robot.yaml
     filter_config: ""         # path of filter.yaml; "" = the project's config/filter.yaml
     velocity_caps: true       # per-frame step also within robot.yaml's gesture caps (velocity)
+    dist_th: -1.0             # m the filter keeps the checked pairs apart; < 0 = filter.yaml's (0.005).
+                              # Run-time: `ros2 param set /mpc_filter dist_th 0.02` acts from the next chunk
+    activation_margin: -1.0   # m: closer pairs are row candidates (> dist_th, <= robot.yaml collision.margin);
+                              # < 0 = filter.yaml's (0.04). Run-time too
     diagnostics_period: 1.0   # s

@@ -16,11 +16,13 @@ from dataclasses import dataclass, field
 from robogesture.bridge.bridge import ESTOP_MODES, BridgeConfig
 from robogesture.bridge.interpolation import METHODS
 from robogesture.params import load_params, param
+from robogesture.playout import LATE_POLICIES
 
-__all__ = ["G1BridgeParams", "UnitreeParams", "load_params"]
+__all__ = ["G1BridgeParams", "MpcFilterParams", "UnitreeParams", "load_params"]
 
 B = BridgeConfig  # its field defaults are the bridge's defaults
 BACKENDS = ("sim", "unitree")
+RESET_POSES_FILTER = ("measured", "rest")
 
 
 @dataclass(frozen=True)
@@ -80,3 +82,48 @@ class G1BridgeParams:
         """The stage's settings, at ``control_rate`` Hz (the backend's default when the parameter is 0)."""
         names = {f.name for f in dataclasses.fields(BridgeConfig)} - {"control_rate"}
         return BridgeConfig(control_rate=control_rate, **{n: getattr(self, n) for n in names})
+
+
+@dataclass(frozen=True)
+class MpcFilterParams:
+    """mpc_filter (config/mpc_filter.yaml; docs/GRAPH.md). The filter's own settings are config/filter.yaml's;
+    ``dist_th`` and ``activation_margin`` override two of them, also at run time."""
+
+    playout_delay: float = param(1.5, "s added to the audio time of every frame (the initial delay when "
+                                 "adaptive_playout is on)", lo=0.0)  # fmt: skip
+    adaptive_playout: bool = param(True, "set the delay from the measured chain latency (p99 + playout_margin), "
+                                   "from the next utterance on; false = playout_delay fixed")  # fmt: skip
+    playout_margin: float = param(0.2, "s above the p99 of the measured need", lo=0.0)
+    playout_min: float = param(1.0, "s; the adaptive delay's floor (the chunk is 1 s)", lo=0.0)
+    playout_max: float = param(5.0, "s; the adaptive delay's ceiling", lo=0.0)
+    adapt_after: int = param(5, "chunks measured before the first adaptation", lo=1)
+    playout_stall_s: float = param(1.0, "s above the median need: a stall, learned only if it lasts 10 s or "
+                                   "recurs 3 times a minute", lo=0.0, lo_open=True)  # fmt: skip
+    late_policy: str = param("drop_late_frames", "drop_late_frames: skip a late chunk's past frames | "
+                             "drop_chunk: drop it", choices=LATE_POLICIES)  # fmt: skip
+    max_lag: float = param(1.0 / 30.0, "s: frames of an arriving chunk further past their playout time are "
+                           "skipped (one frame at 30 fps)", lo=0.0)  # fmt: skip
+    stale_after: float = param(0.2, "s: a due frame older than this is dropped, not published", lo=0.0)
+    playout_priority: int = param(0, "SCHED_FIFO priority of the playout thread (1-99; CAP_SYS_NICE); 0 = normal",
+                                  lo=0, hi=99)  # fmt: skip
+    max_lead: float = param(30.0, "s: a chunk whose frame 0 would play further ahead is rejected", lo=0.0)
+    reset_pose: str = param("measured", "the filter's start at a new utterance: measured (the queued or measured "
+                            "pose) | rest", choices=RESET_POSES_FILTER)  # fmt: skip
+    measured_timeout: float = param(0.5, "s: older /joint_states do not count as a measured pose", lo=0.0)
+    count_prevented: bool = param(True, "also run the Col metric on the raw chunk (collision_frames_prevented)")
+    gil_switch_interval: float = param(0.001, "s (sys.setswitchinterval) while filtering; 0 = Python's default",
+                                       lo=0.0)  # fmt: skip
+    robot_config: str = param("", "path of robot.yaml; '' = the project's config/robot.yaml")
+    filter_config: str = param("", "path of filter.yaml; '' = the project's config/filter.yaml")
+    velocity_caps: bool = param(True, "bound each frame's step by robot.yaml's gesture caps too (the stream goes "
+                                "to the robot); false = filter.yaml's velocity_caps")  # fmt: skip
+    dist_th: float = param(-1.0, "m: the filter keeps every checked pair this far apart (from the next chunk); "
+                           "< 0 = filter.yaml's dist_th", lo=-1.0, runtime=True)  # fmt: skip
+    activation_margin: float = param(-1.0, "m: pairs closer than this are candidates for a constraint row (from "
+                                     "the next chunk; > dist_th, <= robot.yaml collision.margin); < 0 = "
+                                     "filter.yaml's", lo=-1.0, runtime=True)  # fmt: skip
+    diagnostics_period: float = param(1.0, "s between /diagnostics reports", lo=0.0, lo_open=True)
+
+    def filter_overrides(self) -> dict[str, float]:
+        """The FilterConfig fields these parameters set (the unset ones keep filter.yaml's)."""
+        return {n: getattr(self, n) for n in ("dist_th", "activation_margin") if getattr(self, n) >= 0}

@@ -19,7 +19,9 @@ Thin adapter around :class:`robogesture.safety.SafetyFilter` and
    next chunk (tens of ms) does not delay the current one.
 
 E-stop belongs to the g1_bridge: this node keeps publishing while /robot/estop is latched and the
-bridge ignores the commands. Parameters: config/mpc_filter.yaml; timing model: docs/GRAPH.md.
+bridge ignores the commands. Parameters: robogesture.node_params.MpcFilterParams, set in
+config/mpc_filter.yaml; the filter's margins ``dist_th`` and ``activation_margin`` can change while
+it runs (from the next chunk). Timing model: docs/GRAPH.md.
 """
 
 from __future__ import annotations
@@ -38,7 +40,8 @@ from sensor_msgs.msg import JointState, TimeReference
 from std_msgs.msg import Float64MultiArray
 
 from robogesture.collision import CollisionModel
-from robogesture.playout import LATE_POLICIES, DelayAdapter, PlayoutDelays, PlayoutScheduler
+from robogesture.node_params import MpcFilterParams
+from robogesture.playout import DelayAdapter, PlayoutDelays, PlayoutScheduler
 from robogesture.robot import RobotConfig
 from robogesture.safety import FilterConfig, SafetyFilter, collision_frames
 from robogesture.safety.filter import FALLBACK_TAGS
@@ -52,7 +55,6 @@ from robogesture_nodes.common import (
     InputRejected,
     JointOrder,
     JointStateConverter,
-    declare,
     now_sec,
     pub_qos,
     run_node,
@@ -60,50 +62,42 @@ from robogesture_nodes.common import (
     to_sec,
     to_stamp,
 )
+from robogesture_nodes.params import NodeParams
 from robogesture_nodes.pipeline_timing import DELAY_TOPIC, QOS_DELAY, QOS_TIMING, delay_msg
 from robogesture_nodes.pipeline_timing import TOPIC as TIMING_TOPIC
 from robogesture_nodes.pipeline_timing import AudioArrivalLog
-
-RESET_POSES = ("measured", "rest")
 
 
 class MpcFilterNode(Node):
     def __init__(self) -> None:
         super().__init__("mpc_filter")
-
-        def p(name, default, description=""):
-            return declare(self, name, default, description)
-
-        self.cfg = RobotConfig.load(p("robot_config", "") or None)
-        filter_config = FilterConfig.load(p("filter_config", "") or None)
-        if p("velocity_caps", True, "bound each frame's step by robot.yaml's gesture caps too (the stream "
-             "goes to the robot); false = the motors' velocity limits only"):  # fmt: skip
+        self.params = NodeParams(self, MpcFilterParams, self._apply_params)
+        p = self.params.values
+        self.cfg = RobotConfig.load(p.robot_config or None)
+        filter_config = FilterConfig.load(p.filter_config or None)
+        self.filter_yaml = filter_config  # what dist_th / activation_margin < 0 go back to
+        if p.velocity_caps:
             filter_config = dataclasses.replace(filter_config, velocity_caps=True)
-        self.playout_delay = p("playout_delay", 1.5, "s added to the audio time of every frame (the initial "
-                               "delay when adaptive_playout is on)")  # fmt: skip
-        self.adaptive = p("adaptive_playout", True, "set the delay from the measured chain latency (p99 + "
-                          "playout_margin), from the next utterance on; false = playout_delay fixed")  # fmt: skip
-        margin = p("playout_margin", 0.2, "s above the p99 of the measured need")
-        self.adapter = DelayAdapter(margin, p("playout_min", 1.0, "s; the adaptive delay's floor (the chunk is 1 s)"),
-                                    p("playout_max", 5.0, "s; the adaptive delay's ceiling"),
-                                    p("adapt_after", 5, "chunks measured before the first adaptation"),
-                                    stall_s=p("playout_stall_s", 1.0, "s above the median need: a stall, learned "
-                                              "only if it lasts 10 s or recurs 3 times a minute"),
-                                    reference=self.playout_delay)  # fmt: skip
+        if p.filter_overrides():
+            try:
+                filter_config = filter_config.with_overrides(**p.filter_overrides())
+                filter_config.check_against(self.cfg)
+            except ValueError as exc:
+                raise ValueError(f"parameters dist_th / activation_margin: {exc}") from None
+        self.playout_delay = p.playout_delay
+        self.adaptive = p.adaptive_playout
+        self.adapter = DelayAdapter(p.playout_margin, p.playout_min, p.playout_max, p.adapt_after,
+                                    stall_s=p.playout_stall_s, reference=self.playout_delay)  # fmt: skip
         self.delays = PlayoutDelays(self.playout_delay)
-        late_policy = p("late_policy", "drop_late_frames")
-        if late_policy not in LATE_POLICIES:
-            raise ValueError(f"parameter late_policy must be one of {LATE_POLICIES}, got {late_policy!r}")
-        max_lag = p("max_lag", 1.0 / self.cfg.fps)
-        stale_after = p("stale_after", 0.2)
-        self.playout_priority = p("playout_priority", 0)
-        self.max_lead = p("max_lead", 30.0)
-        self.reset_pose = p("reset_pose", "measured")
-        if self.reset_pose not in RESET_POSES:
-            raise ValueError(f"parameter reset_pose must be one of {RESET_POSES}, got {self.reset_pose!r}")
-        self.measured_timeout = p("measured_timeout", 0.5)
-        self.count_prevented = p("count_prevented", True)
-        switch_interval = p("gil_switch_interval", 0.001)
+        late_policy = p.late_policy
+        max_lag = p.max_lag
+        stale_after = p.stale_after
+        self.playout_priority = p.playout_priority
+        self.max_lead = p.max_lead
+        self.reset_pose = p.reset_pose
+        self.measured_timeout = p.measured_timeout
+        self.count_prevented = p.count_prevented
+        switch_interval = p.gil_switch_interval
         if switch_interval > 0:
             # the playout thread must get the interpreter back within ~1 ms while a chunk is filtered
             sys.setswitchinterval(switch_interval)
@@ -148,7 +142,7 @@ class MpcFilterNode(Node):
         self.delay_pub = self.create_publisher(Float64MultiArray, DELAY_TOPIC, QOS_DELAY)
         self.delay_pub.publish(delay_msg(self.playout_delay, -1.0))  # the initial delay, latched
         self.delay_changes = 0
-        self.diagnostics = DiagnosticsPublisher(self, self._status, p("diagnostics_period", 1.0))
+        self.diagnostics = DiagnosticsPublisher(self, self._status, p.diagnostics_period)
 
         self.priority_error = ""
         self._stop = threading.Event()
@@ -159,6 +153,20 @@ class MpcFilterNode(Node):
             f"mpc_filter: playout delay {self.playout_delay:.3f} s, {self.cfg.fps} fps, late policy "
             f"{late_policy} (max lag {max_lag * 1e3:.1f} ms), {len(self.collision)} collision pairs"
         )
+
+    # ------------------------------------------------------------------ parameters
+    def _apply_params(self, new: MpcFilterParams, changed: frozenset[str]) -> str | None:
+        """The run-time parameters (dist_th, activation_margin; < 0 = filter.yaml's): the filter uses
+        them from the next chunk (chunks are filtered in this executor's thread, one at a time)."""
+        margins = {n: getattr(self.filter_yaml, n) for n in ("dist_th", "activation_margin")}
+        margins.update(new.filter_overrides())
+        try:
+            config = self.filter.config.with_overrides(**margins)
+            config.check_against(self.cfg)
+        except ValueError as exc:  # FilterConfigError
+            return f"dist_th {margins['dist_th']:g}, activation_margin {margins['activation_margin']:g}: {exc}"
+        self.filter.config = config
+        return None
 
     # ------------------------------------------------------------------ input
     def _on_measured(self, msg: JointState) -> None:
@@ -393,6 +401,9 @@ class MpcFilterNode(Node):
             "playout_need_p99_ms": "" if self.adapter.need_p99 is None else round(self.adapter.need_p99 * 1e3, 1),
             **{f"playout_{k}": v for k, v in self.adapter.stats.items()},
             "playout_priority": self.playout_priority if not self.priority_error else 0,
+            "dist_th": self.filter.config.dist_th,
+            "activation_margin": self.filter.config.activation_margin,
+            "parameter_changes": self.params.changes,
         }
         prev, self._prev_status = self._prev_status, dict(stats, late_chunks=sched["late_chunks"])
         if stats["filter_errors"] > prev["filter_errors"]:
