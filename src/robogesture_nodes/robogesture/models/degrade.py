@@ -65,6 +65,16 @@ class Degrader:
         self.changes = 0  # level changes (down or up)
         self._fits = 0  # consecutive chunks for which the next better level would have fitted
 
+    def set_levels(self, levels: list[Level]) -> None:
+        """A new ladder (the guidance changed while running): back to its full level, the cost model kept."""
+        if not levels:
+            raise ValueError("Degrader needs at least one level")
+        if list(levels) == self.levels:
+            return
+        self.changes += int(self.level != 0)
+        self.levels, self.level, self._fits = list(levels), 0, 0
+        self.counts = (self.counts + [0] * len(levels))[: len(levels)]
+
     @staticmethod
     def _units(level: Level) -> int:
         return level.evaluations + 1

@@ -337,9 +337,7 @@ class GeneratorStage:
         self.model = generator.eval()
         self.joints = joints
         self.cfg = cfg or InferenceConfig()
-        self.guidance = flow.Guidance(self.cfg.guidance, self.cfg.history_scale, self.cfg.audio_scale)
-        if self.guidance.mode == "history" and self.cfg.history_scale == 1.0:
-            self.guidance = flow.Guidance("none")  # identical result with one pass
+        self.guidance = self._guidance_of(self.cfg)
         _set_threads(self.cfg.num_threads)
         self.runtime = default_runtime(self.cfg.runtime)
         self._onnx = None
@@ -366,6 +364,20 @@ class GeneratorStage:
         if overrides:
             cfg = dataclasses.replace(cfg, **overrides)
         return cls(generator, joints, cfg)
+
+    @staticmethod
+    def _guidance_of(cfg: InferenceConfig) -> flow.Guidance:
+        if cfg.guidance == "history" and cfg.history_scale == 1.0:
+            return flow.Guidance("none")  # identical result with one pass
+        return flow.Guidance(cfg.guidance, cfg.history_scale, cfg.audio_scale)
+
+    def set_guidance(self, mode: str, history_scale: float, audio_scale: float) -> None:
+        """Guidance mode and scales from the next chunk on (validated by InferenceConfig: ValueError)."""
+        import dataclasses
+
+        self.cfg = dataclasses.replace(self.cfg, guidance=mode, history_scale=float(history_scale),
+                                       audio_scale=float(audio_scale))  # fmt: skip
+        self.guidance = self._guidance_of(self.cfg)
 
     def set_threads(self, n: int) -> None:
         """Inference threads of this stage (the onnx runtime's sessions are rebuilt)."""
