@@ -15,14 +15,19 @@ from dataclasses import dataclass, field
 
 from robogesture.bridge.bridge import ESTOP_MODES, BridgeConfig
 from robogesture.bridge.interpolation import METHODS
+from robogesture.dialogue.style import AMPLITUDE_RANGE
+from robogesture.models.config import GUIDANCE_MODES, RUNTIMES
+from robogesture.models.degrade import ORDERS
 from robogesture.params import load_params, param
 from robogesture.playout import LATE_POLICIES
 
-__all__ = ["G1BridgeParams", "MpcFilterParams", "UnitreeParams", "load_params"]
+__all__ = ["G1BridgeParams", "GeneratorParams", "MpcFilterParams", "UnitreeParams", "load_params"]
 
 B = BridgeConfig  # its field defaults are the bridge's defaults
 BACKENDS = ("sim", "unitree")
 RESET_POSES_FILTER = ("measured", "rest")
+RESET_POSES_GENERATOR = ("rest", "last")
+NOISE_MODES = ("utterance_id", "counter", "entropy", "fixed")
 
 
 @dataclass(frozen=True)
@@ -127,3 +132,64 @@ class MpcFilterParams:
     def filter_overrides(self) -> dict[str, float]:
         """The FilterConfig fields these parameters set (the unset ones keep filter.yaml's)."""
         return {n: getattr(self, n) for n in ("dist_th", "activation_margin") if getattr(self, n) >= 0}
+
+
+@dataclass(frozen=True)
+class GeneratorParams:
+    """generator (config/generator.yaml; docs/GRAPH.md). Inference settings default to the checkpoint's;
+    the "unset" value of each (0, "", < 0) keeps it."""
+
+    checkpoint: str = param("models/generator", "generator checkpoint directory (relative: from the project root)")
+    steps: int = param(0, "ODE steps per chunk; 0 = the checkpoint's", lo=0)
+    guidance: str = param("", "none | history | history_audio; '' = the checkpoint's (from the next chunk)",
+                          choices=("", *GUIDANCE_MODES), runtime=True)  # fmt: skip
+    history_scale: float = param(-1.0, "history guidance scale (from the next chunk); < 0 = the checkpoint's",
+                                 lo=-1.0, runtime=True)  # fmt: skip
+    audio_scale: float = param(-1.0, "audio guidance scale of history_audio (from the next chunk); < 0 = the "
+                               "checkpoint's", lo=-1.0, runtime=True)  # fmt: skip
+    noise_scale: float = param(0.0, "std of the initial noise; 0 = the checkpoint's", lo=0.0, hi=2.0)
+    blend_frames: int = param(-1, "frames cross-faded at a chunk start; < 0 = the checkpoint's", lo=-1)
+    seed: int = param(-1, "noise seed (chunk k of utterance u draws from seed, u, k); < 0 = the checkpoint's", lo=-1)
+    noise: str = param("utterance_id", "noise per utterance: utterance_id (a hash of the id: reproducible offline) "
+                       "| counter | entropy | fixed (every utterance the same, v1)", choices=NOISE_MODES)  # fmt: skip
+    threads: int = param(0, "inference threads; 0 = 1 or 2, whichever is faster here (measured at start)", lo=0, hi=16)
+    runtime: str = param("", "onnx | torch; '' = config/model.yaml's inference.runtime", choices=("", *RUNTIMES))
+    reset_pose: str = param("rest", "history at a new utterance: rest | last", choices=RESET_POSES_GENERATOR)
+    style_topic: str = param("/dialogue/style", "gesture styles by reply id; '' = off")
+    amplitude: float = param(1.0, "the upper body's motion about rest x this (and x the reply's style amplitude), "
+                             "from the next chunk; 0 = no upper-body gestures", lo=0.0, hi=AMPLITUDE_RANGE[1],
+                             runtime=True)  # fmt: skip
+    robot_config: str = param("", "robot.yaml path; '' = the project's")
+    diagnostics_period: float = param(1.0, "s between /diagnostics reports", lo=0.0, lo_open=True)
+    playout_delay: float = param(1.5, "s; the mpc_filter's initial playout delay (keep them equal; its adaptive "
+                                 "delay then comes on /pipeline/playout_delay); 0 = never degrade", lo=0.0)  # fmt: skip
+    deadline_margin: float = param(0.25, "s the filter and transport need before a chunk's first frame", lo=0.0)
+    degrade: str = param("steps,passes", "when a deadline is in danger: steps,passes (fewer ODE steps first, then "
+                         "one guidance pass) | passes,steps | off", choices=(*ORDERS, "off"))  # fmt: skip
+    degrade_steps: int = param(2, "ODE steps of the degraded levels", lo=1)
+
+    def inference_overrides(self) -> dict[str, object]:
+        """The InferenceConfig fields these parameters set; "unset" values keep the checkpoint's."""
+        out: dict[str, object] = {"num_threads": max(self.threads, 1)}
+        if self.steps > 0:
+            out["steps"] = self.steps
+        if self.noise_scale > 0:
+            out["noise_scale"] = self.noise_scale
+        if self.blend_frames >= 0:
+            out["blend_frames"] = self.blend_frames
+        if self.seed >= 0:
+            out["seed"] = self.seed
+        if self.runtime:
+            out["runtime"] = self.runtime
+        if self.noise != "utterance_id":
+            out["seed_mode"] = self.noise
+        return {**out, **self.guidance_overrides()}
+
+    def guidance_overrides(self) -> dict[str, object]:
+        """The run-time part: guidance mode and scales that are set."""
+        out: dict[str, object] = {"guidance": self.guidance} if self.guidance else {}
+        if self.history_scale >= 0:
+            out["history_scale"] = self.history_scale
+        if self.audio_scale >= 0:
+            out["audio_scale"] = self.audio_scale
+        return out

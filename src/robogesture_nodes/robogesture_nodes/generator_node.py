@@ -27,7 +27,10 @@ inference settings unless a parameter overrides them:
    (``degrade`` order), counted per level on /diagnostics; quality comes back one level at a time
    once the margin has returned. A chunk that is late anyway is still reported late downstream.
 
-Parameters: config/generator.yaml; topics and timing: docs/GRAPH.md.
+Parameters: robogesture.node_params.GeneratorParams, set in config/generator.yaml; ``guidance``,
+``history_scale``, ``audio_scale`` and ``amplitude`` (a gain on the upper body's motion about rest,
+on top of the reply's style) can change while it runs (from the next chunk). Topics and timing:
+docs/GRAPH.md.
 """
 
 from __future__ import annotations
@@ -42,10 +45,10 @@ from std_msgs.msg import String
 
 from robogesture.dialogue.style import GestureStyle, StyleBook, scale_motion
 from robogesture.models.checkpoint import load_generator, read_config, resolve_checkpoint
-from robogesture.models.config import GUIDANCE_MODES, InferenceConfig
-from robogesture.models.degrade import ORDERS, Degrader, ladder
+from robogesture.models.degrade import Degrader, Level, ladder
 from robogesture.models.inference import AlignerFeatures as StageFeatures
 from robogesture.models.inference import GeneratorStage, thread_choice, utterance_seed_of
+from robogesture.node_params import GeneratorParams
 from robogesture.robot import RobotConfig
 from robogesture.timing import RollingStats
 from robogesture.utterance import JoinNamer, base_id
@@ -57,84 +60,37 @@ from robogesture_nodes.common import (
     WARN,
     DiagnosticsPublisher,
     InputRejected,
-    declare,
     now_sec,
     pub_qos,
     run_node,
     sub_qos,
     to_sec,
 )
+from robogesture_nodes.params import NodeParams
 from robogesture_nodes.pipeline_timing import PlayoutDelayFollower
 
-RESET_POSES = ("rest", "last")
-NOISE_MODES = ("utterance_id", "counter", "entropy", "fixed")
-
-
-def inference_overrides(
-    steps: int, guidance: str, history_scale: float, audio_scale: float, noise_scale: float,
-    blend_frames: int, seed: int, threads: int,
-) -> dict[str, object]:  # fmt: skip
-    """The InferenceConfig fields the node parameters set; "unset" values keep the checkpoint's."""
-    if threads < 0 or threads > 16:
-        raise ValueError(f"parameter threads must be 0 (measured at start) or 1..16, got {threads}")
-    out: dict[str, object] = {"num_threads": max(threads, 1)}
-    if steps > 0:
-        out["steps"] = steps
-    if guidance:
-        if guidance not in GUIDANCE_MODES:
-            raise ValueError(f"parameter guidance must be one of {GUIDANCE_MODES} or '', got {guidance!r}")
-        out["guidance"] = guidance
-    if history_scale >= 0:
-        out["history_scale"] = history_scale
-    if audio_scale >= 0:
-        out["audio_scale"] = audio_scale
-    if noise_scale > 0:
-        out["noise_scale"] = noise_scale
-    if blend_frames >= 0:
-        out["blend_frames"] = blend_frames
-    if seed >= 0:
-        out["seed"] = seed
-    return out
+GUIDANCE_FIELDS = ("guidance", "history_scale", "audio_scale")
 
 
 class GeneratorNode(Node):
     def __init__(self) -> None:
         super().__init__("generator")
-
-        def p(name, default, description=""):
-            return declare(self, name, default, description)
-
-        ckpt = resolve_checkpoint(p("checkpoint", "models/generator", "generator checkpoint directory"), "generator")
-        threads = p("threads", 0, "inference threads; 0 = 1 or 2, whichever is faster here (measured at start)")
-        overrides = inference_overrides(
-            p("steps", 0, "ODE steps per chunk; 0 = the checkpoint's"),
-            p("guidance", "", "none | history | history_audio; '' = the checkpoint's"),
-            p("history_scale", -1.0, "history guidance scale; < 0 = the checkpoint's"),
-            p("audio_scale", -1.0, "audio guidance scale; < 0 = the checkpoint's"),
-            p("noise_scale", 0.0, "std of the initial noise; 0 = the checkpoint's"),
-            p("blend_frames", -1, "frames cross-faded at a chunk start; < 0 = the checkpoint's"),
-            p("seed", -1, "noise seed (chunk k uses seed and k); < 0 = the checkpoint's"),
-            threads,
-        )
-        runtime = p("runtime", "", "onnx | torch; '' = config/model.yaml's inference.runtime")
-        if runtime:
-            overrides["runtime"] = runtime
-        self.noise = p("noise", "utterance_id", "noise per utterance: utterance_id (a hash of the id: reproducible "
-                       "offline) | counter | entropy | fixed (every utterance the same, v1)")
-        if self.noise not in NOISE_MODES:
-            raise ValueError(f"parameter noise must be one of {NOISE_MODES}, got {self.noise!r}")
-        if self.noise != "utterance_id":
-            overrides["seed_mode"] = self.noise
-        self.reset_pose = p("reset_pose", "rest", "history at a new utterance: rest | last")
-        if self.reset_pose not in RESET_POSES:
-            raise ValueError(f"parameter reset_pose must be one of {RESET_POSES}, got {self.reset_pose!r}")
-        robot = RobotConfig.load(p("robot_config", "", "robot.yaml path; '' = the project's") or None)
-        style_topic = p("style_topic", dt.STYLE, "gesture styles by reply id; '' = off")
+        self.params = NodeParams(self, GeneratorParams, self._apply_params)
+        p = self.params.values
+        ckpt = resolve_checkpoint(p.checkpoint, "generator")
+        threads = p.threads
+        overrides = p.inference_overrides()
+        self.noise = p.noise
+        self.reset_pose = p.reset_pose
+        self.amplitude = p.amplitude
+        robot = RobotConfig.load(p.robot_config or None)
+        style_topic = p.style_topic
         try:
             data = read_config(ckpt, "generator")
             generator, joints, inference = load_generator(ckpt)
         except (OSError, ValueError, KeyError, TypeError, RuntimeError) as exc:
             raise ValueError(f"parameter checkpoint: cannot load the generator from {ckpt}: {exc}") from None
+        self.checkpoint_guidance = {n: getattr(inference, n) for n in GUIDANCE_FIELDS}  # what "unset" goes back to
         try:
             inference = dataclasses.replace(inference, **overrides)
         except ValueError as exc:
@@ -149,20 +105,9 @@ class GeneratorNode(Node):
         if threads == 0:
             self.threads_measured_ms = self.stage.calibrate_threads()
         # graceful degradation: a chunk's deadline is its audio start + playout_delay - deadline_margin
-        self.playout_delay = p("playout_delay", 1.5, "s; the mpc_filter's initial playout delay (keep them equal; "
-                               "its adaptive delay then comes on /pipeline/playout_delay); 0 = never degrade")  # fmt: skip
-        self.deadline_margin = p("deadline_margin", 0.25, "s the filter and transport need before a chunk's first frame")
-        order = p("degrade", "steps,passes", "when a deadline is in danger: steps,passes (fewer ODE steps first, "
-                  "then one guidance pass) | passes,steps | off")  # fmt: skip
-        fewer = p("degrade_steps", 2, "ODE steps of the degraded levels")
-        if order not in (*ORDERS, "off"):
-            raise ValueError(f"parameter degrade must be one of {ORDERS} or 'off', got {order!r}")
-        if not (math.isfinite(self.playout_delay) and self.playout_delay >= 0 and self.deadline_margin >= 0):
-            raise ValueError("parameters playout_delay and deadline_margin must be >= 0")
-        inf = self.stage.cfg
-        levels = ladder(inf.steps, self.stage.guidance.mode, self.stage.guidance.passes, fewer,
-                        "steps,passes" if order == "off" else order)  # fmt: skip
-        self.degrader = Degrader(levels[:1] if order == "off" or self.playout_delay == 0 else levels)
+        self.playout_delay = p.playout_delay
+        self.deadline_margin = p.deadline_margin
+        self.degrader = Degrader(self._levels())
         self.time_left_ms: float | None = None
         self.delays = PlayoutDelayFollower(self, self.playout_delay, follow=self.playout_delay > 0)
         self.utt_delay = self.playout_delay  # the playout delay of the utterance in progress
@@ -182,7 +127,6 @@ class GeneratorNode(Node):
         self.aligner_sha = str(data.get("aligner_sha256") or "")[:16]
         self.T = generator.cfg.chunk_frames
         self.fps = float(robot.fps)
-        self.inference: InferenceConfig = self.stage.cfg
         self.joint_names = list(joints.names)
         self.robot = robot
         self.style_joints = robot.upper_body_indices
@@ -211,8 +155,8 @@ class GeneratorNode(Node):
                                             sub_qos("/gesture/features"))  # fmt: skip
         if style_topic:
             self.create_subscription(String, style_topic, self._on_style, dt.QOS_DIALOGUE)
-        self.diagnostics = DiagnosticsPublisher(self, self._status, p("diagnostics_period", 1.0))
-        inf = self.inference
+        self.diagnostics = DiagnosticsPublisher(self, self._status, p.diagnostics_period)
+        inf = self.stage.cfg
         self.get_logger().info(
             f"generator: {ckpt}, {len(self.joint_names)} joints, chunk {self.T} frames at {self.fps:g} fps, "
             f"{inf.steps} {inf.solver} step(s), guidance {self.stage.guidance.mode} (history {inf.history_scale:g}, "
@@ -220,6 +164,25 @@ class GeneratorNode(Node):
             f"{self.stage.cfg.num_threads} thread(s) on {self.stage.runtime} ({thread_choice(self.threads_measured_ms)}), "
             f"reset to {self.reset_pose}"
         )
+
+    # ------------------------------------------------------------------ parameters
+    def _levels(self) -> list[Level]:
+        """The degradation ladder for the stage's current steps and guidance (``degrade``, read-only)."""
+        p = self.params.values
+        order = "steps,passes" if p.degrade == "off" else p.degrade
+        g = self.stage.guidance
+        levels = ladder(self.stage.cfg.steps, g.mode, g.passes, p.degrade_steps, order)
+        return levels[:1] if p.degrade == "off" or self.playout_delay == 0 else levels
+
+    def _apply_params(self, new: GeneratorParams, changed: frozenset[str]) -> str | None:
+        """The run-time parameters, from the next chunk (chunks are made in this executor's thread):
+        guidance mode and scales ("unset" = the checkpoint's; the degradation ladder follows) and amplitude."""
+        if changed & set(GUIDANCE_FIELDS):
+            g = {**self.checkpoint_guidance, **new.guidance_overrides()}
+            self.stage.set_guidance(g["guidance"], g["history_scale"], g["audio_scale"])  # ValueError: refused
+            self.degrader.set_levels(self._levels())
+        self.amplitude = new.amplitude
+        return None
 
     # ------------------------------------------------------------------ input
     def _features(self, msg: AlignerFeatures) -> StageFeatures:
@@ -333,7 +296,8 @@ class GeneratorNode(Node):
             self.stats["invalid_outputs"] += 1
             self.get_logger().error(f"chunk_seq {seq} ({utt!r}): non-finite network output, last pose held")
         r = self.robot
-        self._publish(msg, scale_motion(chunk.positions, r.rest, r.lower, r.upper, self.style_joints, self.style.amplitude))
+        self._publish(msg, scale_motion(chunk.positions, r.rest, r.lower, r.upper, self.style_joints,
+                                          self.style.amplitude * self.amplitude))  # fmt: skip
 
     # ------------------------------------------------------------------ output
     def _publish(self, src: AlignerFeatures, positions: np.ndarray | None) -> None:
@@ -359,7 +323,7 @@ class GeneratorNode(Node):
     def _status(self):
         s = dict(self.stats)
         ms, lag = self.gen_ms.summary(), self.audio_lag_ms.summary()
-        inf = self.inference
+        inf = self.stage.cfg
         values: dict[str, object] = {
             **s,
             "joined_utterances": self.joiner.joins,
@@ -374,6 +338,8 @@ class GeneratorNode(Node):
             "utterance_id": self._utt or "",
             "style_tag": self.style.tag if self.style_announced else "",
             "style_amplitude": self.style.amplitude,
+            "amplitude": self.amplitude,
+            "parameter_changes": self.params.changes,
             "template_input": bool(self.stage.templates is not None),
             "template_class": self.template_class,
             "features_publishers": self.sub.get_publisher_count(),  # matched (DDS) endpoints: the wiring
