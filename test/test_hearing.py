@@ -188,3 +188,33 @@ def test_what_was_published_while_no_subscriber_ran_is_not_mute():
 
     outputs = lambda t: {"/gesture/motion_raw": Topic(("mpc_filter",), count=int(min(t, 14)))}  # noqa: E731
     assert traffic_run(check, 0, 60, view, outputs=outputs) == []
+
+
+def test_a_publisher_whose_subscribers_keep_coming_back_deaf_is_mute():
+    """The mpc_filter restarts every 8 s (it never gets a chunk and leaves, as the deaf rule says);
+    the generator's writes are what is broken: it must leave, although no subscriber settles."""
+    check = HearingCheck("generator", timeout=6.0)
+
+    def view(t):
+        up = (t % 8.0) >= 1.0  # 1 s of restart gap every 8 s
+        mpc = Peer(up, frozenset({"sim", "generator"}), {}, {"/gesture/motion_raw": 4.0}, t - 0.1)
+        return {**peers({**ALL, "mpc_filter": up}, HEARS_ALL), "mpc_filter": mpc}
+
+    outputs = lambda t: {"/gesture/motion_raw": Topic(("mpc_filter",), count=int(t))}  # noqa: E731
+    verdicts = traffic_run(check, 0, 60, view, outputs=outputs)
+    assert verdicts and verdicts[0][1].startswith("mute: none of mpc_filter received /gesture/motion_raw")
+    assert verdicts[0][0] <= 4 + 18 + 8 + 3, verdicts[0][0]
+
+
+def test_a_hung_subscriber_replaced_while_the_publisher_is_silent_is_not_mute():
+    """The generator published to a mpc_filter that hung at t=10 (its heartbeat stale from 13);
+    the restarted one runs from 15 and hears fine, but the generator says nothing after t=12."""
+    check = HearingCheck("generator", timeout=6.0)
+
+    def view(t):
+        up = not 13 <= t < 15
+        mpc = Peer(up, frozenset({"sim", "generator"}), {}, {"/gesture/motion_raw": 9.5 if t < 15 else 0.0}, t - 0.1)
+        return {**peers({**ALL, "mpc_filter": up}, HEARS_ALL), "mpc_filter": mpc}
+
+    outputs = lambda t: {"/gesture/motion_raw": Topic(("mpc_filter",), count=int(min(t, 12)))}  # noqa: E731
+    assert traffic_run(check, 0, 60, view, outputs=outputs) == []

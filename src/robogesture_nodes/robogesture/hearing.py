@@ -20,10 +20,11 @@ The rules (``timeout`` seconds, default 6: six diagnostics periods):
   still gets through).
 - **mute**: no running peer hears this node's /diagnostics while they hear each other (a node cut
   off both ways leaves this way; two nodes that do not hear each other can't tell whose fault it
-  is, and both stay); or, on one
-  of its output topics, none of the running subscribers received anything for ``3 * timeout``
-  although this node published messages that had ``GRACE_S`` to arrive (longer than the
-  subscribers' own verdict: a deaf subscriber restarts first).
+  is, and both stay); or, on one of its output topics, none of the running subscribers (settled
+  or not) received anything for ``3 * timeout`` although this node published messages to them
+  that had ``GRACE_S`` to arrive (longer than the subscribers' own verdict: a deaf subscriber
+  restarts first; if it comes back deaf again and again, the publisher is the one to restart).
+  What is published while no subscriber runs counts against nobody.
 - A verdict needs two checks in a row, and a check that comes more than ``2 * period`` after the
   previous one (the node was stopped or blocked) starts the count again: after a stall the
   queued messages are read before anyone is judged.
@@ -36,6 +37,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 
 @dataclass(frozen=True)
@@ -50,6 +52,7 @@ class Peer:
 
 
 GRACE_S = 2.0  # s a published message may take to arrive before its absence counts
+MATCH_S = 2.0  # s a subscriber that just started may take to match before what it misses counts
 
 
 @dataclass(frozen=True)
@@ -59,6 +62,18 @@ class Topic:
     peers: tuple[str, ...]  # the publishers (an input) or subscribers (an output), from the ROS graph
     last: float = 0.0  # an input: when this node last received a message on it (0: never)
     count: int = 0  # an output: messages this node published on it so far
+
+
+class _Out(NamedTuple):
+    """An output topic's state: our count after the subscribers' last message (or a new subscriber),
+    since when nothing arrived, when the count first rose since, the subscriber instances
+    ((name, running since) pairs) and when a subscriber last ran."""
+
+    count: int
+    since: float
+    rise: float | None
+    instances: tuple[tuple[str, float], ...]
+    seen: float
 
 
 class HearingCheck:
@@ -79,9 +94,7 @@ class HearingCheck:
         # (topic, publisher) -> its count and heartbeat time after our last message, and the heartbeat
         # time by which it had published more
         self._in_ref: dict[tuple[str, str], tuple[int, float, float | None]] = {}
-        # topic -> (our count, when) when no subscriber had received since, when the count first rose,
-        # and the subscribers it is about
-        self._out_ref: dict[str, tuple[int, float, float | None, tuple[str, ...]]] = {}
+        self._out_ref: dict[str, _Out] = {}  # output topic -> what its subscribers missed
 
     def heard(self, peer: str, now: float) -> None:
         if peer != self.name:
@@ -163,19 +176,32 @@ class HearingCheck:
                     return f"deaf: nothing on {topic} for {now - ref[1]:.0f} s while {pub} published {count - ref[0]}"
         mute_after = 3 * self.timeout
         for topic, t in sorted(outputs.items()):
-            subs = self._settled(now, t.peers)
-            if not subs:  # only what running subscribers missed counts
-                self._out_ref.pop(topic, None)
-                continue
-            got = max(peers[n].received.get(topic, 0.0) for n in subs)
+            # running subscribers, settled or not: a subscriber that restarts every few seconds for
+            # not hearing us never settles, and that is the case to catch
+            subs = {n: self._running_since[n] for n in set(t.peers) if n != self.name and n in self._running_since}
             ref = self._out_ref.get(topic)
-            if ref is None or ref[3] != subs or t.count < ref[0] or got >= ref[1]:
-                self._out_ref[topic] = ref = (t.count, now, None, subs)
-            elif t.count > ref[0] and ref[2] is None:
-                self._out_ref[topic] = ref = (ref[0], ref[1], now, subs)  # the first message since nobody received
-            if ref[2] is not None and now - ref[2] > GRACE_S and now - ref[1] > mute_after:
-                return (f"mute: none of {', '.join(subs)} received {topic} for {now - ref[1]:.0f} s "
-                        f"while this node published {t.count - ref[0]}")  # fmt: skip
+            if not subs:  # nobody to hear: what we publish meanwhile counts against nobody
+                if ref is not None and now - ref.seen > self.timeout:
+                    del self._out_ref[topic]  # gone for long: start afresh when one comes
+                elif ref is not None:
+                    self._out_ref[topic] = ref._replace(count=t.count)  # a restart's gap
+                continue
+            instances = tuple(sorted(subs.items()))
+            got = max(peers[n].received.get(topic, 0.0) for n in subs)
+            if ref is None or t.count < ref.count or got >= ref.since:
+                ref = _Out(t.count, now, None, instances, now)  # a subscriber received: start again
+            else:
+                if instances != ref.instances:  # a new subscriber: only what it misses counts
+                    ref = ref._replace(count=t.count, rise=None, instances=instances)
+                if now - max(subs.values()) < MATCH_S:  # the newest one may not have matched yet
+                    ref = ref._replace(count=t.count)
+                elif t.count > ref.count and ref.rise is None:
+                    ref = ref._replace(rise=now)  # the first message since, to a matched subscriber
+                ref = ref._replace(seen=now)
+            self._out_ref[topic] = ref
+            if ref.rise is not None and now - ref.rise > GRACE_S and now - ref.since > mute_after:
+                return (f"mute: none of {', '.join(sorted(subs))} received {topic} for {now - ref.since:.0f} s "
+                        f"while this node published {t.count - ref.count}")  # fmt: skip
         return None
 
     def _both_since(self, name: str) -> float:
