@@ -365,10 +365,10 @@ def violation_details(bag: Path) -> list[dict]:
     Q, st = commanded_frames(data, list(cfg.ros_joint_names)), np.asarray(data.cmd_stamp)
     out = []
     for s in _stretches(st, cfg.fps):
-        lv = limit_violations(Q[s], cfg)
+        lv = limit_violations(Q[s], cfg, stamps=st[s])
         if lv.total:
             step = np.abs(np.diff(Q[s], axis=0))
-            k, j = np.unravel_index(int(np.argmax(step - cfg.vel_limit / cfg.fps)), step.shape) if len(step) else (0, 0)
+            k, j = np.unravel_index(int(np.argmax(step - cfg.vel_limit * np.diff(st[s])[:, None])), step.shape) if len(step) else (0, 0)
             out.append({"frames": [s.start, s.stop], "position": lv.position, "velocity": lv.velocity,
                         "max_position_excess": lv.max_position_excess, "max_velocity_excess": lv.max_velocity_excess,
                         "worst_step": [cfg.joint_names[j], int(s.start + k), float(st[s][k + 1] - st[s][k]) if len(step) else 0.0]})  # fmt: skip

@@ -306,3 +306,16 @@ def test_bench_reports_the_filter_figures():
     assert set(result["per_frame_ms"]) >= {"median", "p99"}
     assert result["pairs"] > 500 and result["frames"] == 200
     assert result["collision_fraction_before"] > 0.3 and result["collision_fraction_after"] == 0.0
+
+
+def test_limit_violations_hold_each_step_to_its_own_time_step(cfg):
+    """A step of 1.2 x vmax / fps breaks the limit 1/30 s after the last frame, not 0.042 s after
+    (a stream that goes on into the next utterance a little late); stamps that do not fit are an error."""
+    Q = np.tile(cfg.rest, (3, 1))
+    j = cfg.index("right_middle_distal")
+    Q[2, j] += 1.2 * cfg.vel_limit[j] / cfg.fps
+    assert limit_violations(Q, cfg).velocity == 1
+    assert limit_violations(Q, cfg, stamps=[0.0, 1 / cfg.fps, 1 / cfg.fps + 0.042]).velocity == 0
+    assert limit_violations(Q, cfg, stamps=[0.0, 1 / cfg.fps, 2 / cfg.fps]).velocity == 1
+    with pytest.raises(ValueError):
+        limit_violations(Q, cfg, stamps=[0.0, 1.0])

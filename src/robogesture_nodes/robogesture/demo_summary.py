@@ -15,7 +15,7 @@ The bag is the recorder's (MCAP or sqlite3, full message definitions inside), re
   the tokenizer -> that chunk's safe motion ready; docs/GRAPH.md), None when it reported none;
 - ``collision_frames``: commanded frames with a self-contact (``robogesture.safety.metrics``);
 - ``limit_violations``: joint-limit + velocity-limit + non-finite entries of the commanded frames
-  (velocity checked within each contiguous stretch of frames);
+  (velocity checked within each contiguous stretch of frames, each step against its own time step);
 - ``playout_delay`` {``adaptive``, ``initial_s``, ``used_s`` (the last utterance's), ``next_s``
   (for utterances from now on), ``need_p99_ms`` (the chunks' measured need)}: mpc_filter's.
 
@@ -154,7 +154,7 @@ def summarize(data: DemoBag, cfg=None) -> dict:
     Q = commanded_frames(data, list(cfg.ros_joint_names))
     stamps = np.asarray(data.cmd_stamp)
     n_col = int(np.sum(collision_frames(Q))) if len(Q) else 0
-    violations = sum(limit_violations(Q[s], cfg).total for s in _stretches(stamps, cfg.fps))
+    violations = sum(limit_violations(Q[s], cfg, stamps=stamps[s]).total for s in _stretches(stamps, cfg.fps))
     return {
         "joint_cmd_msgs": len(data.cmd_recv),
         "joint_cmd_rate_hz": arrival_rate_hz(data.cmd_recv, stamps, cfg.fps),

@@ -86,10 +86,12 @@ class LimitViolations:
 
 
 def limit_violations(Q, cfg: RobotConfig | None = None, q_start=None, tol: float = 1e-9,
-                     velocity_scale: float = 1.0) -> LimitViolations:  # fmt: skip
+                     velocity_scale: float = 1.0, stamps=None) -> LimitViolations:  # fmt: skip
     """Joint-limit and velocity-limit (|q_t - q_{t-1}| <= vmax / fps) violations of ``Q`` (T, D).
 
-    ``q_start``: the state before frame 0, if the first step should be checked too.
+    ``q_start``: the state before frame 0, if the first step should be checked too. ``stamps``
+    (T,): the frames' times, when they are not all 1 / fps apart (a stream that goes on from one
+    utterance to the next 0.04 s later): each step is then held to vmax x its own time step.
     """
     cfg = cfg or default_collision_model().cfg
     Q = _as_trajectory(Q, cfg.dim)
@@ -101,7 +103,13 @@ def limit_violations(Q, cfg: RobotConfig | None = None, q_start=None, tol: float
         finite = np.vstack([np.ones((1, cfg.dim), bool), finite])
     step = np.abs(np.diff(Qf, axis=0))
     both = finite[1:] & finite[:-1]
-    vel_excess = (step - cfg.vel_limit * velocity_scale / cfg.fps) * both
+    dt = np.full((len(step), 1), 1.0 / cfg.fps)
+    if stamps is not None:
+        t = np.asarray(stamps, dtype=np.float64)
+        if q_start is not None or t.shape != (len(Q),):
+            raise ValueError("stamps: one per frame of Q, and not with q_start")
+        dt = np.diff(t)[:, None]
+    vel_excess = (step - cfg.vel_limit * velocity_scale * dt) * both
     return LimitViolations(
         position=int(np.sum(pos_excess > tol)),
         velocity=int(np.sum(vel_excess > tol)),
