@@ -74,6 +74,7 @@ QOS_STATE_SUB = _qos(5, reliable=False)
 QOS_ESTOP = _qos(1, latched=True)
 QOS_ESTOP_READERS = (QOS_ESTOP, _qos(1), _qos(1, reliable=False))  # the bridge's three /robot/estop readers
 QOS_DIAGNOSTICS = _qos(10)
+QOS_ROBOT_DESCRIPTION = _qos(1, latched=True)  # the URDF, as robot_state_publisher offers and reads it
 
 TOPIC_QOS: dict[str, tuple[QoSProfile, QoSProfile]] = {
     "/audio/chunk": (QOS_CHUNKS, QOS_CHUNKS),

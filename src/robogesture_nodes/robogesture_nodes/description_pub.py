@@ -6,7 +6,7 @@ robot.yaml by ``python -m robogesture_sim.urdf --write``) goes out as one ``std_
 the node keeps the returned publisher so that late subscribers still get it. Its joint names are
 ``<config name>_joint``, those of /joint_states plus the ``_joint`` suffix (Unitree's convention).
 
-QoS (not in ``common.TOPIC_QOS``): reliable, keep_last 1, transient_local, as robot_state_publisher
+QoS (``common.QOS_ROBOT_DESCRIPTION``): reliable, keep_last 1, transient_local, as robot_state_publisher
 publishes and reads it. Fast DDS does not always hand a transient_local sample to a late-joining
 reader (eProsima/Fast-DDS#3822: a few per cent of joins), so the text is also
 published again whenever a new subscriber matches: a reader may get it twice, never not at all.
@@ -20,18 +20,12 @@ from ament_index_python.packages import PackageNotFoundError, get_package_share_
 from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.node import Node
 from rclpy.publisher import Publisher
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import String
 
 from robogesture.paths import project_root
+from robogesture_nodes.common import QOS_ROBOT_DESCRIPTION
 
 TOPIC = "/robot_description"
-QOS_ROBOT_DESCRIPTION = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST,
-    depth=1,
-    reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.TRANSIENT_LOCAL,
-)
 URDF_NAME = "g1_brainco.urdf"
 
 

@@ -276,27 +276,32 @@ def generate_mjcf(cfg: RobotConfig) -> str:
     return header + ET.tostring(root, encoding="unicode") + "\n"
 
 
-def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="python -m robogesture_sim.description", description=__doc__.split("\n")[0])
+def generated_file_main(prog: str, what: str, generate, path: Path, argv: list[str] | None = None) -> int:
+    """The CLI of a file generated from robot.yaml and committed (the MJCF, the URDF): ``--write``
+    it, ``--check`` that the committed one is up to date (exit 1 if stale), or print it."""
+    p = argparse.ArgumentParser(prog=prog, description=f"the {what}, generated from config/robot.yaml")
     p.add_argument("--config", type=Path, default=None, help="robot.yaml (default: config/robot.yaml)")
     g = p.add_mutually_exclusive_group()
-    g.add_argument("--write", action="store_true", help="write the committed MJCF")
-    g.add_argument("--check", action="store_true", help="exit 1 if the committed MJCF is stale")
+    g.add_argument("--write", action="store_true", help=f"write the committed {what}")
+    g.add_argument("--check", action="store_true", help=f"exit 1 if the committed {what} is stale")
     args = p.parse_args(argv)
-    text = generate_mjcf(RobotConfig.load(args.config))
-    path = model_path()
+    text = generate(RobotConfig.load(args.config))
     if args.write:
         path.parent.mkdir(parents=True, exist_ok=True)
         path.write_text(text)
         print(f"wrote {path}", file=sys.stderr)
     elif args.check:
         if not path.is_file() or path.read_text() != text:
-            print(f"{path} is stale: run python -m robogesture_sim.description --write", file=sys.stderr)
+            print(f"{path} is stale: run {prog} --write", file=sys.stderr)
             return 1
         print(f"{path} is up to date", file=sys.stderr)
     else:
         sys.stdout.write(text)
     return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    return generated_file_main("python -m robogesture_sim.description", "MJCF", generate_mjcf, model_path(), argv)
 
 
 if __name__ == "__main__":

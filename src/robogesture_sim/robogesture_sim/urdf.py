@@ -24,7 +24,6 @@ mass and inertia tensor (in the body frame) are written as they are.
 
 from __future__ import annotations
 
-import argparse
 import copy
 import math
 import sys
@@ -34,7 +33,7 @@ from pathlib import Path
 import numpy as np
 
 from robogesture.robot import RobotConfig
-from robogesture_sim.description import MATERIALS, expand_bodies, generate_mjcf
+from robogesture_sim.description import MATERIALS, expand_bodies, generate_mjcf, generated_file_main
 from robogesture_sim.description import _fmt as _fmt7
 
 ROBOT_NAME = "g1_brainco"
@@ -228,26 +227,7 @@ def generate_urdf(cfg: RobotConfig) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="python -m robogesture_sim.urdf", description=__doc__.split("\n")[0])
-    p.add_argument("--config", type=Path, default=None, help="robot.yaml (default: config/robot.yaml)")
-    g = p.add_mutually_exclusive_group()
-    g.add_argument("--write", action="store_true", help="write the committed URDF")
-    g.add_argument("--check", action="store_true", help="exit 1 if the committed URDF is stale")
-    args = p.parse_args(argv)
-    text = generate_urdf(RobotConfig.load(args.config))
-    path = urdf_path()
-    if args.write:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(text)
-        print(f"wrote {path}", file=sys.stderr)
-    elif args.check:
-        if not path.is_file() or path.read_text() != text:
-            print(f"{path} is stale: run python -m robogesture_sim.urdf --write", file=sys.stderr)
-            return 1
-        print(f"{path} is up to date", file=sys.stderr)
-    else:
-        sys.stdout.write(text)
-    return 0
+    return generated_file_main("python -m robogesture_sim.urdf", "URDF", generate_urdf, urdf_path(), argv)
 
 
 if __name__ == "__main__":
