@@ -336,3 +336,21 @@ def test_scheduler_takes_a_new_delay_only_at_an_utterance_start():
     assert s.playout_delay == 1.2 and s.pending_until == pytest.approx(20.0 + 29 / 30 + 1.2)
     with pytest.raises(ValueError):
         s.push(30.0, Q, now=30.9, utterance_id="c", delay=float("nan"))
+
+
+def test_a_new_utterance_a_fraction_of_a_frame_after_the_last_frame_skips_what_would_overlap():
+    """A reply whose frame 0 would play 0.25 frames after the previous reply's last frame: that
+    frame would be dropped as overlap; ``leading_overlap`` says so first, so that the filter can
+    start from the previous frame and the first frame that plays comes a whole frame after it."""
+    s = PlayoutScheduler(FPS, 0.2)
+    s.push(T0, chunk(0), T0, "a", 0, end_of_utterance=True)
+    last = T0 + 29 * DT + 0.2
+    stamp = T0 + 29.25 * DT  # + the delay: 0.25 frames after the last queued frame
+    k = s.leading_overlap(stamp, 30, "b")
+    assert k == 1
+    r = s.push(stamp, chunk(1)[k:], T0, "b", 0, skipped=k)
+    assert r.overlap_frames == 0 and r.queued == 29 and r.new_utterance
+    stamps = [f.stamp for f in s._queue]
+    assert stamps[30] - last == pytest.approx(1.25 * DT, abs=1e-6) and np.all(np.diff(stamps) >= DT - 1e-4)
+    # one frame or more after: nothing to skip; the same utterance going on: nothing either
+    assert s.leading_overlap(T0 + 60 * DT, 30, "c") == 0 and s.leading_overlap(stamp + 30 * DT, 30, "b") == 0

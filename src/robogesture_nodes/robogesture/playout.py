@@ -74,7 +74,7 @@ class PushResult:
     chunk_seq: int
     utterance_id: str
     frames: int
-    first_stamp: float  # playout time of frame 0 (nan for an empty chunk)
+    first_stamp: float  # playout time of the first frame given (frame `skipped`; nan for an empty chunk)
     lateness: float  # s: now - first_stamp (<= 0: on time)
     queued: int
     late_frames: int
@@ -89,6 +89,9 @@ class PushResult:
     @property
     def dropped(self) -> bool:
         return self.frames > 0 and self.queued == 0
+
+
+OVERLAP_TOL = 1e-4  # s: frames one frame apart (to float rounding) do not overlap
 
 
 class PlayoutScheduler:
@@ -166,10 +169,13 @@ class PlayoutScheduler:
         seq: int = 0,
         end_of_utterance: bool = False,
         delay: float | None = None,
+        skipped: int = 0,
     ) -> PushResult:
         """Queue the frames ``(T, D)`` of one chunk whose frame 0 has audio time ``audio_stamp``.
 
         ``delay``: the playout delay from this chunk on if it starts a new utterance (else ignored).
+        ``skipped``: the chunk's first frames left out (``leading_overlap``: they would overlap what
+        plays before); ``frames`` are then its frames ``skipped`` on.
 
         ``T`` may be 0 for a bare end-of-utterance marker. Raises ``ValueError`` for a non-finite
         stamp or frames that are not a finite 2-D array (the caller validates first).
@@ -197,13 +203,13 @@ class PlayoutScheduler:
             self._utterance, self._open = utterance_id, True
             if n:
                 preempted = self._preempt(first)
-        stamps = self.playout_time(audio_stamp, np.arange(n)) if n else np.zeros(0)
+        stamps = self.playout_time(audio_stamp, np.arange(skipped, skipped + n)) if n else np.zeros(0)
+        first = stamps[0] if n else first
         lateness = now - first if n else 0.0
         keep = np.ones(n, dtype=bool)
         late_frames = overlap = 0
         if n:
-            floor = max(self._last_queued, self._last_emitted.stamp if self._last_emitted else -math.inf)
-            is_overlap = stamps < floor + 0.5 * self.dt
+            is_overlap = stamps < self._floor() + self.dt - OVERLAP_TOL
             overlap = int(is_overlap.sum())
             keep &= ~is_overlap
             too_late = stamps < now - self.max_lag
@@ -232,6 +238,27 @@ class PlayoutScheduler:
             s["dropped_chunks"] += 1
         return PushResult(int(seq), utterance_id, n, first, lateness, int(idx.size), late_frames, overlap,
                           preempted, new)  # fmt: skip
+
+    def _floor(self, preempt_at: float | None = None) -> float:
+        """The last stamp queued or emitted (as it will be once a new utterance preempted the queue
+        from ``preempt_at``): a new frame plays a frame after it."""
+        last_queued = self._last_queued
+        if preempt_at is not None:
+            kept = [f.stamp for f in self._queue if f.stamp < preempt_at]
+            if len(kept) < len(self._queue):  # _preempt drops frames: the last kept one counts
+                last_queued = kept[-1] if kept else -math.inf
+        return max(last_queued, self._last_emitted.stamp if self._last_emitted else -math.inf)
+
+    def leading_overlap(self, audio_stamp: float, n: int, utterance_id: str, delay: float | None = None) -> int:
+        """How many of a chunk's first frames ``push`` would drop for coming less than a frame after
+        what is queued or played (a new utterance: after its preemption), so that the filter can
+        start from the frame before (``_start_pose``) and go on to the first frame that plays."""
+        if n <= 0:
+            return 0
+        offset = (delay if delay is not None and self.is_new_utterance(utterance_id) else self.playout_delay)
+        stamps = audio_stamp + np.arange(n) * self.dt + offset
+        floor = self._floor(stamps[0] if self.is_new_utterance(utterance_id) else None)
+        return int(np.sum(stamps < floor + self.dt - OVERLAP_TOL))
 
     def _preempt(self, from_stamp: float) -> int:
         """Drop queued frames at or after ``from_stamp`` (a new utterance takes over from there)."""

@@ -247,11 +247,16 @@ class MpcFilterNode(Node):
         if not new and self._last_seq is not None and seq <= self._last_seq:
             self._reject("out_of_order", f"seq {seq} after seq {self._last_seq}", msg)
             return
+        skip = 0
+        if new:  # frames that would play less than a frame after the previous utterance's: not filtered
+            with self.lock:
+                skip = min(self.sched.leading_overlap(stamp, len(Q), utt, self.delays.for_utterance(stamp)), len(Q))
         t_start = time.perf_counter()
         try:
-            if new:
+            if new:  # the filter goes from the frame before on to the first frame that plays
                 self.filter.reset(self._start_pose(now, stamp))
                 self.stats["resets"] += 1
+            Q = Q[skip:]
             Q_safe, report = self.filter.filter_chunk(Q) if len(Q) else (Q, None)
         except Exception as exc:  # noqa: BLE001 - a filter bug must not take the playout down
             self.stats["filter_errors"] += 1
@@ -262,7 +267,7 @@ class MpcFilterNode(Node):
         ready_wall, ready = time.time(), now_sec(self)
         with self.lock:
             res = self.sched.push(stamp, Q_safe, ready, utt, seq, bool(msg.end_of_utterance),
-                                  delay=self.delays.for_utterance(stamp) if new else None)  # fmt: skip
+                                  delay=self.delays.for_utterance(stamp) if new else None, skipped=skip)  # fmt: skip
         if len(Q):
             self._adapt(ready - stamp, ready, stamp)
         self._wake.set()
@@ -270,7 +275,7 @@ class MpcFilterNode(Node):
         self.stats["chunks_accepted"] += 1
         if report is not None:
             self._account_filter(Q, report, chunk_ms)
-            audio_end = stamp + len(Q) / self.cfg.fps
+            audio_end = stamp + (skip + len(Q)) / self.cfg.fps
             self.audio_lag_ms.add((ready - audio_end) * 1e3)
             self.headroom_ms.append((res.first_stamp - ready) * 1e3)
             arrived = self.arrivals.arrival(audio_end)
