@@ -561,3 +561,38 @@ def test_beat_input_reaches_the_output_and_audio_dropout_removes_it(tiny):
         torch.testing.assert_close(g(x, tau, quiet, audio_drop=drop), g(x, tau, loud, audio_drop=drop))
     with pytest.raises(ValueError, match="beat"):
         g(x, tau, dataclasses.replace(inp, beat=None))
+
+
+def test_code_span_mask_hides_about_the_asked_share_in_spans_and_keeps_the_padding():
+    from robogesture.models.model import code_span_mask
+
+    g = torch.Generator().manual_seed(0)
+    pad = torch.zeros(64, 150, dtype=torch.bool)
+    pad[:, :20] = True  # a window that starts before its utterance
+    m = code_span_mask((64, 150), 0.15, 5, pad, generator=g)
+    assert m[:, :20].all()  # the padding stays padding
+    share = m[:, 20:].float().mean().item()
+    assert 0.08 < share < 0.2, share  # spans may overlap: a little under p
+    runs = torch.diff(m[:, 20:].int(), dim=1)  # every hidden run is a span (or several), not scattered frames
+    assert (runs != 0).sum().item() < m[:, 20:].sum().item()
+    assert not code_span_mask((4, 150), 0.0, 5).any()
+
+
+def test_stage1_masks_codes_only_while_training(tiny):
+    from robogesture.models.synthetic import SyntheticGestureData
+
+    joints = JointSpace.placeholder(4, 2)
+    model = GestureModel(tiny.aligner, tiny.generator, joints)
+    batch = next(iter(SyntheticGestureData(tiny.aligner, joints, utterances=4, seconds=4.0, batch_size=8)(0)))
+    masked = TrainConfig(stage=1, code_mask_p=0.5, code_mask_span=8)
+    model.eval()  # dropout off: only the mask can make two calls differ
+    ce = [model.stage1_loss(batch, c)[1]["ce"] for c in (masked, masked, TrainConfig(stage=1))]
+    assert ce[0] == ce[1] == ce[2]  # evaluation never masks
+    model.train()
+    for m in model.modules():  # keep dropout out of the comparison
+        if isinstance(m, torch.nn.Dropout):
+            m.p = 0.0
+    torch.manual_seed(1)
+    assert model.stage1_loss(batch, masked)[1]["ce"] != model.stage1_loss(batch, TrainConfig(stage=1))[1]["ce"]
+    with pytest.raises(ValueError, match="code_mask_p"):
+        TrainConfig(code_mask_p=1.0)

@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # The v3 recipe on the standard 10 h semantic corpus (reports/models_v3.md section 6), 2-core budget:
 #
-#   ./scripts/experiments/v3_10h.sh [corpus|stage1|v3d|all]   (default all; each step skips what is done)
+#   ./scripts/experiments/v3_10h.sh [corpus|stage1|v3d|all|stage1m|v3e]   (default all; each step skips what is done)
 #
 #   corpus  robogesture synth --corpus semantic --hours 10 --seed 1   (~30 min; the standard corpus)
 #   stage1  the whisper_rvq aligner: 0.5 s lookahead, semantic bag, 3000 x 32, WSD; the step with the
@@ -10,6 +10,9 @@
 #           smoothing 3 Hz arms / 6 Hz hands at inference (docs/MODELS.md "Smoothing"), 3000 x 32, WSD
 #           (~35 min), scored on the corpus' test split (robogesture eval, ~5 min) with the
 #           speech-vs-silence diagnostic
+#   stage1m the same aligner with code-span masking (train.code_mask_p 0.15, spans up to 5 frames),
+#           4000 x 32, validated on the whole val split; best val CE -> train_v3m/stage1/best/
+#   v3e     v3d's stage 2 on the stage1m aligner (train_v3e); not part of `all`
 #
 # Resumable (training --resume, cache builds save every 250 utterances). Data and runs:
 # ROBOGESTURE_DATA (default ~/.cache/robogesture)/corpus/semantic, train_v3w10, train_v3d.
@@ -53,5 +56,24 @@ if [[ $WHAT == v3d || $WHAT == all ]]; then
     [[ -f $D/train_v3d/eval/eval.json ]] ||
         rg eval --corpus "$C" --models "$D/train_v3d/stage2" --out "$D/train_v3d/eval/eval.json" --no-progress
     ROBOGESTURE_DATA=$D nice -n 19 python scripts/diagnostics/speech_vs_silence.py "$D/train_v3d/stage2" 12 "$C" || true
+fi
+if [[ $WHAT == stage1m ]]; then
+    step "stage 1m: the whisper_rvq aligner with code-span masking"
+    rg train --stage 1 --out "$D/train_v3m/stage1" "${common[@]}" --set train.max_steps=4000 --set train.lr=8e-4 \
+        --set train.warmup_steps=200 --set train.ckpt_every=250 --set train.val_every=250 --set train.schedule=wsd \
+        --set train.best_metric=ce --set train.val_batches=58 --set train.code_mask_p=0.15 --set train.code_mask_span=5
+fi
+if [[ $WHAT == v3e ]]; then
+    step "v3e: v3d's stage 2 on the stage1m aligner"
+    rg train --stage 2 --out "$D/train_v3e/stage2" "${common[@]}" --set model.generator.beat_input=true \
+        --set model.inference.smooth_hz=3.0 --set model.inference.smooth_hz_hands=6.0 \
+        --set "train.init_aligner=$D/train_v3m/stage1/best/aligner" --set train.max_steps=3000 \
+        --set train.warmup_steps=200 --set train.ckpt_every=250 --set train.val_every=500 --set train.schedule=wsd \
+        --set train.freeze_aligner=true --set train.p_class_teacher=0.5 --set train.losses.hand_weight=1.0 \
+        --set train.losses.coupled_weight=0 --set train.history_noise=0.1 --set train.p_history_drop=0.3 \
+        --set train.p_audio_drop=0.1 --set train.losses.lambda_limit=30 --set train.p_template_drop=0.1 \
+        --set train.sources.semantic=1.0 --set train.sources.beat=0 --set train.ema_decay=0.995
+    [[ -f $D/train_v3e/eval/eval.json ]] ||
+        rg eval --corpus "$C" --models "$D/train_v3e/stage2" --out "$D/train_v3e/eval/eval.json" --no-progress
 fi
 step "done"

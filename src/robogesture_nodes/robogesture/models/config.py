@@ -434,6 +434,11 @@ class TrainConfig:
     p_class_teacher: float = 0.0
     # template_input generators: share of samples trained without their template track
     p_template_drop: float = 0.1
+    # stage 1: share of each window's code frames hidden (treated as padding, so neither the encoder
+    # nor the bag of codes sees them) in spans of 1..code_mask_span frames, SpecAugment-style: a
+    # small corpus's keyword examples are memorised less when part of each is missing (0 = off)
+    code_mask_p: float = 0.0
+    code_mask_span: int = 5
     val_every: int = 500
     val_batches: int = 20
     # a validation metric ("ce", "loss", "vel", ...; "max:top5" where higher is better): each time it
@@ -481,6 +486,9 @@ class TrainConfig:
         _check(0 <= self.p_audio_drop < 1, "TrainConfig.p_audio_drop must be in [0, 1)")
         _check(0 <= self.p_class_teacher <= 1, "TrainConfig.p_class_teacher must be in [0, 1]")
         _check(0 <= self.p_template_drop <= 1, "TrainConfig.p_template_drop must be in [0, 1]")
+        _check(0 <= self.code_mask_p < 1, "TrainConfig.code_mask_p must be in [0, 1)")
+        _check(isinstance(self.code_mask_span, int) and self.code_mask_span >= 1,
+               "TrainConfig.code_mask_span must be an integer >= 1")  # fmt: skip
         _check(self.history_noise >= 0 and math.isfinite(self.history_noise), "TrainConfig.history_noise must be >= 0")
         _check(isinstance(self.best_metric, str), "TrainConfig.best_metric must be a string")
         _check(self.schedule in SCHEDULES, f"TrainConfig.schedule must be one of {SCHEDULES}")

@@ -15,6 +15,24 @@ from .dit import Generator, GeneratorInputs
 from .joints import JointSpace
 
 
+def code_span_mask(
+    shape: tuple[int, int], p: float, max_span: int, code_pad: torch.Tensor | None = None,
+    generator: torch.Generator | None = None,
+) -> torch.Tensor:
+    """(B, L) bool: ``code_pad`` (or all False) plus spans of 1..``max_span`` frames starting at random
+    frames, as many per window as cover about ``p`` of its frames (spans may overlap)."""
+    B, L = int(shape[0]), int(shape[1])
+    mask = torch.zeros(B, L, dtype=torch.bool) if code_pad is None else code_pad.clone()
+    n_spans = int(round(p * L / ((1 + max_span) / 2)))
+    if n_spans <= 0:
+        return mask
+    starts = torch.randint(0, L, (B, n_spans), generator=generator)
+    lengths = torch.randint(1, max_span + 1, (B, n_spans), generator=generator)
+    frames = torch.arange(L)
+    hit = (frames >= starts[..., None]) & (frames < (starts + lengths)[..., None])  # (B, n_spans, L)
+    return mask | hit.any(dim=1).to(mask.device)
+
+
 def _f(t: torch.Tensor) -> float:
     return float(t.detach())
 
@@ -100,7 +118,10 @@ class GestureModel(nn.Module):
 
     # ----- stage 1 -----------------------------------------------------------------------
     def stage1_loss(self, batch: GestureBatch, cfg: TrainConfig) -> tuple[torch.Tensor, dict[str, float]]:
-        out = self.aligner(batch.codes, batch.code_pad)
+        code_pad = batch.code_pad
+        if self.training and cfg.code_mask_p > 0:
+            code_pad = code_span_mask(batch.codes.shape[:2], cfg.code_mask_p, cfg.code_mask_span, code_pad)
+        out = self.aligner(batch.codes, code_pad)
         l_beat = losses.beat_loss(out.beat, batch.beat)
         l_cls = losses.semantic_loss(out.logits, batch.label)
         w_cls = 0.0 if cfg.ablations.no_semantic_cls else cfg.losses.lambda_cls
