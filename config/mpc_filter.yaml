@@ -14,7 +14,10 @@ mpc_filter:
                               # frame 0: p99 + playout_margin, within [playout_min, playout_max]), from the
                               # next utterance on; published latched on /pipeline/playout_delay for the
                               # speaker playback and the generator's deadlines. false: playout_delay fixed
-    playout_margin: 0.2       # s above the p99 need (jitter of a loaded CPU; the demo beside stress-ng: +40 ms)
+    playout_margin: 0.3       # s above the p99 need: a single slow chunk came up to 0.25 s above the p99 of the
+                              # 100 before it in an hour of soak here (reports/reliability.md, "Soak")
+    playout_release: 300      # chunks (~5 min of speech) a lower delay must be the target in a row before it is
+                              # adopted; a higher one is adopted at once (fast attack, slow release). 0 = at once
     playout_min: 1.0          # s floor: a chunk exists only once its 1 s of audio is complete
     playout_max: 5.0          # s ceiling
     adapt_after: 5            # chunks measured before the first adaptation

@@ -354,3 +354,35 @@ def test_a_new_utterance_a_fraction_of_a_frame_after_the_last_frame_skips_what_w
     assert stamps[30] - last == pytest.approx(1.25 * DT, abs=1e-6) and np.all(np.diff(stamps) >= DT - 1e-4)
     # one frame or more after: nothing to skip; the same utterance going on: nothing either
     assert s.leading_overlap(T0 + 60 * DT, 30, "c") == 0 and s.leading_overlap(stamp + 30 * DT, 30, "b") == 0
+
+
+def test_delay_adapter_raises_the_delay_at_once_and_lowers_it_only_after_a_long_calm():
+    from robogesture.playout import DelayAdapter
+
+    a = DelayAdapter(margin=0.3, minimum=1.0, maximum=5.0, min_chunks=5, window=10, release=20)
+    for _ in range(10):
+        a.add(1.45)
+    assert a.propose(1.5) == pytest.approx(1.75)  # higher: at once
+    current = 1.75
+    for _ in range(10):  # the slow chunks leave the window: the target falls to 1.5
+        a.add(1.2)
+    proposals = []
+    for k in range(25):
+        a.add(1.2 if k != 5 else 1.25)  # one chunk a little slower inside the calm stretch
+        proposals.append(a.propose(current))
+    first = next(i for i, p in enumerate(proposals) if p is not None)
+    assert first == 19  # the 20th chunk in a row whose target is lower
+    assert proposals[first] == pytest.approx(1.55)  # the highest target of the stretch (1.25 + 0.3)
+    b = DelayAdapter(margin=0.3, min_chunks=5, window=10, release=20)
+    for _ in range(10):
+        b.add(1.2)
+    for k in range(30):  # 10 lower targets, one near the current delay (the count starts over), 19 lower
+        b.add(1.2)
+        assert b.propose(1.75 if k != 10 else 1.5) is None
+    assert b.propose(1.75) == pytest.approx(1.5)  # the 20th in a row
+    c = DelayAdapter(margin=0.3, min_chunks=5, release=0)
+    for _ in range(5):
+        c.add(1.2)
+    assert c.propose(2.0) == pytest.approx(1.5)  # release 0: down at once
+    with pytest.raises(ValueError, match="release"):
+        DelayAdapter(release=-1)

@@ -98,7 +98,9 @@ class MpcFilterParams:
                                  "adaptive_playout is on)", lo=0.0)  # fmt: skip
     adaptive_playout: bool = param(True, "set the delay from the measured chain latency (p99 + playout_margin), "
                                    "from the next utterance on; false = playout_delay fixed")  # fmt: skip
-    playout_margin: float = param(0.2, "s above the p99 of the measured need", lo=0.0)
+    playout_margin: float = param(0.3, "s above the p99 of the measured need", lo=0.0)
+    playout_release: int = param(300, "chunks a lower delay must be the target in a row before it is adopted "
+                                 "(a higher one is adopted at once); 0 = follow the target down at once", lo=0)  # fmt: skip
     playout_min: float = param(1.0, "s; the adaptive delay's floor (the chunk is 1 s)", lo=0.0)
     playout_max: float = param(5.0, "s; the adaptive delay's ceiling", lo=0.0)
     adapt_after: int = param(5, "chunks measured before the first adaptation", lo=1)

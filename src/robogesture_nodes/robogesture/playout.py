@@ -375,15 +375,26 @@ class DelayAdapter:
     chunks); it is learned (added to the window, ``stalls_learned``) when it lasts longer, or when it
     is the ``stall_recur``-th episode within ``stall_recur_s`` of audio time (stalls that keep coming
     back are the chain's need).
+
+    Fast attack, slow release: a higher target is proposed at once; a lower one only after it has
+    been the target for ``release`` chunks in a row, and then the highest target of that stretch. A
+    p99 over ``window`` chunks forgets a rare slow chunk within minutes, and a delay that follows it
+    down is late at the next one (the 30-minute soak: 2 late chunks of 1565, each after the delay had
+    come down); ``release = 0`` follows the target both ways.
     """
 
     def __init__(self, margin: float = 0.2, minimum: float = 1.0, maximum: float = 5.0, min_chunks: int = 5,
                  window: int = 100, step: float = 0.05, stall_s: float = 1.0, stall_persist_s: float = 10.0,
-                 stall_recur: int = 3, stall_recur_s: float = 60.0, reference: float | None = None) -> None:  # fmt: skip
+                 stall_recur: int = 3, stall_recur_s: float = 60.0, reference: float | None = None,
+                 release: int = 0) -> None:  # fmt: skip
         if not (0 <= margin and 0 <= minimum <= maximum and min_chunks >= 1 and window >= min_chunks and step >= 0):
             raise ValueError("DelayAdapter: margin >= 0, 0 <= minimum <= maximum, 1 <= min_chunks <= window, step >= 0")
         if not (stall_s > 0 and stall_persist_s >= 0 and stall_recur >= 1 and stall_recur_s >= 0):
             raise ValueError("DelayAdapter: stall_s > 0, stall_persist_s >= 0, stall_recur >= 1, stall_recur_s >= 0")
+        if not (isinstance(release, int) and release >= 0):
+            raise ValueError(f"DelayAdapter: release must be an integer >= 0 (chunks), got {release!r}")
+        self.release = release
+        self._lower: list[float] = []  # targets below the current delay, in a row
         self.margin, self.minimum, self.maximum = float(margin), float(minimum), float(maximum)
         self.min_chunks, self.step = int(min_chunks), float(step)
         self.stall_s, self.stall_persist_s = float(stall_s), float(stall_persist_s)
@@ -444,6 +455,18 @@ class DelayAdapter:
         return min(max(t, self.minimum), self.maximum)
 
     def propose(self, current: float) -> float | None:
-        """A new delay if the target differs from ``current`` by at least ``step``, else None."""
+        """A new delay if the target differs from ``current`` by at least ``step``, else None; a lower
+        one only once it has been so for ``release`` calls in a row (call once per chunk)."""
         t = self.target()
-        return t if t is not None and abs(t - current) >= self.step - 1e-9 else None
+        if t is None or abs(t - current) < self.step - 1e-9:
+            self._lower.clear()
+            return None
+        if t > current or self.release == 0:
+            self._lower.clear()
+            return t
+        self._lower.append(t)
+        if len(self._lower) < self.release:
+            return None
+        lower = max(self._lower)
+        self._lower.clear()
+        return lower

@@ -87,7 +87,8 @@ class MpcFilterNode(Node):
         self.playout_delay = p.playout_delay
         self.adaptive = p.adaptive_playout
         self.adapter = DelayAdapter(p.playout_margin, p.playout_min, p.playout_max, p.adapt_after,
-                                    stall_s=p.playout_stall_s, reference=self.playout_delay)  # fmt: skip
+                                    stall_s=p.playout_stall_s, reference=self.playout_delay,
+                                    release=p.playout_release)  # fmt: skip
         self.delays = PlayoutDelays(self.playout_delay)
         late_policy = p.late_policy
         max_lag = p.max_lag
