@@ -182,9 +182,10 @@ def test_demo_writes_video_bag_and_summary(tmp_path, model, wav):
     assert set(summary["processing_latency_ms"]) == {"median", "p99"}
     pd = summary["playout_delay"]  # adaptive (the default): measured, and what the next utterance gets
     assert pd["adaptive"] is True and pd["initial_s"] == pd["used_s"] == DEMO_DELAY, pd
-    target = min(max(pd["need_p99_ms"] / 1e3 + 0.2, 1.0), 5.0)  # p99 + margin within [min, max]
+    target = min(max(pd["need_p99_ms"] / 1e3 + 0.3, 1.0), 5.0)  # p99 + margin within [min, max]
     assert pd["need_p99_ms"] > 1000  # a chunk needs its own second of audio first
-    if summary["chunks"] < 5 or abs(target - DEMO_DELAY) < 0.06:  # adapt_after: 5 chunks; step 0.05 s
+    # adapt_after: 5 chunks; step 0.05 s; a lower delay only after 300 chunks (playout_release)
+    if summary["chunks"] < 5 or target < DEMO_DELAY + 0.06:
         assert pd["next_s"] == DEMO_DELAY, pd
     else:
         assert pd["next_s"] == pytest.approx(target, abs=0.011), pd

@@ -211,15 +211,16 @@ def test_mpc_filter_node_plays_safe_frames_on_the_audio_timeline(launch_node, co
 
 def test_adaptive_playout_follows_the_measured_need_from_the_next_utterance(launch_node, collision):
     """Utterance A: 6 chunks each ready about 1.25 s after its frame 0's audio time -> the delay
-    becomes p99 + 0.2 s (from 1.0 s), published latched, and utterance B plays with it; A keeps the
-    initial delay to its end."""
+    becomes p99 + 0.2 s (from 3.0 s; margin 0.2 and release 0 set here: a lower delay at once),
+    published latched, and utterance B plays with it; A keeps the initial delay to its end."""
     from std_msgs.msg import Float64MultiArray
 
     from robogesture_nodes.pipeline_timing import DELAY_TOPIC, QOS_DELAY
 
     cfg = collision.cfg
     names = list(cfg.joint_names)
-    proc = launch_node("robogesture_nodes", "mpc_filter", "-p", "playout_delay:=3.0", "-p", "adapt_after:=5")
+    proc = launch_node("robogesture_nodes", "mpc_filter", "-p", "playout_delay:=3.0", "-p", "adapt_after:=5",
+                       "-p", "playout_margin:=0.2", "-p", "playout_release:=0")  # fmt: skip
     rclpy.init()
     gen = Generator()
     delays: list[tuple[float, float]] = []
