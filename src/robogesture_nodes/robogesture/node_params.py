@@ -11,14 +11,20 @@ every other one is read-only (read once at start).
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass, field
 
+from robogesture.audio.chunker import MESSAGE_RATES
+from robogesture.audio.tts import ENGINES as TTS_ENGINES
 from robogesture.bridge.bridge import ESTOP_MODES, BridgeConfig
 from robogesture.bridge.interpolation import METHODS
-from robogesture.dialogue.style import AMPLITUDE_RANGE
+from robogesture.dialogue.asr import AsrConfig
+from robogesture.dialogue.endpoint import EndpointConfig
+from robogesture.dialogue.responder import DEFAULT_STYLES, SYSTEM_PROMPT, ChatEndpointConfig
+from robogesture.dialogue.style import AMPLITUDE_RANGE, TEMPO_RANGE
 from robogesture.models.config import GUIDANCE_MODES, RUNTIMES
 from robogesture.models.degrade import ORDERS
-from robogesture.params import load_params, param
+from robogesture.params import Floats, StringOrList, Strings, load_params, param
 from robogesture.playout import LATE_POLICIES
 
 __all__ = ["G1BridgeParams", "GeneratorParams", "MpcFilterParams", "UnitreeParams", "load_params"]
@@ -193,3 +199,175 @@ class GeneratorParams:
         if self.audio_scale >= 0:
             out["audio_scale"] = self.audio_scale
         return out
+
+
+# ---------------------------------------------------------------------------------------------- audio & dialogue
+# tokenizer, listener, recorder, responder, speaker (the sim's are robogesture_sim.node_params). Every
+# parameter is read once at start (read-only) but responder.max_repeat_prompts.
+TOKENIZER_SOURCES = ("file", "tts", "mic", "topic")
+LISTENER_SOURCES = ("mic", "file", "topic")
+RESPONDER_BACKENDS = ("embedded", "chat_endpoint")
+STORAGES = ("mcap", "sqlite3")
+DEFAULT_TOPICS = (
+    "/audio/chunk", "/audio/tokens", "/gesture/features", "/gesture/motion_raw", "/robot/joint_cmd",
+    "/robot/motor_cmd", "/joint_states", "/robot/estop", "/diagnostics", "/pipeline/timing",
+)  # fmt: skip
+__all__ += ["ListenerParams", "RecorderParams", "ResponderParams", "SpeakerParams", "TokenizerParams"]
+C = ChatEndpointConfig  # its field defaults are the chat endpoint's defaults
+MIC_RATES = MESSAGE_RATES  # Hz: a microphone's rate, as an AudioChunk's (the chunker resamples either)
+MAX_CHUNK = "longest audio message accepted (s); longer ones and sample rates outside 8-96 kHz are dropped and counted"
+
+
+@dataclass(frozen=True)
+class TokenizerParams:
+    """tokenizer (config/tokenizer_node.yaml; docs/GRAPH.md, docs/AUDIO.md). The backend is config/tokenizer.yaml's."""
+
+    source: str = param("topic", "file | tts | mic | topic (topic: idle until audio arrives on input_topic)",
+                        choices=TOKENIZER_SOURCES)  # fmt: skip
+    audio_path: StringOrList = param("", "source file: a wav/flac/ogg path, or a list of paths (one utterance each)")
+    text: StringOrList = param("", "source tts: a text, or a list of texts (one utterance each)")
+    tts_engine: str = param("piper", "piper (bundled voice) | espeak", choices=TTS_ENGINES)
+    tts_voice: str = param("", "espeak: en-us, en-gb+f3 ...; piper: path of a .onnx voice; '' = default")
+    input_topic: str = param("/audio/input", "source topic: robogesture_msgs/AudioChunk to tokenize (stamps kept)")
+    mic_device: str = param("", "source mic: sounddevice name or index; '' = default input")
+    mic_sample_rate: int = param(16000, "source mic: Hz", lo=MIC_RATES[0], hi=MIC_RATES[1])
+    mic_channels: int = param(1, "source mic: input channels (mixed to mono)", lo=1, hi=64)
+    mic_block_size: int = param(320, "source mic: samples per block", lo=1)
+    realtime: bool = param(True, "file/tts: release each block when the ROS clock reaches its last sample's audio "
+                           "time (like a microphone); false = as fast as possible")  # fmt: skip
+    block_s: float = param(0.02, "s per block read from a file / TTS buffer", lo=0.0, lo_open=True)
+    start_delay: float = param(1.0, "s after start-up before the first utterance streams", lo=0.0)
+    wait_for_subscribers: int = param(1, "then also wait for this many /audio/tokens subscribers (0 = do not wait)",
+                                      lo=0)  # fmt: skip
+    wait_timeout: float = param(10.0, "s: stream anyway after this (warns)", lo=0.0)
+    utterance_gap: float = param(0.5, "s of audio timeline between consecutive utterances", lo=0.0)
+    playback: bool = param(False, "play the audio to a speaker delayed by playout_delay (in sync with the motion)")
+    playback_device: str = param("", "sounddevice output name or index; '' = default")
+    playout_delay: float = param(1.5, "s; keep equal to mpc_filter's playout_delay (then its adaptive delay on "
+                                 "/pipeline/playout_delay)", lo=0.0)  # fmt: skip
+    max_chunk_s: float = param(2.0, f"source topic: {MAX_CHUNK}", lo=0.0, lo_open=True)
+    tokenizer_config: str = param("", "path of tokenizer.yaml; '' = the project's config/tokenizer.yaml")
+    audio_config: str = param("", "path of audio.yaml (chunker section); '' = the project's config/audio.yaml")
+    diagnostics_period: float = param(1.0, "s between /diagnostics reports", lo=0.0, lo_open=True)
+
+
+@dataclass(frozen=True)
+class ListenerParams:
+    """listener (config/listener.yaml; docs/DIALOGUE.md): source, endpointing (EndpointConfig), ASR (AsrConfig)."""
+
+    source: str = param("mic", "mic | file | topic", choices=LISTENER_SOURCES)
+    audio_path: str = param("", "source file: a wav/flac/ogg of the user speaking (several utterances are fine)")
+    input_topic: str = param("/audio/mic", "source topic: robogesture_msgs/AudioChunk of the user's microphone")
+    mic_device: str = param("", "source mic: sounddevice name or index; '' = default input")
+    mic_sample_rate: int = param(16000, "source mic: Hz", lo=MIC_RATES[0], hi=MIC_RATES[1])
+    mic_block_size: int = param(320, "source mic: samples per block", lo=1)
+    realtime: bool = param(True, "file: release each block when the ROS clock reaches its last sample (like a mic)")
+    block_s: float = param(0.02, "file: s per block", lo=0.0, lo_open=True)
+    start_delay: float = param(0.5, "file: s after start-up before listening to the file", lo=0.0)
+    wait_for_subscribers: int = param(1, "file: then wait for this many /dialogue/utterance subscribers", lo=0)
+    wait_timeout: float = param(10.0, "s: listen anyway after this (warns)", lo=0.0)
+    ignore_own_speech: bool = param(True, "mic/topic: do not listen while the robot's reply plays (/dialogue/speech)")
+    max_chunk_s: float = param(2.0, f"topic source: {MAX_CHUNK}", lo=0.0, lo_open=True)
+    idle_s: float = param(0.5, "T_idle: silence that ends an utterance (s; at least one 20 ms frame)", lo=0.02)
+    onset_s: float = param(0.06, "s of voiced audio that starts an utterance", lo=0.0)
+    min_speech_s: float = param(0.25, "utterances with less voiced audio (s) are dropped (clicks, coughs)", lo=0.0)
+    max_utterance_s: float = param(15.0, "s: an utterance is cut here (more than min_speech_s)", lo=0.0, lo_open=True)
+    preroll_s: float = param(0.2, "s of audio kept before the onset", lo=0.0)
+    margin_db: float = param(12.0, "dB: voiced is this far above the tracked noise floor ...", lo=0.0)
+    min_dbfs: float = param(-45.0, "dBFS: ... and above this level", lo=-math.inf, hi=0.0)
+    model_dir: str = param("", "whisper model folder; '' = whisper-base assembled once under $ROBOGESTURE_DATA")
+    compute_type: str = param("int8", "CTranslate2 compute type of the recognizer")
+    cpu_threads: int = param(2, "recognizer threads (0 = CTranslate2's default)", lo=0, hi=64)
+    language: str = param("en", "'' = detect")
+    beam_size: int = param(1, "recognizer beam size", lo=1)
+    vad_filter: bool = param(True, "faster-whisper's bundled Silero VAD inside the utterance (rejects noise)")
+    vad_threshold: float = param(0.35, "Silero VAD speech threshold inside the utterance", lo=0.0, hi=1.0)
+    min_avg_logprob: float = param(-1.0, "mean log probability of the words below this: unintelligible (asks again)",
+                                   lo=-math.inf, hi=0.0)  # fmt: skip
+    max_no_speech_prob: float = param(0.6, "above this with a low confidence: no speech (no reply)", lo=0.0, hi=1.0)
+    short_words: int = param(3, "utterances of at most this many words: judged word by word", lo=0)
+    min_word_prob: float = param(0.35, "short utterances: every word's probability at least this", lo=0.0, hi=1.0)
+    audio_context_s: float = param(10.0, "encoder window for short utterances (s); 0 = Whisper's 30 s", lo=0.0,
+                                   hi=30.0)  # fmt: skip
+    diagnostics_period: float = param(1.0, "s between /diagnostics reports", lo=0.0, lo_open=True)
+
+    def endpoint_config(self) -> EndpointConfig:
+        """The endpointer's settings (16 kHz)."""
+        names = ("idle_s", "onset_s", "min_speech_s", "max_utterance_s", "preroll_s", "margin_db", "min_dbfs")
+        return EndpointConfig(sample_rate=16000, **{n: getattr(self, n) for n in names})
+
+    def asr_config(self) -> AsrConfig:
+        """The recognizer's settings (every AsrConfig field this class has)."""
+        names = {f.name for f in dataclasses.fields(AsrConfig)} & {f.name for f in dataclasses.fields(self)}
+        return AsrConfig(**{n: getattr(self, n) for n in names})
+
+
+@dataclass(frozen=True)
+class RecorderParams:
+    """recorder (config/recorder.yaml; docs/GRAPH.md)."""
+
+    topics: StringOrList = param(DEFAULT_TOPICS, "absolute topic names, each subscribed once it has a publisher")
+    output: str = param("", "bag directory (a _1, _2 ... suffix if it exists); '' = out/bags/<YYYYmmdd-HHMMSS>")
+    storage: str = param("mcap", "mcap | sqlite3", choices=STORAGES)
+    bag_version: int = param(9, "rosbag2 metadata version (9: Jazzy; 8: Humble/Iron readers)", lo=8, hi=9)
+    depth: int = param(100, "subscription history per topic (keep_last)", lo=1)
+    discovery_period: float = param(0.5, "s between checks for topics that have no publisher yet", lo=0.0,
+                                    lo_open=True)  # fmt: skip
+    flush_period: float = param(1.0, "s between MCAP chunks flushed to disk: what a killed recorder can lose "
+                                "(0 = only at 1 MiB chunks)", lo=0.0)  # fmt: skip
+    split_size_mb: float = param(0.0, "MB of messages per bag before the next part starts (0 = no split)", lo=0.0)
+    split_duration_s: float = param(0.0, "s per bag before the next part starts (0 = no split)", lo=0.0)
+    diagnostics_period: float = param(1.0, "s between /diagnostics reports", lo=0.0, lo_open=True)
+
+
+@dataclass(frozen=True)
+class ResponderParams:
+    """responder (config/responder.yaml; docs/DIALOGUE.md). ``max_repeat_prompts`` applies from the next utterance."""
+
+    backend: str = param("embedded", "embedded (rules + tagged templates, no service) | chat_endpoint",
+                         choices=RESPONDER_BACKENDS)  # fmt: skip
+    seed: int = param(0, "embedded: the reply choice is deterministic for seed, turn and text", lo=0)
+    max_repeat_prompts: int = param(2, "'say it again' replies to unintelligible speech in a row; then silence "
+                                    "(from the next utterance)", lo=0, runtime=True)  # fmt: skip
+    endpoint_url: str = param(C.url, "chat_endpoint: base URL of an OpenAI-compatible server")
+    endpoint_model: str = param(C.model, "chat_endpoint: model name")
+    endpoint_api_key_env: str = param(C.api_key_env, "environment variable holding a bearer token ('' = none)")
+    endpoint_timeout: float = param(C.timeout_s, "s; then the embedded reply", lo=0.0, lo_open=True)
+    endpoint_max_tokens: int = param(C.max_tokens, "chat_endpoint: reply length limit (tokens)", lo=1)
+    endpoint_temperature: float = param(C.temperature, "chat_endpoint: sampling temperature", lo=0.0, hi=2.0)
+    history_turns: int = param(C.history_turns, "previous turns sent with each request", lo=0)
+    system_prompt: str = param("", "'' = the paper's prompt (robogesture.dialogue.responder.SYSTEM_PROMPT)")
+    style_tags: Strings = param(tuple(DEFAULT_STYLES), "reply tags, each with a gesture style (parallel lists)")
+    style_amplitude: Floats = param(tuple(a for a, _ in DEFAULT_STYLES.values()), "motion scale per tag",
+                                    lo=AMPLITUDE_RANGE[0], hi=AMPLITUDE_RANGE[1], lo_open=True)  # fmt: skip
+    style_tempo: Floats = param(tuple(t for _, t in DEFAULT_STYLES.values()), "speed factor per tag (the speaker "
+                                "speaks at it too)", lo=TEMPO_RANGE[0], hi=TEMPO_RANGE[1])  # fmt: skip
+    diagnostics_period: float = param(1.0, "s between /diagnostics reports", lo=0.0, lo_open=True)
+
+    def endpoint_config(self) -> ChatEndpointConfig:
+        return ChatEndpointConfig(
+            url=self.endpoint_url, model=self.endpoint_model, system_prompt=self.system_prompt or SYSTEM_PROMPT,
+            api_key_env=self.endpoint_api_key_env, timeout_s=self.endpoint_timeout,
+            max_tokens=self.endpoint_max_tokens, temperature=self.endpoint_temperature,
+            history_turns=self.history_turns,
+        )  # fmt: skip
+
+
+@dataclass(frozen=True)
+class SpeakerParams:
+    """speaker (config/speaker.yaml; docs/DIALOGUE.md)."""
+
+    tts_engine: str = param("piper", "piper (bundled voice) | espeak", choices=TTS_ENGINES)
+    tts_voice: str = param("", "espeak: en-us, en-gb+f3 ...; piper: path of a .onnx voice; '' = default")
+    tempo_to_rate: bool = param(True, "speak at the reply tag's tempo (responder.yaml style_tempo)")
+    output_topic: str = param("/audio/input", "the tokenizer's input_topic")
+    block_s: float = param(0.02, "s of audio per AudioChunk", lo=0.0, lo_open=True)
+    lead_s: float = param(0.1, "s a block of synthesized audio is released before its audio time", lo=0.0)
+    fill_lead_s: float = param(0.1, "s before its audio time a missing next sentence starts the silence fill",
+                               lo=0.0)  # fmt: skip
+    sentence_gap: float = param(0.15, "s of silence between sentences", lo=0.0)
+    playout_delay: float = param(1.5, "s; keep equal to mpc_filter's and the tokenizer's (speaking_until)", lo=0.0)
+    max_queue: int = param(2, "replies waiting while one is spoken (oldest dropped; 0 counts as 1)", lo=0)
+    interrupt: bool = param(False, "true: a new reply cuts the one being spoken")
+    seed: int = param(0, "Piper noise seed", lo=0)
+    diagnostics_period: float = param(1.0, "s between /diagnostics reports", lo=0.0, lo_open=True)

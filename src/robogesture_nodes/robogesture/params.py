@@ -10,8 +10,11 @@ description, range and choices come from :func:`param`::
         vel_scale: float = param(1.0, "fraction of the caps", lo=0.0, hi=1.0, lo_open=True, runtime=True)
         unitree: UnitreeParams = field(default_factory=UnitreeParams)  # parameters unitree.*
 
-A nested dataclass field is a group: its parameters are named ``<field>.<name>``. Parameters are
-read-only unless ``runtime=True``: a node must apply a run-time one when it changes (the ROS side,
+A nested dataclass field is a group: its parameters are named ``<field>.<name>``. Besides the four
+scalar types a parameter may be a list: ``Strings`` (a list of strings), ``Floats`` (a list of
+floats; ``lo`` / ``hi`` bound every element) or ``StringOrList`` (one string or a list of them, as a
+file path or several; ROS declares it with dynamic typing since no static type is both). A list's
+value is a tuple (the dataclasses are frozen). Parameters are read-only unless ``runtime=True``: a node must apply a run-time one when it changes (the ROS side,
 ``robogesture_nodes.params``, declares them with these descriptors and refuses the rest).
 
 :func:`load_params` reads a node's ROS params file (``<node>: ros__parameters:``) into the same
@@ -20,6 +23,7 @@ dataclass for offline tools, with the checks a ROS node makes at start.
 
 from __future__ import annotations
 
+import array
 import dataclasses
 import math
 import typing
@@ -30,16 +34,22 @@ from typing import Any, TypeVar
 from robogesture.config_files import read_yaml
 
 T = TypeVar("T")
-TYPES = (bool, int, float, str)
+Strings = tuple[str, ...]  # a list of strings (ROS STRING_ARRAY)
+Floats = tuple[float, ...]  # a list of floats (ROS DOUBLE_ARRAY; integers are taken as floats)
+StringOrList = str | tuple[str, ...]  # one string or a list of strings (ROS: dynamic typing)
+SCALARS = (bool, int, float, str)
+TYPES = (*SCALARS, Strings, Floats, StringOrList)
+_ELEMENT = {Strings: str, Floats: float, StringOrList: str}  # the element type of each list type
+_WORDS = {Strings: "a list of strings", Floats: "a list of floats", StringOrList: "a string or a list of strings"}
 
 
-def param(default: bool | int | float | str, description: str, *, lo: float | None = None,
+def param(default: bool | int | float | str | tuple, description: str, *, lo: float | None = None,
           hi: float | None = None, lo_open: bool = False, choices: tuple[str, ...] = (),
           runtime: bool = False) -> Any:  # fmt: skip
     """A dataclass field describing one parameter.
 
-    ``lo`` / ``hi``: the inclusive range of a number (``lo_open``: ``lo`` itself excluded);
-    ``choices``: the values a string may take; ``runtime``: the node applies changes while it runs
+    ``lo`` / ``hi``: the inclusive range of a number, or of every element of a ``Floats`` list
+    (``lo_open``: ``lo`` itself excluded); ``choices``: the values a string may take; ``runtime``: the node applies changes while it runs
     (otherwise the parameter is read-only: read once at start).
     """
     meta = {"description": description, "lo": lo, "hi": hi, "lo_open": lo_open, "choices": tuple(choices),
@@ -66,8 +76,15 @@ class ParamSpec:
         return not self.runtime
 
     @property
+    def element(self) -> type:
+        """The type of one value: the type itself for a scalar, the element type of a list."""
+        return _ELEMENT.get(self.type, self.type)
+
+    @property
     def kind(self) -> str:
-        """The type in words: "a float", "an int"."""
+        """The type in words: "a float", "an int", "a list of floats"."""
+        if self.type in _WORDS:
+            return _WORDS[self.type]
         return f"{'an' if self.type is int else 'a'} {self.type.__name__}"
 
     @property
@@ -82,25 +99,32 @@ class ParamSpec:
         parts = [f"one of {', '.join(repr(c) for c in self.choices)}"] if self.choices else []
         if self.lo_open:
             parts.append(f"> {self.lo:g}")
-        if self.type is float:
+        if self.element is float:
             parts.append("finite")
+        if self.type in _ELEMENT and (self.lo is not None or self.hi is not None):
+            parts.append(f"every element in {self.range}")  # a ROS range applies to a scalar only
         return "; ".join(parts)
 
     def refuse(self, value: Any) -> str | None:
         """Why ``value`` (already of this type and within [lo, hi]) is not allowed, or None.
 
-        The checks a ROS descriptor cannot express: choices, an open lower bound, NaN / Inf.
+        The checks a ROS descriptor cannot express: choices, an open lower bound, NaN / Inf; for a
+        list, each of them for every element.
         """
-        if self.choices and value not in self.choices:
-            return f"parameter {self.name} must be one of {list(self.choices)}, got {value!r}"
-        if self.type is float and not math.isfinite(value):
-            return f"parameter {self.name} must be finite, got {value!r}"
-        if self.lo_open and value <= self.lo:
-            return f"parameter {self.name} must be > {self.lo:g}, got {value!r}"
+        for v in (value,) if isinstance(value, (str, int, float)) else value:
+            if self.choices and v not in self.choices:
+                return f"parameter {self.name} must be one of {list(self.choices)}, got {value!r}"
+            if self.element is float and not math.isfinite(v):
+                return f"parameter {self.name} must be finite, got {value!r}"
+            if self.lo_open and v <= self.lo:
+                return f"parameter {self.name} must be > {self.lo:g}, got {value!r}"
         return None
 
     def coerce(self, value: Any) -> Any:
-        """``value`` as this parameter's type (an int for a float is fine), range checked; ValueError if not."""
+        """``value`` as this parameter's type (an int for a float is fine; a list or tuple for a list,
+        given as a tuple), range checked; ValueError if not."""
+        if self.type in _ELEMENT:
+            return self._coerce_list(value)
         if self.type is float and isinstance(value, int) and not isinstance(value, bool):
             value = float(value)
         if not isinstance(value, self.type) or (self.type is int and isinstance(value, bool)):
@@ -112,6 +136,33 @@ class ParamSpec:
         if reason:
             raise ValueError(reason)
         return value
+
+    def _coerce_list(self, value: Any) -> str | tuple:
+        if self.type == StringOrList and isinstance(value, str):
+            out: str | tuple = value  # one string: kept as it is
+        elif isinstance(value, (list, tuple, array.array)):  # rclpy gives a DOUBLE_ARRAY as array.array
+            items = []
+            for v in value:
+                if self.element is float and isinstance(v, int) and not isinstance(v, bool):
+                    v = float(v)
+                if not isinstance(v, self.element) or isinstance(v, bool):
+                    raise ValueError(f"parameter {self.name} must be {self.kind}, got {value!r}")
+                if self.element is float and not math.isnan(v) and (
+                        (self.lo is not None and v < self.lo) or (self.hi is not None and v > self.hi)):  # fmt: skip
+                    raise ValueError(f"parameter {self.name} must be {self.kind} in {self.range}, got {value!r}")
+                items.append(v)
+            out = tuple(items)
+        else:
+            raise ValueError(f"parameter {self.name} must be {self.kind}, got {value!r}")
+        reason = self.refuse(out)
+        if reason:
+            raise ValueError(reason)
+        return out
+
+
+def string_list(value: str | tuple[str, ...]) -> list[str]:
+    """The non-empty strings of a ``StringOrList`` value (one string, or a list of them)."""
+    return [v for v in ((value,) if isinstance(value, str) else value) if v]
 
 
 def specs(cls: type, prefix: str = "") -> list[ParamSpec]:

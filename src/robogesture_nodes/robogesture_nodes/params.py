@@ -10,7 +10,10 @@ read-only parameter"). On top of that this module
 
 - takes an integer for a float parameter as that float, at start (``200`` for ``200.0`` in a
   params file or ``-p``) and at run time (``ros2 param set /node x 1``): static typing would
-  refuse it;
+  refuse it; likewise a list of integers for a list of floats;
+- declares a list parameter statically typed (STRING_ARRAY, DOUBLE_ARRAY; its range, which a ROS
+  range cannot say for a list, is checked here) and a ``StringOrList`` one (a path, or a list of
+  paths) with dynamic typing, its type then checked here;
 - refuses what a descriptor cannot express, with the reason: a string not among its choices, a
   number at an open lower bound (``0 < vel_scale``), NaN or Inf;
 - hands a valid change of run-time parameters to the node's ``apply(new, changed)``, which applies
@@ -30,21 +33,27 @@ from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValu
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from robogesture.params import ParamSpec, build, flat, specs
+from robogesture.params import SCALARS, Floats, ParamSpec, Strings, build, flat, specs
 
 T = TypeVar("T")
 Apply = Callable[[T, frozenset[str]], str | None]  # (new values, changed names) -> why not, or None
 
 ROS_TYPES = {bool: ParameterType.PARAMETER_BOOL, int: ParameterType.PARAMETER_INTEGER,
-             float: ParameterType.PARAMETER_DOUBLE, str: ParameterType.PARAMETER_STRING}  # fmt: skip
+             float: ParameterType.PARAMETER_DOUBLE, str: ParameterType.PARAMETER_STRING,
+             Strings: ParameterType.PARAMETER_STRING_ARRAY, Floats: ParameterType.PARAMETER_DOUBLE_ARRAY}  # fmt: skip
+# the others (StringOrList) are declared with dynamic typing: no one ROS type is all they may be
 INT64 = (-(2**63), 2**63 - 1)
 
 
 def descriptor(spec: ParamSpec) -> ParameterDescriptor:
     """The ROS descriptor of one parameter (static type, range, read-only, description)."""
-    d = ParameterDescriptor(name=spec.name, type=ROS_TYPES[spec.type], description=spec.description,
+    d = ParameterDescriptor(name=spec.name, description=spec.description,
                             additional_constraints=spec.constraints(), read_only=spec.read_only)  # fmt: skip
-    if spec.lo is None and spec.hi is None:
+    if spec.type not in ROS_TYPES:
+        d.dynamic_typing = True
+        return d
+    d.type = ROS_TYPES[spec.type]
+    if (spec.lo is None and spec.hi is None) or spec.type not in SCALARS:  # a list's range: in the constraints
         return d
     if spec.type is float:
         lo = -float("inf") if spec.lo is None else float(spec.lo)
@@ -83,31 +92,44 @@ class NodeParams(Generic[T]):
         return [s.name for s in self.specs.values() if s.runtime]
 
     def _declare(self, spec: ParamSpec):
-        default = float(spec.default) if spec.type is float else spec.default
+        default = spec.default
+        if spec.type is float:
+            default = float(default)
+        elif spec.type not in SCALARS:  # a list: rclpy takes a list (of floats for DOUBLE_ARRAY)
+            default = default if isinstance(default, str) else [spec.element(v) for v in default]
         # rclpy keeps the params-file / -p values in _parameter_overrides (it has no public accessor);
         # an integer there for a float parameter would fail the static type: give it as the float
         overrides = self._node._parameter_overrides
         given = overrides.get(spec.name)
-        if spec.type is float and given is not None and given.type_ is Parameter.Type.INTEGER:
-            overrides[spec.name] = Parameter(spec.name, value=float(given.value))
+        if given is not None:
+            overrides[spec.name] = self._as_float(spec, given)
         try:
             value = self._node.declare_parameter(spec.name, default, descriptor(spec)).value
         except InvalidParameterTypeException:
             raise ValueError(f"parameter {spec.name} must be {spec.kind}, got {given.value!r}") from None
         except InvalidParameterValueException:  # out of the descriptor's range
             raise ValueError(f"parameter {spec.name} must be in {spec.range}, got {given.value!r}") from None
+        if spec.type not in SCALARS:  # a list: element types (dynamic typing: the type too) and ranges
+            return spec.coerce(value)
         reason = spec.refuse(value)
         if reason:
             raise ValueError(reason)
         return value
 
+    @staticmethod
+    def _as_float(spec: ParamSpec, prm: Parameter) -> Parameter:
+        """An integer (list) given for a float (list) parameter as that float (list)."""
+        if spec.type is float and prm.type_ is Parameter.Type.INTEGER:
+            return Parameter(prm.name, value=float(prm.value))
+        if spec.type == Floats and prm.type_ is Parameter.Type.INTEGER_ARRAY:
+            return Parameter(prm.name, value=[float(v) for v in prm.value])
+        return prm
+
     def _ints_as_floats(self, parameters: list[Parameter]) -> list[Parameter]:
         out = []
         for prm in parameters:
             spec = self.specs.get(prm.name)
-            if spec is not None and spec.type is float and prm.type_ is Parameter.Type.INTEGER:
-                prm = Parameter(prm.name, value=float(prm.value))
-            out.append(prm)
+            out.append(prm if spec is None else self._as_float(spec, prm))
         return out
 
     def _refuse(self, reason: str) -> SetParametersResult:
@@ -120,6 +142,12 @@ class NodeParams(Generic[T]):
         for prm in parameters:
             spec = self.specs.get(prm.name)
             if spec is None:  # not one of the dataclass's (use_sim_time, ...)
+                continue
+            if spec.type not in SCALARS:  # a list, as a tuple; its elements' types and ranges
+                try:
+                    changes[prm.name] = spec.coerce(prm.value)
+                except ValueError as exc:
+                    return self._refuse(str(exc))
                 continue
             reason = spec.refuse(prm.value)
             if reason:

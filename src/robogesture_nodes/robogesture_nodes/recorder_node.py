@@ -16,7 +16,8 @@ and no metadata.yaml: every ``flush_period`` the messages written so far are clo
 chunk and flushed to disk, so such a file holds all but the last ``flush_period`` of the
 recording; ``robogesture bag recover DIR`` reads it record by record and writes a complete bag
 (robogesture/bag_recover.py). MCAP readers (the ``mcap`` library, Foxglove, ``ros2 bag`` after
-``reindex``) read the closed bags. Parameters: config/recorder.yaml.
+``reindex``) read the closed bags. Parameters: :class:`robogesture.node_params.RecorderParams`
+(config/recorder.yaml).
 """
 
 from __future__ import annotations
@@ -26,7 +27,6 @@ import time
 from datetime import datetime
 from pathlib import Path
 
-from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -36,12 +36,10 @@ from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 from rosbags.typesys.store import Typestore
 
 from robogesture import paths
-from robogesture_nodes.common import ERROR, OK, DiagnosticsPublisher, declare, run_node
+from robogesture.node_params import RecorderParams
+from robogesture_nodes.common import ERROR, OK, DiagnosticsPublisher, run_node
+from robogesture_nodes.params import NodeParams
 
-DEFAULT_TOPICS = (
-    "/audio/chunk", "/audio/tokens", "/gesture/features", "/gesture/motion_raw", "/robot/joint_cmd",
-    "/robot/motor_cmd", "/joint_states", "/robot/estop", "/diagnostics", "/pipeline/timing",
-)  # fmt: skip
 STORAGES = {"mcap": StoragePlugin.MCAP, "sqlite3": StoragePlugin.SQLITE3}
 _INFINITE_NS = 0x7FFFFFFFFFFFFFFF
 _INFINITE = QosTime(2147483647, 4294967295)  # how rosbag2 writes an infinite QoS duration
@@ -98,28 +96,14 @@ def to_bag_qos(q: QoSProfile) -> Qos:
 class RecorderNode(Node):
     def __init__(self) -> None:
         super().__init__("recorder")
-        topics = self.declare_parameter("topics", list(DEFAULT_TOPICS), ParameterDescriptor(dynamic_typing=True)).value
-        if isinstance(topics, str):
-            topics = [topics]
-        if not isinstance(topics, (list, tuple)) or not all(isinstance(t, str) and t.startswith("/") for t in topics):
+        prm = NodeParams(self, RecorderParams).values
+        topics = [prm.topics] if isinstance(prm.topics, str) else list(prm.topics)
+        if not all(t.startswith("/") for t in topics):
             raise ValueError(f"parameter topics must be a list of absolute topic names, got {topics!r}")
         self.wanted = list(dict.fromkeys(topics))
-        output = declare(self, "output", "", "bag directory; '' = out/bags/<date-time>")
-        storage = declare(self, "storage", "mcap")
-        if storage not in STORAGES:
-            raise ValueError(f"parameter storage must be one of {sorted(STORAGES)}, got {storage!r}")
-        version = declare(self, "bag_version", 9)
-        if version not in (8, 9):
-            raise ValueError(f"parameter bag_version must be 8 or 9, got {version}")
-        self.depth = declare(self, "depth", 100)
-        period = declare(self, "discovery_period", 0.5)
-        flush_period = declare(self, "flush_period", 1.0, "s between MCAP chunks flushed to disk: what a killed "
-                               "recorder can lose (0 = only at 1 MiB chunks)")  # fmt: skip
-        self.split_bytes = declare(self, "split_size_mb", 0.0, "MB of messages per bag before the next part "
-                                   "starts (0 = no split)") * 1e6  # fmt: skip
-        self.split_s = declare(self, "split_duration_s", 0.0, "s per bag before the next part starts (0 = no split)")
-        if self.split_bytes < 0 or self.split_s < 0:
-            raise ValueError("split_size_mb and split_duration_s must be >= 0 (0 = no split)")
+        output, storage, version, period = prm.output, prm.storage, prm.bag_version, prm.discovery_period
+        self.depth, flush_period = prm.depth, prm.flush_period
+        self.split_bytes, self.split_s = prm.split_size_mb * 1e6, prm.split_duration_s
 
         self.typestore = build_typestore()
         base = Path(output) if output else paths.out_dir() / "bags" / datetime.now().strftime("%Y%m%d-%H%M%S")
@@ -146,7 +130,7 @@ class RecorderNode(Node):
         self.flushes = 0
         if flush_period > 0 and storage == "mcap":
             self.flush_timer = self.create_timer(flush_period, self._flush)
-        self.diagnostics = DiagnosticsPublisher(self, self._status, declare(self, "diagnostics_period", 1.0))
+        self.diagnostics = DiagnosticsPublisher(self, self._status, prm.diagnostics_period)
         self.get_logger().info(f"recording {len(self.wanted)} topics to {self.path} ({storage}, rosbag2 v{version})")
 
     # ------------------------------------------------------------------ subscriptions

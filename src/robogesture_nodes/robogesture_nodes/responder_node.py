@@ -11,7 +11,8 @@ An ``unintelligible`` utterance gets a spoken "say it again" reply, at most
 ``max_repeat_prompts`` times in a row; after that the robot stays quiet (logged) until it
 understands something. The reply's tag selects ``(amplitude, tempo)`` from the ``style_*`` lists;
 no gesture stage consumes it yet (docs/DIALOGUE.md), the speaker uses the tempo for its speaking
-rate.
+rate. Parameters: :class:`robogesture.node_params.ResponderParams` (config/responder.yaml); all are
+read at start but ``max_repeat_prompts``, which ``ros2 param set`` changes from the next utterance.
 """
 
 from __future__ import annotations
@@ -24,43 +25,23 @@ from collections import deque
 from rclpy.node import Node
 from std_msgs.msg import String
 
-from robogesture.dialogue.responder import (
-    DEFAULT_STYLES,
-    SYSTEM_PROMPT,
-    ChatEndpointConfig,
-    detect_intent,
-    make_responder,
-    style_table,
-)
+from robogesture.dialogue.responder import detect_intent, make_responder, style_table
+from robogesture.node_params import ResponderParams
 from robogesture.timing import summarize_ms
 from robogesture_nodes import dialogue_topics as dt
-from robogesture_nodes.common import OK, WARN, DiagnosticsPublisher, declare, now_sec, run_node
-
-BACKENDS = ("embedded", "chat_endpoint")
+from robogesture_nodes.common import OK, WARN, DiagnosticsPublisher, now_sec, run_node
+from robogesture_nodes.params import NodeParams
 
 
 class ResponderNode(Node):
     def __init__(self) -> None:
         super().__init__("responder")
-
-        def p(name, default, description=""):
-            return declare(self, name, default, description)
-
-        self.backend = p("backend", "embedded", "embedded | chat_endpoint")
-        if self.backend not in BACKENDS:
-            raise ValueError(f"parameter backend must be one of {BACKENDS}, got {self.backend!r}")
-        endpoint = ChatEndpointConfig(
-            url=p("endpoint_url", "http://127.0.0.1:8000/v1"), model=p("endpoint_model", "qwen3-4b-instruct"),
-            system_prompt=p("system_prompt", "") or SYSTEM_PROMPT, api_key_env=p("endpoint_api_key_env", ""),
-            timeout_s=p("endpoint_timeout", 2.0), max_tokens=p("endpoint_max_tokens", 80),
-            temperature=p("endpoint_temperature", 0.7), history_turns=p("history_turns", 4),
-        )  # fmt: skip
-        self.responder = make_responder(self.backend, p("seed", 0), endpoint)
-        self.max_repeat_prompts = p("max_repeat_prompts", 2)
-        tags = self.declare_parameter("style_tags", list(DEFAULT_STYLES)).value
-        amps = self.declare_parameter("style_amplitude", [a for a, _ in DEFAULT_STYLES.values()]).value
-        tempos = self.declare_parameter("style_tempo", [t for _, t in DEFAULT_STYLES.values()]).value
-        self.styles = style_table(tags, amps, tempos)
+        self.params = NodeParams(self, ResponderParams, self._apply)
+        prm = self.params.values
+        self.backend, endpoint = prm.backend, prm.endpoint_config()
+        self.responder = make_responder(self.backend, prm.seed, endpoint)
+        self.max_repeat_prompts = prm.max_repeat_prompts
+        self.styles = style_table(prm.style_tags, prm.style_amplitude, prm.style_tempo)
 
         self.reply_pub = self.create_publisher(String, dt.REPLY, dt.QOS_DIALOGUE)
         self.style_pub = self.create_publisher(String, dt.STYLE, dt.QOS_DIALOGUE)
@@ -75,10 +56,15 @@ class ResponderNode(Node):
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name="responder", daemon=True)
         self._thread.start()
-        self.diagnostics = DiagnosticsPublisher(self, self._status, p("diagnostics_period", 1.0))
+        self.diagnostics = DiagnosticsPublisher(self, self._status, prm.diagnostics_period)
         self.get_logger().info(f"responder: backend {self.backend}"
                                + (f" ({endpoint.url}, model {endpoint.model}, timeout {endpoint.timeout_s} s)"
                                   if self.backend == "chat_endpoint" else ""))  # fmt: skip
+
+    def _apply(self, new: ResponderParams, changed: frozenset[str]) -> str | None:
+        """A run-time change (``max_repeat_prompts``): from the next utterance on."""
+        self.max_repeat_prompts = new.max_repeat_prompts
+        return None
 
     def _on_utterance(self, msg: String) -> None:
         try:
@@ -153,7 +139,8 @@ class ResponderNode(Node):
 
     def _status(self):
         c = summarize_ms(list(self.compute_ms))
-        values = {"backend": self.backend, **self.counts, "reply_ms_median": c["median"], "reply_ms_p99": c["p99"],
+        values = {"backend": self.backend, **self.counts, "max_repeat_prompts": self.max_repeat_prompts,
+                  "parameter_changes": self.params.changes, "reply_ms_median": c["median"], "reply_ms_p99": c["p99"],
                   "queued": self._queue.qsize(), "last_fallback": self.last_fallback,
                   "last_reply": self.last_reply[:120]}  # fmt: skip
         if self.backend == "chat_endpoint" and self.last_fallback:

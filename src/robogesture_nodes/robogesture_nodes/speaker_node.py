@@ -21,6 +21,7 @@ which the aligner's text semantics turns into the gestures the words call for.
 
 Replies arriving while one is spoken are queued (``max_queue``, oldest dropped); with ``interrupt``
 a new reply cuts the current one short at the next block (its utterance is ended there).
+Parameters: :class:`robogesture.node_params.SpeakerParams` (config/speaker.yaml).
 """
 
 from __future__ import annotations
@@ -36,40 +37,24 @@ from rclpy.node import Node
 from std_msgs.msg import String
 
 from robogesture.dialogue.speech import SentenceStreamer, prosody_for
+from robogesture.node_params import SpeakerParams
 from robogesture.timing import summarize_ms
 from robogesture_msgs.msg import AudioChunk
 from robogesture_nodes import dialogue_topics as dt
-from robogesture_nodes.common import ERROR, OK, WARN, DiagnosticsPublisher, declare, now_sec, pub_qos, run_node, to_stamp
+from robogesture_nodes.common import ERROR, OK, WARN, DiagnosticsPublisher, now_sec, pub_qos, run_node, to_stamp
+from robogesture_nodes.params import NodeParams
 from robogesture_nodes.pipeline_timing import PlayoutDelayFollower
-
-ENGINES = ("piper", "espeak")
 
 
 class SpeakerNode(Node):
     def __init__(self) -> None:
         super().__init__("speaker")
-
-        def p(name, default, description=""):
-            return declare(self, name, default, description)
-
-        self.engine = p("tts_engine", "piper", "piper | espeak")
-        if self.engine not in ENGINES:
-            raise ValueError(f"parameter tts_engine must be one of {ENGINES}, got {self.engine!r}")
-        self.voice = p("tts_voice", "") or None
-        self.tempo_to_rate = p("tempo_to_rate", True)
-        self.output_topic = p("output_topic", "/audio/input")
-        self.block_s = p("block_s", 0.02)
-        self.lead_s = p("lead_s", 0.1, "s a block of synthesized audio is released before its audio time")
-        self.fill_lead_s = p("fill_lead_s", 0.1, "s before its audio time a missing next sentence starts the "
-                             "silence fill")  # fmt: skip
-        self.sentence_gap = p("sentence_gap", 0.15)
-        self.playout_delay = p("playout_delay", 1.5)
+        prm = NodeParams(self, SpeakerParams).values
+        self.engine, self.voice, self.tempo_to_rate = prm.tts_engine, prm.tts_voice or None, prm.tempo_to_rate
+        self.output_topic, self.block_s, self.lead_s = prm.output_topic, prm.block_s, prm.lead_s
+        self.fill_lead_s, self.sentence_gap, self.playout_delay = prm.fill_lead_s, prm.sentence_gap, prm.playout_delay
         self.delays = PlayoutDelayFollower(self, self.playout_delay)  # the mpc_filter's adaptive delay
-        self.max_queue = p("max_queue", 2)
-        self.interrupt = p("interrupt", False)
-        self.seed = p("seed", 0)
-        if self.block_s <= 0 or self.lead_s < 0 or self.sentence_gap < 0 or self.fill_lead_s < 0:
-            raise ValueError("block_s must be > 0, lead_s, fill_lead_s and sentence_gap >= 0")
+        self.max_queue, self.interrupt, self.seed = prm.max_queue, prm.interrupt, prm.seed
 
         self.audio_pub = self.create_publisher(AudioChunk, self.output_topic, pub_qos("/audio/chunk"))
         self.event_pub = self.create_publisher(String, dt.SPEECH, dt.QOS_DIALOGUE)
@@ -85,7 +70,7 @@ class SpeakerNode(Node):
         self._thread = threading.Thread(target=self._run, name="speaker", daemon=True)
         self._thread.start()
         self._warm_up()
-        self.diagnostics = DiagnosticsPublisher(self, self._status, p("diagnostics_period", 1.0))
+        self.diagnostics = DiagnosticsPublisher(self, self._status, prm.diagnostics_period)
         self.get_logger().info(f"speaker: {self.engine} -> {self.output_topic}, playout delay {self.playout_delay} s")
 
     def _warm_up(self) -> None:

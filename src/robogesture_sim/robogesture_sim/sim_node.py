@@ -6,7 +6,7 @@ caught up with the ROS clock (real-time pacing; at most ``max_catchup`` s per ca
 dropped and shows as a real-time factor below 1), then publishes the measured state stamped with
 the ROS time that sim time corresponds to. Self-contacts are checked at ``contact_rate``.
 ``video_path`` (non-empty) records poses at ``video_fps`` and writes the mp4 on shutdown.
-Parameters: config/sim.yaml.
+Parameters: :class:`robogesture_sim.node_params.SimParams` (config/sim.yaml).
 """
 
 from __future__ import annotations
@@ -23,7 +23,6 @@ from robogesture_nodes.common import (
     WARN,
     DiagnosticsPublisher,
     JointOrder,
-    declare,
     now_sec,
     pub_qos,
     run_node,
@@ -31,27 +30,18 @@ from robogesture_nodes.common import (
     to_stamp,
 )
 from robogesture_nodes.description_pub import publish_robot_description
-from robogesture_sim.sim import DEFAULT_TIMESTEP, SimStage
+from robogesture_nodes.params import NodeParams
+from robogesture_sim.node_params import SimParams
+from robogesture_sim.sim import SimStage
 
 
 class SimNode(Node):
     def __init__(self) -> None:
         super().__init__("sim")
-
-        def p(name, default):
-            return declare(self, name, default)
-
-        timestep = p("timestep", DEFAULT_TIMESTEP)
-        self.publish_every = p("publish_every", 2)
-        if self.publish_every < 1:
-            raise ValueError("publish_every must be >= 1")
-        self.max_catchup = p("max_catchup", 0.05)
-        self.contact_rate = p("contact_rate", 30.0)
-        self.video_path = p("video_path", "")
-        self.video_fps = p("video_fps", 30.0)
-        self.video_size = p("video_size", "640x480")
-        self.video_camera = p("video_camera", "front34")
-        robot_yaml = p("robot_config", "")
+        prm = NodeParams(self, SimParams).values
+        timestep, self.publish_every, self.max_catchup = prm.timestep, prm.publish_every, prm.max_catchup
+        self.contact_rate, self.video_path, self.video_fps = prm.contact_rate, prm.video_path, prm.video_fps
+        self.video_size, self.video_camera, robot_yaml = prm.video_size, prm.video_camera, prm.robot_config
         self.cfg = RobotConfig.load(robot_yaml or None)
         self.sim = SimStage(self.cfg, timestep=timestep, contacts=self.contact_rate > 0)
         if self.video_path:
@@ -75,7 +65,7 @@ class SimNode(Node):
         self._window = (time.monotonic(), 0, 0, self.sim.time)  # wall, published, steps, sim time
         self.rates = {"joint_states_hz": 0.0, "physics_hz": 0.0, "real_time_factor": 0.0}
         self.timer = self.create_timer(timestep * self.publish_every, self._on_timer)
-        self.diagnostics = DiagnosticsPublisher(self, self._status, p("diagnostics_period", 1.0))
+        self.diagnostics = DiagnosticsPublisher(self, self._status, prm.diagnostics_period)
         self.get_logger().info(
             f"sim: physics {1 / timestep:.0f} Hz, /joint_states every {self.publish_every} steps "
             f"({1 / (timestep * self.publish_every):.0f} Hz), contacts at {self.contact_rate:g} Hz"

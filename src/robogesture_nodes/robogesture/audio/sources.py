@@ -39,12 +39,15 @@ class AudioBlock:
 
 
 class AudioSource(ABC):
-    """Iterable of AudioBlocks; ``close()`` ends the stream."""
+    """Iterable of AudioBlocks; ``start()`` opens a device (raises when it cannot), ``close()`` ends the stream."""
 
     sample_rate: int
 
     @abstractmethod
     def blocks(self) -> Iterator[AudioBlock]: ...
+
+    def start(self) -> AudioSource:
+        return self
 
     def __iter__(self) -> Iterator[AudioBlock]:
         return self.blocks()

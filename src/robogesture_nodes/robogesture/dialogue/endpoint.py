@@ -12,14 +12,18 @@ The noise floor follows quiet frames quickly and loud ones slowly, so a steady b
 stops counting as speech within a few seconds; what still gets through is judged by the
 recognizer (its own Silero VAD and confidence, :mod:`robogesture.dialogue.asr`).
 Everything is numpy; times are seconds on the caller's clock (the stamp of the first sample).
+:class:`StreamEndpointer` feeds it blocks as a source delivers them (any rate, stamped or not).
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
+
+from robogesture.audio.resample import StreamResampler, to_float32, to_mono
 
 
 @dataclass
@@ -194,3 +198,57 @@ class Endpointer:
             return None
         self.stats["segments"] += 1
         return seg
+
+
+class StreamEndpointer:
+    """The :class:`Endpointer` on audio blocks as a source delivers them (the listener node's intake).
+
+    - A block is mixed to mono and resampled to the endpointer's rate (one streaming resampler,
+      restarted when the input rate changes or the timeline jumps).
+    - Its ``t0`` places it on the timeline; ``None`` continues where the previous block ended (the
+      first block: ``now()``). A ``t0`` more than ``max_jump_s`` off that ends the utterance in
+      progress: a new stretch of audio, not a continuation of what was being said.
+    - A block with NaN/Inf is ignored (counted in ``rejected``); one that ``muted(t0)`` says not to
+      listen to (the robot's own voice playing) becomes silence of its length (counted in ``muted``),
+      so the timeline goes on.
+    - ``final`` (the stream ended: end of a file or of a topic's utterance) closes the utterance in
+      progress and ends the timeline.
+
+    Not thread-safe: a node feeding it from two threads holds a lock.
+    """
+
+    def __init__(self, endpointer: Endpointer, now: Callable[[], float],
+                 muted: Callable[[float], bool] | None = None, max_jump_s: float = 0.25) -> None:  # fmt: skip
+        self.endpointer, self.now, self.muted, self.max_jump_s = endpointer, now, muted, max_jump_s
+        self.rate = endpointer.config.sample_rate
+        self.rejected = 0  # blocks with NaN/Inf
+        self.muted_blocks = 0
+        self._resampler: StreamResampler | None = None
+        self._next_t: float | None = None  # audio time of the next sample (continuing timelines)
+
+    def push(self, samples, sample_rate: int, t0: float | None, final: bool = False) -> list[Segment]:
+        """The utterances this block completed (``samples``: float, any rate, mono or (n, channels))."""
+        x, _ = to_mono(to_float32(np.asarray(samples)))
+        if x.size and not np.all(np.isfinite(x)):
+            self.rejected += 1
+            x = np.zeros(0, np.float32)
+        segs: list[Segment] = []
+        if t0 is not None and self._next_t is not None and abs(t0 - self._next_t) > self.max_jump_s:
+            segs += self.endpointer.flush()  # a jump in the timeline ends what was being said
+            self._resampler = None
+        if int(sample_rate) != self.rate:
+            if self._resampler is None or self._resampler.in_rate != int(sample_rate):
+                self._resampler = StreamResampler(int(sample_rate), self.rate)
+            x = self._resampler.process(x)
+        if t0 is None:
+            t0 = self._next_t if self._next_t is not None else self.now()
+        if x.size:
+            if self.muted is not None and self.muted(t0):
+                self.muted_blocks += 1
+                x = np.zeros_like(x)  # keeps the timeline; the robot's own voice is not a user
+            segs += self.endpointer.push(x, t0)
+        self._next_t = t0 + x.size / self.rate
+        if final:
+            segs += self.endpointer.flush()
+            self._next_t = None
+        return segs
