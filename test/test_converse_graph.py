@@ -4,6 +4,9 @@
    (at most max_repeat_prompts in a row, then silence), broken input ignored and counted;
 2. the speaker node alone: a reply becomes AudioChunks on /audio/input (one utterance, stamps
    contiguous per sentence, end_of_utterance on the last block) and /dialogue/speech events;
+2b. the listener node alone on a file (noise, then a question): the question comes out on
+   /dialogue/utterance once, its end of speech where it is in the file on the timeline the file
+   started at, after T_idle of the file had played (real time); the noise gets nothing;
 3. `graph.sh up --profile converse --listen FILE.wav` with the whole graph (MuJoCo sim, tiny
    aligner + generator trained here): the WAV, made here with espeak-ng, holds a burst of noise and
    then a spoken question. The noise gets no reply; the question's recognized text, the tagged reply
@@ -249,6 +252,29 @@ def question_wav(tmp_path_factory) -> tuple[Path, float]:
     path = tmp_path_factory.mktemp("question") / "question.wav"
     sf.write(path, x, SR, subtype="PCM_16")
     return path, speech_end
+
+
+def test_listener_node_hears_a_question_in_a_file(launch_node, probe, question_wav):
+    wav, speech_end_in_file = question_wav
+    proc = launch_node("robogesture_nodes", "listener", "-p", "source:=file", "-p", f"audio_path:={wav}",
+                       "-p", "wait_for_subscribers:=1", params=REPO / "config" / "listener.yaml")  # fmt: skip
+    probe.wait_for(lambda: probe.diag.get("listener", {}).get("state") == "done" and probe.got[dt.UTTERANCE]
+                   and probe.diag["listener"]["recognizing"] == "false" and probe.diag["listener"]["queued"] == "0",
+                   120, "the file heard and recognized", proc)  # fmt: skip
+    probe.spin_for(1.5)  # one more report, and anything else that would come (it must not)
+    lst = probe.diag["listener"]
+    assert len(probe.got[dt.UTTERANCE]) == 1, probe.got[dt.UTTERANCE]
+    u = probe.payloads(dt.UTTERANCE)[0]
+    assert u["status"] == "ok" and {"help", "find", "keys"} <= set(re.findall(r"[a-z]+", u["text"].lower())), u
+    # the noise: heard, not published
+    assert int(lst["no_speech"]) + int(lst["dropped_short"]) >= 1 and int(lst["published"]) == 1, lst
+    # the file's timeline starts at file_t0 (ROS time); played in real time, the end of speech is
+    # decided once T_idle of the file has played (at once, it would be published before that time)
+    t0 = float(lst["file_t0"])
+    assert u["t_speech_end"] == pytest.approx(t0 + speech_end_in_file, abs=0.05), (u, t0)
+    assert u["t_endpoint"] == pytest.approx(u["t_speech_end"] + 0.5, abs=0.03)
+    assert u["t_asr_start"] >= u["t_endpoint"] and u["t_published"] >= u["t_asr_start"]
+    assert lst["source"] == "file" and int(lst["rejected_chunks"]) == 0 and proc.poll() is None
 
 
 def test_question_in_tagged_reply_and_gestures_out(tmp_path, model, question_wav, probe):

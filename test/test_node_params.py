@@ -1,36 +1,64 @@
 """Node parameters: declared from one dataclass each (robogesture.node_params), changed at run time.
 
 First without ROS: the params files load into the dataclasses, every parameter has a description,
-and the run-time ones are the expected few. Then each of g1_bridge, mpc_filter and generator runs as
-the installed executable with its params file, and the test calls its /<node>/set_parameters
-service from this process (rclpy's AsyncParameterClient): a value out of range, of the wrong type
-or not among the choices is refused with a reason, and so is a read-only parameter; a valid change
-is accepted, reported on /diagnostics and acts on the next control tick (the bridge's gains and
-velocity cap on /robot/motor_cmd) or chunk (the filter's margin on /robot/joint_cmd, equal to the
-offline filter with that margin; the generator's amplitude and guidance on /gesture/motion_raw).
+and the run-time ones are the expected few; list parameters (the responder's styles, the
+tokenizer's paths) are typed and checked element by element. Then each of g1_bridge, mpc_filter,
+generator and responder runs as the installed executable with its params file, and the test calls
+its /<node>/set_parameters service from this process (rclpy's AsyncParameterClient): a value out of
+range, of the wrong type or not among the choices is refused with a reason, and so is a read-only
+parameter; a valid change is accepted, reported on /diagnostics and acts on the next control tick
+(the bridge's gains and velocity cap on /robot/motor_cmd) or chunk (the filter's margin on
+/robot/joint_cmd, equal to the offline filter with that margin; the generator's amplitude and
+guidance on /gesture/motion_raw) or utterance (the responder's max_repeat_prompts). A bad value at
+start (recorder, tokenizer) ends the process with exit code 2 and one line naming the parameter.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import os
+import subprocess
 import time
-
 from pathlib import Path
 
 import numpy as np
 import pytest
 import yaml
 
-from robogesture.node_params import G1BridgeParams, GeneratorParams, MpcFilterParams, load_params
-from robogesture.params import flat, specs
+from robogesture.node_params import (
+    DEFAULT_TOPICS,
+    G1BridgeParams,
+    GeneratorParams,
+    ListenerParams,
+    MpcFilterParams,
+    RecorderParams,
+    ResponderParams,
+    SpeakerParams,
+    TokenizerParams,
+    load_params,
+)
+from robogesture.params import flat, specs, string_list
+from robogesture_sim.node_params import SimParams
 
 REPO = Path(__file__).resolve().parents[1]
+BIN = REPO / "install/robogesture_nodes/lib/robogesture_nodes"
 FPS = 30
 RUNTIME = {
     "g1_bridge": (G1BridgeParams, {"vel_scale", "gain_scale"}),
     "mpc_filter": (MpcFilterParams, {"dist_th", "activation_margin"}),
     "generator": (GeneratorParams, {"guidance", "history_scale", "audio_scale", "amplitude"}),
+    "tokenizer": (TokenizerParams, set()),
+    "listener": (ListenerParams, set()),
+    "recorder": (RecorderParams, set()),
+    "responder": (ResponderParams, {"max_repeat_prompts"}),
+    "speaker": (SpeakerParams, set()),
+    "sim": (SimParams, set()),
 }
+FILES = {"tokenizer": REPO / "config" / "tokenizer_node.yaml"}  # (config/tokenizer.yaml: the backend)
+
+
+def params_file(node: str) -> Path:
+    return FILES.get(node, REPO / "config" / f"{node}.yaml")
 
 
 # ---------------------------------------------------------------------------------------------- ROS-free
@@ -45,13 +73,13 @@ def names_in(section: dict, prefix: str = "") -> set[str]:
 @pytest.mark.parametrize("node", sorted(RUNTIME))
 def test_params_files_load_into_the_dataclasses(node, tmp_path):
     cls, runtime = RUNTIME[node]
-    loaded = flat(load_params(cls, node))
+    loaded = flat(load_params(cls, node, params_file(node)))
     defaults = flat(cls())
     # the files set the defaults, written with 4 digits where the default is one frame (1/30 s)
     differ = {k: (defaults[k], v) for k, v in loaded.items() if v != defaults[k]}
     assert all(k in ("delay", "max_lag") and v == pytest.approx(d, abs=1e-4) for k, (d, v) in differ.items()), differ
     all_specs = specs(cls)
-    section = yaml.safe_load((REPO / "config" / f"{node}.yaml").read_text())[node]["ros__parameters"]
+    section = yaml.safe_load(params_file(node).read_text())[node]["ros__parameters"]
     assert names_in(section) == {s.name for s in all_specs}  # every parameter is set (and commented) in its file
     assert all(s.description for s in all_specs)
     assert {s.name for s in all_specs if s.runtime} == runtime
@@ -64,7 +92,7 @@ def test_params_files_load_into_the_dataclasses(node, tmp_path):
         bad.write_text(text)
         with pytest.raises(ValueError, match=why):
             load_params(cls, node, bad)
-    assert load_params(cls, node, overrides={"diagnostics_period": 2}).diagnostics_period == 2.0  # int -> float
+    assert load_params(cls, node, params_file(node), overrides={"diagnostics_period": 2}).diagnostics_period == 2.0
 
 
 def test_load_params_overrides_keep_dataclass_checks():
@@ -75,6 +103,34 @@ def test_load_params_overrides_keep_dataclass_checks():
     assert p.unitree.interface == "eth0" and dataclasses.is_dataclass(p.unitree)
 
 
+def test_list_parameters_are_typed_and_checked_element_by_element():
+    tok = TokenizerParams
+    file = params_file("tokenizer")
+    responder = load_params(ResponderParams, "responder", overrides={"style_amplitude": [1, 2, 1, 1, 1, 1, 1, 1]})
+    assert responder.style_amplitude == (1.0, 2.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0)  # integers taken as floats
+    assert all(type(a) is float for a in responder.style_amplitude)
+    assert responder.style_tags == ("chat", "excited", "warm", "angry", "sad", "surprised", "calm", "thinking")
+    for name, value, why in (("style_amplitude", [1.0, 5.0], r"a list of floats in \(0, 3\]"),
+                             ("style_amplitude", [0.0], "must be > 0"), ("style_tempo", [1.0, float("inf")], "in"),
+                             ("style_amplitude", [1.0, "big"], "must be a list of floats"),
+                             ("style_tags", "chat", "must be a list of strings"),
+                             ("style_tags", ["chat", 3], "must be a list of strings")):  # fmt: skip
+        with pytest.raises(ValueError, match=why):
+            load_params(ResponderParams, "responder", overrides={name: value})
+    # one path or several (one utterance each): both are fine, nothing else is
+    assert load_params(tok, "tokenizer", file).audio_path == "" and string_list("") == []
+    several = load_params(tok, "tokenizer", file, overrides={"audio_path": ["a.wav", "", "b.wav"]}).audio_path
+    assert several == ("a.wav", "", "b.wav") and string_list(several) == ["a.wav", "b.wav"]
+    assert string_list(load_params(tok, "tokenizer", file, overrides={"text": "Hello."}).text) == ["Hello."]
+    with pytest.raises(ValueError, match="audio_path must be a string or a list of strings, got 5"):
+        load_params(tok, "tokenizer", file, overrides={"audio_path": 5})
+    assert load_params(RecorderParams, "recorder").topics == DEFAULT_TOPICS
+    with pytest.raises(ValueError, match=r"timestep must be in \(0, 0.002\]"):
+        load_params(SimParams, "sim", overrides={"timestep": 0.005})
+    with pytest.raises(ValueError, match="must be one of"):
+        load_params(tok, "tokenizer", file, overrides={"source": "radio"})
+
+
 # ---------------------------------------------------------------------------------------------- processes
 rclpy = pytest.importorskip("rclpy")
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
@@ -82,9 +138,11 @@ from rclpy.node import Node  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
 from rclpy.parameter_client import AsyncParameterClient  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
+from std_msgs.msg import String  # noqa: E402
 
 from robogesture.robot import RobotConfig  # noqa: E402
 from robogesture_msgs.msg import AlignerFeatures, MotionChunk, MotorCommand  # noqa: E402
+from robogesture_nodes import dialogue_topics as dt  # noqa: E402
 from robogesture_nodes.common import (  # noqa: E402
     QOS_CHUNKS,
     QOS_DIAGNOSTICS,
@@ -349,3 +407,67 @@ def test_generator_amplitude_and_guidance_change_at_run_time(tiny_gesture_model,
     finally:
         probe.destroy_node()
 
+
+
+@pytest.mark.ros
+@pytest.mark.slow
+def test_responder_max_repeat_prompts_changes_at_run_time(launch_node, ros):
+    proc = launch_node("robogesture_nodes", "responder")
+    probe = Probe("responder")
+    replies: list[dict] = []
+    probe.create_subscription(String, dt.REPLY, lambda m: replies.append(dt.from_msg(m)), dt.QOS_DIALOGUE)
+    utt_pub = probe.create_publisher(String, dt.UTTERANCE, dt.QOS_DIALOGUE)
+
+    def say(uid: str, status: str = "unintelligible") -> None:
+        utt_pub.publish(dt.to_msg({"utterance_id": uid, "text": "hm blr" if status != "ok" else "hello", "status": status}))
+
+    try:
+        probe.wait_for(lambda: utt_pub.get_subscription_count() >= 1 and probe.diag, 60, "the responder", (proc,))
+        deadline = time.monotonic() + 20  # a greeting until one comes back: matched both ways
+        while not replies:
+            assert time.monotonic() < deadline, "no reply to the greeting"
+            say("hello", "ok")
+            end = time.monotonic() + 0.5
+            while time.monotonic() < end and not replies:
+                rclpy.spin_once(probe, timeout_sec=0.02)
+        assert probe.diag[-1]["max_repeat_prompts"] == "2"
+        probe.refused("max_repeat_prompts", -1, "out of range")
+        probe.refused("max_repeat_prompts", "many", "Wrong parameter type")
+        probe.refused("max_repeat_prompts", 1.5, "Wrong parameter type")
+        read_only(probe, ("backend", "chat_endpoint"), ("seed", 3), ("style_tags", ["chat"]),
+                  ("style_amplitude", [1.0] * 8), ("endpoint_timeout", 5.0))  # fmt: skip
+        (value,) = probe.get("max_repeat_prompts")
+        assert value.integer_value == 2
+
+        (result,) = probe.set(("max_repeat_prompts", 0))  # never ask again: silence from the next utterance
+        assert result.successful, result.reason
+        probe.diag_with(max_repeat_prompts="0", parameter_changes="1")
+        n = len(replies)
+        say("mumble0")
+        probe.diag_with(silent="1")
+        (result,) = probe.set(("max_repeat_prompts", 5))
+        assert result.successful, result.reason
+        say("mumble1")  # the second in a row: 2 <= 5, asked again
+        probe.wait_for(lambda: any(r["utterance_id"] == "mumble1" for r in replies), 10, "the reply to mumble1",
+                       (proc,))  # fmt: skip
+        asked = [r for r in replies[n:] if r["utterance_id"].startswith("mumble")]  # (not a late greeting's)
+        assert [r["utterance_id"] for r in asked] == ["mumble1"] and asked[0]["intent"] == "unintelligible"
+        probe.diag_with(max_repeat_prompts="5", parameter_changes="2", silent="1")
+        assert proc.poll() is None
+    finally:
+        probe.destroy_node()
+
+
+@pytest.mark.ros
+@pytest.mark.parametrize("node,args,why", [
+    ("recorder", ["-p", "bag_version:=7"], "parameter bag_version must be in [8, 9], got 7"),
+    ("recorder", ["-p", "depth:=fast"], "parameter depth must be an int, got 'fast'"),
+    ("tokenizer", ["-p", "audio_path:=5"], "parameter audio_path must be a string or a list of strings, got 5"),
+    ("speaker", ["-p", "tts_engine:=radio"], "parameter tts_engine must be one of ['piper', 'espeak'], got 'radio'"),
+])  # fmt: skip
+def test_a_bad_value_at_start_exits_2_with_one_line(node, args, why, tmp_path):
+    proc = subprocess.run([str(BIN / node), "--ros-args", "--params-file", str(params_file(node)), *args],
+                          capture_output=True, text=True, timeout=120, env=os.environ.copy(), cwd=tmp_path)  # fmt: skip
+    assert proc.returncode == 2, (proc.returncode, proc.stderr[-2000:])
+    err = proc.stderr.strip()
+    assert "Traceback" not in err and len(err.splitlines()) == 1 and err.endswith(why), err

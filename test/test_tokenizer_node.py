@@ -9,6 +9,7 @@
    seq in the first utterance, then a second utterance: the NaN block is rejected with a diagnostic
    (and replaced by silence: the stream goes on), the repeat is dropped, and the second utterance's
    codes are those of a fresh streaming state.
+3. ``source: mic`` without such a device: reported on /diagnostics, the node stays up.
 """
 
 from __future__ import annotations
@@ -246,3 +247,16 @@ def test_topic_source_rejects_nan_and_out_of_order_and_keeps_streaming(launch_no
     assert "nonfinite:1" in d["events"] and "out_of_order:1" in d["events"]
     assert any(x["level"] == 1 and "rejected" in x["message"] for x in listener.diag)
     assert proc.poll() is None  # still running
+
+
+def test_mic_source_without_a_device_is_reported_and_the_node_stays_up(launch_node, listener):
+    """3. ``source: mic`` with a device that does not exist: an ERROR on /diagnostics that names it, no exit."""
+    proc = launch_node("robogesture_nodes", "tokenizer", "-p", "source:=mic", "-p", "mic_device:=no-such-microphone",
+                       params=PARAMS, log_name="mic")  # fmt: skip
+    listener.wait_for(lambda: any(d["state"] == "error" for d in listener.diag), 60, "the error on /diagnostics", proc)
+    d = next(d for d in listener.diag if d["state"] == "error")
+    assert d["level"] == 2 and d["message"].startswith("audio source failed: cannot open microphone"), d
+    assert "no-such-microphone" in d["message"] and int(d["frames_published"]) == 0
+    n = len(listener.diag)
+    listener.wait_for(lambda: len(listener.diag) > n, 5, "the next report", proc)  # still running, still saying so
+    assert listener.diag[-1]["state"] == "error" and proc.poll() is None

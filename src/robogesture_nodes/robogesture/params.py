@@ -97,12 +97,16 @@ class ParamSpec:
     def constraints(self) -> str:
         """What :meth:`refuse` checks beyond the type and the inclusive range, in words."""
         parts = [f"one of {', '.join(repr(c) for c in self.choices)}"] if self.choices else []
+        if self.type in _ELEMENT:  # a list: a ROS range applies to a scalar only, so the range is said here
+            if self.element is float:
+                parts.append("finite")
+            if self.lo is not None or self.hi is not None:
+                parts.append(f"in {self.range}")
+            return f"every element {', '.join(parts)}" if parts else ""
         if self.lo_open:
             parts.append(f"> {self.lo:g}")
-        if self.element is float:
+        if self.type is float:
             parts.append("finite")
-        if self.type in _ELEMENT and (self.lo is not None or self.hi is not None):
-            parts.append(f"every element in {self.range}")  # a ROS range applies to a scalar only
         return "; ".join(parts)
 
     def refuse(self, value: Any) -> str | None:
