@@ -1,17 +1,14 @@
 """listener: audio -> endpointing (T_idle) -> faster-whisper -> /dialogue/utterance.
 
-Thin adapter over :class:`robogesture.dialogue.endpoint.Endpointer` and
+Thin adapter over :class:`robogesture.dialogue.endpoint.StreamEndpointer` and
 :class:`robogesture.dialogue.asr.SpeechRecognizer`; parameters
-:class:`robogesture.node_params.ListenerParams` (config/listener.yaml). Sources (``source``):
-
-- ``mic``: a sound input device (``mic_device``); a missing device is reported on /diagnostics;
-- ``file``: ``audio_path`` streamed on the ROS clock by
-  :class:`robogesture.audio.source_runner.SourceRunner` (``realtime``: each block released when the
-  clock reaches its last sample, as a microphone delivers it) after ``start_delay`` and
-  ``wait_for_subscribers`` on /dialogue/utterance; the end of the file ends the utterance in
-  progress. ``scripts/graph.sh up --profile converse --listen FILE.wav`` selects it;
-- ``topic``: robogesture_msgs/AudioChunk on ``input_topic`` (their stamps kept; unstamped chunks
-  continue the timeline, or start it at the ROS time: :class:`~robogesture.audio.source_runner.TopicIntake`).
+:class:`robogesture.node_params.ListenerParams` (config/listener.yaml; docs/DIALOGUE.md). Sources
+(``source``): ``mic`` (``mic_device``; a missing device is reported on /diagnostics) and ``file``
+(``audio_path``; the end of the file ends the utterance in progress; ``scripts/graph.sh up
+--profile converse --listen FILE.wav``), streamed on the ROS clock by
+:class:`robogesture.audio.source_runner.SourceRunner` (``realtime``, ``start_delay``,
+``wait_for_subscribers`` on /dialogue/utterance); ``topic``: AudioChunks on ``input_topic``
+(:class:`~robogesture.audio.source_runner.TopicIntake`).
 
 Audio is resampled to 16 kHz, endpointed on its own timeline, and each utterance is recognized in
 a worker thread, so the audio intake never waits for the recognizer. Recognized utterances are

@@ -1,22 +1,17 @@
 """tokenizer: audio source -> chunker + streaming tokenizer -> /audio/chunk, /audio/tokens, /pipeline/timing.
 
-Thin adapter around :class:`robogesture.audio.frontend.AudioFrontEnd` (backend: config/tokenizer.yaml,
-chunker: config/audio.yaml); parameters :class:`robogesture.node_params.TokenizerParams`
-(config/tokenizer_node.yaml). Sources (``source``): ``file`` (``audio_path``: one path or a list,
-one utterance each), ``tts`` (``text``: one or a list, spoken by ``tts_engine`` / ``tts_voice``),
-``mic`` (``mic_device``; a missing device is reported, not fatal), all streamed on the ROS clock by
-:class:`robogesture.audio.source_runner.SourceRunner` (``start_delay``, ``wait_for_subscribers``
-on /audio/tokens, ``utterance_gap``, ``realtime`` pacing); ``topic``: AudioChunks on
+Thin adapter around :class:`robogesture.audio.frontend.AudioFrontEnd`; parameters
+:class:`robogesture.node_params.TokenizerParams` (config/tokenizer_node.yaml; docs/GRAPH.md).
+``source`` file (``audio_path``: one or a list, one utterance each), tts (``text``) or mic: streamed
+on the ROS clock by :class:`robogesture.audio.source_runner.SourceRunner`; topic: AudioChunks on
 ``input_topic``, their stamps, seq and ids kept (:class:`~robogesture.audio.source_runner.TopicIntake`).
 
-Per tokenizer frame: one AudioChunk (stamp = audio time of its first sample; seq = frame index in
-the utterance; only the real samples: a zero-padded last frame is shorter, an empty end marker has
-none), one AudioTokens with the codes the frame completed (a block tokenizer such as whisper_rvq:
-one per block, seq and stamps of the block's first frame; the last frame carries the last partial
-block and ``end_of_utterance``), and one TimeReference on /pipeline/timing (audio time of the
-frame's end, wall time its audio was received; :mod:`robogesture_nodes.pipeline_timing`). Bad input
-(NaN/Inf, other rates, several channels, out-of-order seq) is handled by the chunker and counted on
-/diagnostics; it never stops the node. Optional speaker playback delays the audio by
+Per tokenizer frame: one AudioChunk (stamp = audio time of its first sample, seq = frame index in
+the utterance, only the real samples), one AudioTokens with the codes the frame completed (a block
+tokenizer: one per block, with the block's first frame's seq and stamps; the last frame carries
+the last partial block and ``end_of_utterance``), and one TimeReference on /pipeline/timing (audio
+time of the frame's end, wall time its audio was received). Bad input is handled by the chunker
+and counted on /diagnostics; it never stops the node. Optional speaker playback delays the audio by
 ``playout_delay``, or by the mpc_filter's adaptive delay from the first utterance it applies to.
 """
 
