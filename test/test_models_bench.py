@@ -8,7 +8,7 @@ import math
 
 import pytest
 
-from robogesture import benchmarks
+from robogesture import benchmarks, paths
 from robogesture.models import bench
 
 pytestmark = pytest.mark.slow  # default-size models timed: ~2 min (not in ./scripts/test.sh --fast)
@@ -43,7 +43,7 @@ def test_generators_are_timed_side_by_side(tmp_path, monkeypatch):
     from robogesture.models.dit import Generator
     from robogesture.models.joints import JointSpace
 
-    cfg = load_model_config(bench._repo_root() / "config" / "model.yaml")
+    cfg = load_model_config(paths.config_path("model.yaml"))
     dirs = {}
     for name, class_input in (("plain", False), ("classes", True)):
         gcfg = cfg.generator.__class__(**{**cfg.generator.__dict__, "class_input": class_input,

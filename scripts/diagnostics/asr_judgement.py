@@ -22,7 +22,6 @@ import time
 from pathlib import Path
 
 import numpy as np
-import yaml
 
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT / "src" / "robogesture_nodes"))
@@ -30,6 +29,7 @@ sys.path.insert(0, str(ROOT / "src" / "robogesture_nodes"))
 from robogesture.audio import tts  # noqa: E402
 from robogesture.audio.augment import add_reverb, telephone  # noqa: E402
 from robogesture.audio.resample import resample  # noqa: E402
+from robogesture.config_files import ros_parameters  # noqa: E402
 from robogesture.dialogue.asr import AsrConfig, SpeechRecognizer  # noqa: E402
 
 PHRASES = ["hello", "yes", "no", "thanks", "stop", "goodbye", "help me", "thank you", "good morning",
@@ -72,7 +72,7 @@ def main() -> int:
     ap.add_argument("--limit", type=int, default=0, help="phrases x voices to use (0 = all)")
     ap.add_argument("--threads", type=int, default=0, help="ASR threads (0 = listener.yaml's cpu_threads)")
     args = ap.parse_args()
-    params = yaml.safe_load((ROOT / "config" / "listener.yaml").read_text())["listener"]["ros__parameters"]
+    params, _ = ros_parameters("listener", ROOT / "config" / "listener.yaml")
     if args.threads:
         params["cpu_threads"] = args.threads
     keys = set(AsrConfig.__dataclass_fields__)

@@ -1,4 +1,11 @@
-"""Reading the project's YAML config files with errors that name the file."""
+"""Reading the project's YAML config files (everything in config/) with errors that name the file.
+
+Every reader of a file in config/ goes through here: :func:`read_yaml` for any document,
+:func:`read_mapping` for the usual top-level mapping, :func:`ros_parameters` for a node's
+``ros__parameters`` section, and :func:`deep_merge` where a file overrides defaults. ``error`` is
+the exception type the caller's users expect (``RobotConfigError``, ``FilterConfigError`` ...):
+an unreadable file, invalid YAML or a document of the wrong shape all raise it.
+"""
 
 from __future__ import annotations
 
@@ -8,22 +15,53 @@ from pathlib import Path
 import yaml
 
 
-def read_yaml(path: str | Path | None, default_name: str, error: type[Exception]) -> tuple[object, Path]:
+def parse_yaml(text: str, source: str | Path, error: type[Exception] = ValueError) -> object:
+    """The YAML document in ``text`` (read from ``source``, named in the error)."""
+    try:
+        return yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        raise error(f"{source} is not valid YAML: {exc}") from exc
+
+
+def read_yaml(path: str | Path | None, default_name: str | None = None,
+              error: type[Exception] = ValueError) -> tuple[object, Path]:  # fmt: skip
     """Parse ``path`` (default: ``config/<default_name>``); OS and YAML errors become ``error``.
 
     Returns the parsed document and the path it came from.
     """
     if path is None:
+        if default_name is None:
+            raise TypeError("read_yaml: give a path or a default_name in config/")
         from robogesture import paths
 
         path = paths.config_path(default_name)
     path = Path(path)
     try:
-        return yaml.safe_load(path.read_text()), path
+        text = path.read_text()
     except OSError as exc:
         raise error(f"cannot read {path}: {exc}") from exc
-    except yaml.YAMLError as exc:
-        raise error(f"{path} is not valid YAML: {exc}") from exc
+    return parse_yaml(text, path, error), path
+
+
+def read_mapping(path: str | Path | None, default_name: str | None = None,
+                 error: type[Exception] = ValueError) -> tuple[dict, Path]:  # fmt: skip
+    """Like :func:`read_yaml` for a document that must be a mapping (an empty file is ``{}``)."""
+    doc, path = read_yaml(path, default_name, error)
+    if doc is None:
+        return {}, path
+    if not isinstance(doc, dict):
+        raise error(f"{path}: expected a mapping at the top level, got {type(doc).__name__}")
+    return doc, path
+
+
+def ros_parameters(node: str, path: str | Path | None = None, error: type[Exception] = ValueError) -> tuple[dict, Path]:
+    """The ``<node>: ros__parameters:`` mapping of a ROS params file (default ``config/<node>.yaml``)."""
+    raw, source = read_mapping(path, f"{node}.yaml", error)
+    entry = raw.get(node)
+    section = entry.get("ros__parameters") if isinstance(entry, dict) else None
+    if not isinstance(section, dict):
+        raise error(f"{source}: no '{node}: ros__parameters:' mapping")
+    return section, source
 
 
 def deep_merge(base: dict, over: dict) -> dict:

@@ -18,9 +18,8 @@ import sys
 from dataclasses import dataclass
 from pathlib import Path
 
-import yaml
-
-from robogesture.paths import config_dir, config_path
+from robogesture.config_files import read_mapping
+from robogesture.paths import config_dir
 
 
 DEFAULT_HEARTBEAT_TIMEOUT = 10.0  # s without a heartbeat before the supervisor treats a node as hung
@@ -47,7 +46,7 @@ class NodeSpec:
 
 def load_profile(profile: str, path: Path | None = None) -> tuple[list[NodeSpec], list[str]]:
     """The profile's nodes in start order and its ``NODE:PARAM:=VALUE`` overrides."""
-    raw = yaml.safe_load((path or config_path("graph.yaml")).read_text())
+    raw, _ = read_mapping(path, "graph.yaml")
     profiles = raw.get("profiles", {})
     if profile not in profiles:
         raise KeyError(f"unknown profile {profile!r}; known: {', '.join(sorted(profiles))}")
@@ -76,7 +75,7 @@ def load_profile(profile: str, path: Path | None = None) -> tuple[list[NodeSpec]
 
 def load_policy(profile: str, path: Path | None = None) -> Policy:
     """The supervisor's policy for a profile: config/graph.yaml ``supervisor`` + the profile's ``no_restart``."""
-    raw = yaml.safe_load((path or config_path("graph.yaml")).read_text())
+    raw, _ = read_mapping(path, "graph.yaml")
     specs, _ = load_profile(profile, path)
     sup = raw.get("supervisor", {}) or {}
     timeout = float(sup.get("heartbeat_timeout", DEFAULT_HEARTBEAT_TIMEOUT))

@@ -27,7 +27,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, TypeVar
 
-from robogesture.config_files import read_yaml
+from robogesture.config_files import ros_parameters
 
 T = TypeVar("T")
 TYPES = (bool, int, float, str)
@@ -173,10 +173,7 @@ def load_params(cls: type[T], node: str, path: str | Path | None = None,
     ``-p name:=value``) win over the file. Raises ValueError naming the file for an unknown
     parameter, a wrong type or a value out of range.
     """
-    raw, source = read_yaml(path, f"{node}.yaml", ValueError)
-    section = ((raw or {}).get(node) or {}).get("ros__parameters") if isinstance(raw, dict) else None
-    if not isinstance(section, dict):
-        raise ValueError(f"{source}: no '{node}: ros__parameters:' mapping")
+    section, source = ros_parameters(node, path, ValueError)
     values = {**_flatten(section), **(overrides or {})}
     known = {s.name: s for s in specs(cls)}
     unknown = sorted(set(values) - set(known))

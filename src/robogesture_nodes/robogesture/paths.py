@@ -1,9 +1,12 @@
-"""Where the project's config/ and models/ directories are.
+"""Where the project's files are: config/, models/, out/ and the data folder outside the repository.
 
-Resolution order:
+The project root is found in this order:
 1. ``$ROBOGESTURE_ROOT`` (set by ``scripts/env.sh`` to the repository root);
 2. a parent directory of this file that holds ``config/robot.yaml`` (running from the source tree);
 3. the installed share directory of robogesture_nodes (a colcon install on a normal ROS system).
+
+Generated outputs go to ``$ROBOGESTURE_OUT`` (default ``<root>/out``); corpora, caches and
+assembled runtime data to ``$ROBOGESTURE_DATA`` (default ``~/.cache/robogesture``).
 """
 
 from __future__ import annotations
@@ -58,3 +61,16 @@ def out_dir() -> Path:
     path = Path(os.environ.get("ROBOGESTURE_OUT", project_root() / "out"))
     path.mkdir(parents=True, exist_ok=True)
     return path
+
+
+def data_dir() -> Path:
+    """``$ROBOGESTURE_DATA`` (default ``~/.cache/robogesture``): training corpora, their caches and
+    assembled runtime data such as the whisper-base folder; not in the repository."""
+    return Path(os.environ.get("ROBOGESTURE_DATA") or "~/.cache/robogesture").expanduser()
+
+
+def resolve(path: str | Path) -> Path:
+    """``path`` with ``$VARS`` and ``~`` expanded; a relative path is taken from the project root
+    (how config files name ``models/...`` and ``out/...``)."""
+    p = Path(os.path.expandvars(str(path))).expanduser()
+    return p if p.is_absolute() else project_root() / p

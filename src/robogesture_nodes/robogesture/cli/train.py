@@ -58,11 +58,7 @@ def _apply_override(data: dict[str, Any], item: str) -> None:
 def _default_config(stage: int) -> Path:
     from robogesture import paths
 
-    try:
-        return paths.config_path(f"train_stage{stage}.yaml")
-    except FileNotFoundError:
-        # source tree without the robot config yet: config/ beside src/
-        return Path(__file__).resolve().parents[4] / "config" / f"train_stage{stage}.yaml"
+    return paths.config_path(f"train_stage{stage}.yaml")
 
 
 def run(args) -> int:

@@ -47,10 +47,10 @@ def is_standard(path: Path, kind: str, spec: dict) -> bool:
 def ensure_eval_corpus(kind: str = "semantic", data_root: Path | None = None, progress: bool = True,
                        log: Callable[[str], None] = print, workers: int | None = None) -> Path:  # fmt: skip
     """The folder of a corpus holding the standard corpus' test and val utterances (made if missing)."""
+    from robogesture import paths
     from robogesture.data.synth import synthesize_corpus
-    from robogesture.data.training import data_root as default_root
 
-    root = Path(data_root) if data_root is not None else default_root()
+    root = Path(data_root) if data_root is not None else paths.data_dir()
     spec = standard_corpus(kind)
     full = root / "corpus" / kind
     if is_standard(full, kind, spec):

@@ -26,8 +26,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import yaml
 
+from robogesture.config_files import read_mapping
 from robogesture.data.corpus import Sample, audio_to_int16
 
 CORPUS_KINDS = ("semantic", "beat")
@@ -50,11 +50,8 @@ class SampleError(RuntimeError):
 
 
 def load_synth_config(path: str | Path | None = None) -> dict:
-    if path is None:
-        from robogesture.paths import config_path
-
-        path = config_path("synth.yaml")
-    return yaml.safe_load(Path(path).read_text())
+    """The synthesis settings (default config/synth.yaml)."""
+    return read_mapping(path, "synth.yaml")[0]
 
 
 @dataclass
@@ -144,9 +141,10 @@ class SamplePipeline:
     # ------------------------------------------------------------------ stages
     def make(self, index: int) -> Sample:
         from robogesture.audio.resample import resample
-        from robogesture.audio.tts import synthesize, text_words
-        from robogesture.data.blending import BlendedGesture, blend, chunk_labels, onset_frame
+        from robogesture.audio.tts import synthesize
+        from robogesture.audio.words import text_words
         from robogesture.data.beat import limit_velocity, prosody_features
+        from robogesture.data.blending import BlendedGesture, blend, chunk_labels, onset_frame
         from robogesture.data.splits import split_of_text
         from robogesture.data.tagging import TaggingError, place_tags, resolve_tags, schedule
         from robogesture.gestures.generator import GestureError
@@ -239,7 +237,7 @@ class SamplePipeline:
         res = self.safety(Q)
         max_after = int(cs["safety"]["max_collision_frames_after"])
         if res.collision_frames_after > max_after:
-            how = "after the MPC filter" if res.filtered else "(no safety filter available to clean them)"
+            how = "after the MPC filter" if res.filtered else "(the filter is off: config/synth.yaml safety.use_filter)"
             raise SampleError("safety", f"{res.collision_frames_after} colliding frames {how}")
         Q = res.q
         self._validate(Q)

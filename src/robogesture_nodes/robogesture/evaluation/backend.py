@@ -42,10 +42,10 @@ class ChunkSample:
 
 def model_tokenizer(aligner_dir: str | Path) -> dict:
     """``{"name", "config"}`` of the tokenizer an exported aligner was trained with ({} if not recorded)."""
-    import json
+    from robogesture.models.checkpoint import read_config
 
     try:
-        meta = json.loads((Path(aligner_dir) / "config.json").read_text()).get("meta") or {}
+        meta = read_config(aligner_dir).get("meta") or {}
     except (OSError, ValueError):
         return {}
     tok = meta.get("tokenizer")

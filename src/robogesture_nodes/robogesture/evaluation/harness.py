@@ -137,10 +137,10 @@ def _load(what: str, loader: Callable[[Path], Any], path: str | Path | None, not
 
 def _made_by(path: str | Path | None, sub: str = "") -> str | None:
     """The command recorded in a saved model's config.json ``meta`` (None when there is none)."""
-    import json
+    from robogesture.models.checkpoint import read_config
 
     try:
-        meta = json.loads((Path(path) / sub / "config.json").read_text()).get("meta") or {}
+        meta = read_config(Path(path) / sub).get("meta") or {}
     except (OSError, ValueError, TypeError):
         return None
     cmd = meta.get("command")

@@ -22,9 +22,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-import yaml
 
-from ..config_files import deep_merge
+from ..config_files import deep_merge, parse_yaml
 
 CATEGORIES = (
     "greeting",
@@ -447,10 +446,7 @@ def load_library(directory: str | Path | None = None) -> GestureLibrary:
     for path in files:
         text = path.read_text()
         digest.update(path.name.encode() + b"\0" + text.encode())
-        try:
-            doc = yaml.safe_load(text) or {}
-        except yaml.YAMLError as exc:
-            raise LibraryError(f"{path.name}: invalid YAML: {exc}") from None
+        doc = parse_yaml(text, path.name, LibraryError) or {}
         if "hand_presets" in doc:
             if presets is not None:
                 raise LibraryError(f"{path.name}: hand_presets defined twice")

@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from .. import paths
 from ..timing import summarize_ms, time_calls
 from .aligner import Aligner
 from .config import RUNTIMES, ModelConfig, load_model_config
@@ -26,17 +27,8 @@ from .inference import AlignerFeatures, AlignerStage, GeneratorStage
 from .joints import JointSpace
 
 
-def _repo_root() -> Path:
-    try:
-        from robogesture import paths
-
-        return paths.project_root()
-    except FileNotFoundError:
-        return Path(__file__).resolve().parents[4]
-
-
 def _model_config() -> tuple[ModelConfig, str]:
-    root = _repo_root()
+    root = paths.project_root()
     cfg = load_model_config(root / "config" / "model.yaml", root=root)
     tok = root / (cfg.tokenizer_config or "")
     source = str(cfg.tokenizer_config) if cfg.tokenizer_config and tok.is_file() else "model.yaml fallback values"
@@ -50,7 +42,7 @@ def _joints(num_joints: int) -> JointSpace:
 
 
 def _aligner_stage(cfg: ModelConfig, runtime: str = "") -> tuple[AlignerStage, str]:
-    shipped = _repo_root() / "models" / "aligner"
+    shipped = paths.models_dir() / "aligner"
     inf = cfg.inference
     if (shipped / "model.safetensors").is_file():
         return AlignerStage.from_dir(shipped, inf.num_threads, inf.topk, runtime=runtime), "shipped"
@@ -59,7 +51,7 @@ def _aligner_stage(cfg: ModelConfig, runtime: str = "") -> tuple[AlignerStage, s
 
 
 def _generator_stage(cfg: ModelConfig, runtime: str = "") -> tuple[GeneratorStage, str]:
-    shipped = _repo_root() / "models" / "generator"
+    shipped = paths.models_dir() / "generator"
     if (shipped / "model.safetensors").is_file():
         return GeneratorStage.from_dir(shipped, {"runtime": runtime} if runtime else None), "shipped"
     torch.manual_seed(0)
@@ -256,7 +248,7 @@ def bench_stack(quick: bool = False) -> dict[str, Any]:
         if (tokenizer.num_codebooks, tokenizer.codebook_size) != (a_stage.cfg.num_codebooks, a_stage.cfg.codebook_size):
             raise ValueError("tokenizer geometry differs from the aligner's")
         encoder = tokenizer.stream()
-    except (ImportError, FileNotFoundError, ValueError) as exc:
+    except (FileNotFoundError, ValueError) as exc:
         missing.append(f"tokenizer ({exc})")
         encoder = None
     try:
@@ -265,7 +257,7 @@ def bench_stack(quick: bool = False) -> dict[str, Any]:
         safety = SafetyFilter()
         if safety.dim != g_stage.model.cfg.num_joints:
             raise ValueError("filter and generator disagree on the number of joints")
-    except (ImportError, FileNotFoundError, ValueError) as exc:
+    except (FileNotFoundError, ValueError) as exc:
         missing.append(f"filter ({exc})")
         safety = None
     if wg == "random" and safety is not None:

@@ -40,13 +40,11 @@ def resolve_checkpoint(value: str, kind: str) -> Path:
     """The checkpoint directory named by a node parameter, or ValueError saying what is missing.
 
     A relative path is taken from the project root (the folder holding config/ and models/, see
-    :func:`robogesture.paths.models_dir`), so the default ``models/<kind>`` is the shipped model.
+    :func:`robogesture.paths.resolve`), so the default ``models/<kind>`` is the shipped model.
     """
     from robogesture import paths
 
-    path = Path(value).expanduser()
-    if not path.is_absolute():
-        path = paths.models_dir().parent / path
+    path = paths.resolve(value)
     for name in (CONFIG, WEIGHTS):
         if not (path / name).is_file():
             raise ValueError(f"parameter checkpoint: no {kind} checkpoint at {path} ({name} missing); {TRAIN_HINT}")

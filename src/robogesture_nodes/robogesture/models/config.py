@@ -16,9 +16,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, TypeVar
 
-import yaml
-
-from ..config_files import deep_merge
+from ..config_files import deep_merge, parse_yaml, read_mapping
 
 C = TypeVar("C")
 
@@ -558,7 +556,7 @@ def read_tokenizer_fields(path: str | Path) -> dict[str, Any]:
     if not path.is_file():
         raise FileNotFoundError(f"tokenizer config not found: {path}")
     text = path.read_text()
-    data = json.loads(text) if path.suffix == ".json" else yaml.safe_load(text)
+    data = json.loads(text) if path.suffix == ".json" else parse_yaml(text, path)
     if isinstance(data, Mapping) and "tokenizer" in data and isinstance(data["tokenizer"], Mapping):
         data = {**data, **data["tokenizer"]}
     if isinstance(data, Mapping) and "backend" in data and "num_codebooks" not in data:
@@ -590,13 +588,11 @@ def apply_tokenizer_config(aligner: AlignerConfig, fields: Mapping[str, Any]) ->
 
 
 def load_yaml(path: str | Path) -> dict[str, Any]:
+    """A YAML config file's top-level mapping (FileNotFoundError when missing, ValueError when invalid)."""
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"config file not found: {path}")
-    data = yaml.safe_load(path.read_text()) or {}
-    if not isinstance(data, Mapping):
-        raise ValueError(f"{path}: expected a mapping at the top level")
-    return dict(data)
+    return read_mapping(path)[0]
 
 
 def default_runtime(runtime: str = "") -> str:

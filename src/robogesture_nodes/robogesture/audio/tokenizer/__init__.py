@@ -17,6 +17,8 @@ import json
 from pathlib import Path
 from typing import Any
 
+from ... import paths
+from ...config_files import deep_merge, read_mapping
 from .base import StreamingEncoder, StreamState, Tokenizer, TokenizerSpec
 
 BACKENDS = ("rvq_mel", "whisper_rvq", "mimi")
@@ -43,36 +45,18 @@ __all__ = [
 
 def load_config(config: dict | str | Path | None = None) -> dict[str, Any]:
     """The tokenizer config: defaults, overridden by config/tokenizer.yaml (or the given dict/file)."""
-    merged = copy.deepcopy(DEFAULT_CONFIG)
     if config is None:
-        from ... import paths
-
         try:
             config = paths.config_path(CONFIG_NAME)
         except FileNotFoundError:
-            return merged
+            return copy.deepcopy(DEFAULT_CONFIG)
     if isinstance(config, (str, Path)):
-        import yaml
-
-        config = yaml.safe_load(Path(config).read_text()) or {}
-    for key, value in dict(config).items():
-        if isinstance(value, dict) and isinstance(merged.get(key), dict):
-            merged[key].update(value)
-        else:
-            merged[key] = value
+        config, _ = read_mapping(config)
+    merged = deep_merge(DEFAULT_CONFIG, dict(config))
     backend = merged.get("backend")
     if backend not in BACKENDS:
         raise ValueError(f"tokenizer backend {backend!r} is not one of {BACKENDS}")
     return merged
-
-
-def _resolve(path: str | Path) -> Path:
-    p = Path(path).expanduser()
-    if p.is_absolute():
-        return p
-    from ... import paths
-
-    return paths.project_root() / p
 
 
 def make_tokenizer(config: dict | str | Path | None = None) -> Tokenizer:
@@ -82,12 +66,12 @@ def make_tokenizer(config: dict | str | Path | None = None) -> Tokenizer:
     if backend == "rvq_mel":
         from .rvq_mel import RvqMelTokenizer
 
-        return RvqMelTokenizer.load(_resolve(cfg["rvq_mel"]["model_dir"]))
+        return RvqMelTokenizer.load(paths.resolve(cfg["rvq_mel"]["model_dir"]))
     if backend == "whisper_rvq":
         from .whisper_rvq import WhisperRvqTokenizer
 
         w = cfg["whisper_rvq"]
-        return WhisperRvqTokenizer.load(_resolve(w["model_dir"]), int(w.get("threads", 1)))
+        return WhisperRvqTokenizer.load(paths.resolve(w["model_dir"]), int(w.get("threads", 1)))
     from .mimi import MimiTokenizer
 
     m = cfg["mimi"]
@@ -96,21 +80,21 @@ def make_tokenizer(config: dict | str | Path | None = None) -> Tokenizer:
             "tokenizer backend 'mimi' needs mimi.weights: a local Mimi safetensors file "
             "(tokenizer-e351c8d8-checkpoint125.safetensors); see docs/AUDIO.md"
         )
-    return MimiTokenizer(_resolve(m["weights"]), int(m.get("num_codebooks", 8)), m.get("device", "cpu"), m.get("threads"))
+    return MimiTokenizer(paths.resolve(m["weights"]), int(m.get("num_codebooks", 8)), m.get("device", "cpu"), m.get("threads"))
 
 
 def tokenizer_spec(config: dict | str | Path | None = None) -> TokenizerSpec:
     """The configured backend's geometry, read from its config (no weights loaded)."""
     cfg = load_config(config)
     if cfg["backend"] == "rvq_mel":
-        model_dir = _resolve(cfg["rvq_mel"]["model_dir"])
+        model_dir = paths.resolve(cfg["rvq_mel"]["model_dir"])
         path = model_dir / "config.json"
         if not path.is_file():
             raise FileNotFoundError(f"rvq_mel tokenizer config not found: {path}")
         c = json.loads(path.read_text())
         return TokenizerSpec("rvq_mel", int(c["sample_rate"]), int(c["hop"]), int(c["num_codebooks"]), int(c["codebook_size"]))
     if cfg["backend"] == "whisper_rvq":
-        path = _resolve(cfg["whisper_rvq"]["model_dir"]) / "config.json"
+        path = paths.resolve(cfg["whisper_rvq"]["model_dir"]) / "config.json"
         if not path.is_file():
             raise FileNotFoundError(f"whisper_rvq tokenizer config not found: {path}")
         c = json.loads(path.read_text())
