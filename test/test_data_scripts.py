@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from robogesture.audio.tts import text_words
+from robogesture.audio.words import text_words
 from robogesture.data.llm import LLMError, parse_response
 from robogesture.data.pipeline import load_synth_config
 from robogesture.data.scripts import Script, Tag, TemplateScripts, tagged_words_ok

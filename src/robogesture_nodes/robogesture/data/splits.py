@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from robogesture.audio.tts import text_words
+from robogesture.audio.words import text_words
 
 SPLITS = ("train", "val", "test")
 

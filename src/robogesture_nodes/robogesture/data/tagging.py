@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from robogesture.audio.tts import text_words
+from robogesture.audio.words import text_words
 from robogesture.data.scripts import Script, Tag
 from robogesture.gestures.library import GestureLibrary
 

@@ -21,8 +21,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from robogesture.audio.words import text_words
+
 _SPLIT_RE = re.compile(r"(?<=[.!?])\s+(?=\S)")
-_WORD_RE = re.compile(r"[\w'’-]+")
 
 
 def split_sentences(text: str, max_words: int = 18) -> list[str]:
@@ -30,15 +31,15 @@ def split_sentences(text: str, max_words: int = 18) -> list[str]:
     out: list[str] = []
     for s in _SPLIT_RE.split(str(text or "").strip()):
         s = s.strip()
-        if not _WORD_RE.search(s):
+        if not text_words(s):
             continue
-        if len(_WORD_RE.findall(s)) <= max_words or "," not in s:
+        if len(text_words(s)) <= max_words or "," not in s:
             out.append(s)
             continue
         part = ""
         for piece in re.split(r"(?<=,)\s+", s):
             cand = f"{part} {piece}".strip()
-            if part and len(_WORD_RE.findall(cand)) > max_words:
+            if part and len(text_words(cand)) > max_words:
                 out.append(part)
                 part = piece
             else:
