@@ -9,8 +9,8 @@ import soundfile as sf
 
 from robogesture.audio import tts
 from robogesture.audio.tokenizer.rvq_mel import RvqMelTokenizer
-from robogesture.audio.train_tokenizer import make_sentences
 from robogesture.cli import main
+from robogesture.data.scripts import make_sentences
 
 
 def test_sentences_are_varied_and_seeded():

@@ -383,7 +383,7 @@ def test_stage1_metrics_and_losses_config(tiny, data, tmp_path):
 
 
 def test_shipping_bars_count_raw_overshoots_beyond_the_tolerance_only():
-    from robogesture.models.card import LIMIT_TOLERANCE, shipping_problems
+    from robogesture.models.ship import LIMIT_TOLERANCE, shipping_problems
 
     ok = {"bc": 0.50, "bc_gt": 0.48, "col_filtered": 0.0}
     touches = {**ok, "details": {"limit_violations": {"raw": 71, "raw_beyond_tolerance": 0}}}

@@ -171,8 +171,8 @@ def _train_encoder(args) -> int:
         save_motion_encoder,
         train_autoencoder,
     )
-    from robogesture.evaluation.report import write_model_card
     from robogesture.evaluation.training import FitConfig
+    from robogesture.models.card import write_model_card
 
     if args.corpus is None or args.out is None:
         raise ValueError("--train-fgd-encoder needs --corpus DIR and --out DIR")
@@ -214,10 +214,10 @@ def _train_classifier(args) -> int:
         save_classifier,
         train_classifier,
     )
-    from robogesture.evaluation.report import write_model_card
     from robogesture.evaluation.training import FitConfig
     from robogesture.gestures.generator import GestureGenerator
     from robogesture.gestures.library import load_library
+    from robogesture.models.card import write_model_card
     from robogesture.paths import out_dir
 
     if args.out is None:

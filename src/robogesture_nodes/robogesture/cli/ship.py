@@ -1,7 +1,7 @@
 """robogesture ship --stage1 RUN1 --stage2 RUN2 [--eval REPORT.json] [--out models]
 
 Copies the stage-2 run's exported aligner/ and generator/ into the models folder and writes their
-MODEL_CARD.md from the runs' records and the evaluation report (robogesture.models.card). With
+MODEL_CARD.md from the runs' records and the evaluation report (robogesture.models.ship). With
 --eval, a pair that leaves the joint limits before the filter, collides after it or falls below
 the ground truth's beat consistency is refused (exit 2, models/ untouched) unless --force.
 """
@@ -26,7 +26,7 @@ def add_parser(sub) -> None:
 
 def run(args) -> int:
     from robogesture import paths
-    from robogesture.models.card import write_cards
+    from robogesture.models.ship import write_cards
 
     try:
         out = write_cards(args.stage1, args.stage2, args.out or paths.models_dir(), args.eval_report, args.reproduce,

@@ -35,7 +35,7 @@ def add_parser(sub) -> None:
 def run(args) -> int:
     from robogesture import paths
     from robogesture.audio.tokenizer.rvq_mel import RvqMelConfig
-    from robogesture.audio.train_tokenizer import train
+    from robogesture.audio.tokenizer_training.rvq_mel import train
 
     if args.backend == "whisper_rvq":
         return run_whisper_rvq(args)
@@ -64,7 +64,7 @@ def run_whisper_rvq(args) -> int:
 
     from robogesture import paths
     from robogesture.audio.tokenizer.whisper_rvq import WhisperRvqConfig
-    from robogesture.audio.train_tokenizer import train_whisper_rvq
+    from robogesture.audio.tokenizer_training.whisper_rvq import train_whisper_rvq
 
     if args.tts <= 0 or args.corpus:
         print("robogesture train-tokenizer --backend whisper_rvq: give --tts N (no --corpus)", file=sys.stderr)

@@ -8,7 +8,7 @@ clauses. The generator knows where it put each trigger, so a script carries exac
 (class, word index). The optional LLM backend (:mod:`robogesture.data.llm`) produces the same
 :class:`Script` objects from an OpenAI-compatible endpoint.
 
-Word indices count the words of :func:`robogesture.audio.tts.text_words` (the TTS word
+Word indices count the words of :func:`robogesture.audio.words.text_words` (the TTS word
 tokenization), so a tag points at the same word the TTS reports a time for.
 """
 
@@ -22,7 +22,8 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from robogesture.audio.tts import text_words
+from robogesture.audio.words import text_words
+from robogesture.config_files import read_mapping
 from robogesture.gestures.library import GestureLibrary
 
 _SLOT_RE = re.compile(r"\{(t(?::[^}]*)?|thing|place|person|time)\}")
@@ -59,11 +60,8 @@ class Script:
 
 
 def load_lexicon(path: str | Path | None = None) -> dict:
-    if path is None:
-        from robogesture.paths import config_path
-
-        path = config_path("synth_lexicon.yaml")
-    lex = yaml.safe_load(Path(path).read_text())
+    """The script generator's lexicon (default config/synth_lexicon.yaml), checked for its sections."""
+    lex, path = read_mapping(path, "synth_lexicon.yaml")
     for key in ("emotions", "scenarios", "persons", "times", "openers", "connectors", "tails", "neutral"):
         if not lex.get(key):
             raise ValueError(f"lexicon {path}: missing or empty {key!r}")
@@ -214,3 +212,38 @@ def tagged_words_ok(script: Script) -> bool:
         if trig and words[t.word_index : t.word_index + len(trig)] != trig:
             return False
     return True
+
+
+def make_sentences(n: int, seed: int = 0, split: str | None = None, library: GestureLibrary | None = None,
+                   lexicon: dict | None = None) -> list[str]:  # fmt: skip
+    """``n`` utterance texts of :class:`TemplateScripts`, semantic and beat scripts drawn half and half.
+
+    Deterministic for a seed, given the gesture library and the lexicon (config/gestures,
+    config/synth_lexicon.yaml). With ``split``, only texts that land in that split of the corpora
+    (config/synth.yaml ``splits``, :func:`robogesture.data.splits.split_of_text`) are kept: the
+    audio tokenizers train on ``"train"`` sentences, so the corpora's val/test sentences stay unheard.
+    """
+    from robogesture.data.splits import split_of_text
+
+    if library is None:
+        from robogesture.gestures.library import load_library
+
+        library = load_library()
+    scripts = TemplateScripts(library, lexicon)
+    ratios = salt = None
+    if split is not None:
+        from robogesture.data.pipeline import load_synth_config
+
+        cfg = load_synth_config()["splits"]
+        ratios, salt = cfg["ratios"], cfg["salt"]
+    rng = np.random.default_rng(seed)
+    out: list[str] = []
+    for _ in range(100 * (n + 1)):  # bounded: a split of (almost) zero ratio is an error, not a hang
+        if len(out) == n:
+            break
+        text = (scripts.semantic(rng) if rng.random() < 0.5 else scripts.beat(rng)).text
+        if split is None or split_of_text(text, ratios, salt) == split:
+            out.append(text)
+    if len(out) < n:
+        raise ValueError(f"make_sentences: only {len(out)} of {n} texts land in split {split!r} (config/synth.yaml)")
+    return out

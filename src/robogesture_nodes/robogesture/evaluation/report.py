@@ -251,14 +251,3 @@ def write_report(report: dict, json_path: str | Path, commands: Sequence[str] = 
             if p is not None:
                 written.append(p)
     return written
-
-
-def write_model_card(directory: str | Path, title: str, sections: Sequence[tuple[str, str]]) -> Path:
-    """``MODEL_CARD.md`` in ``directory``: a title and (heading, text) sections."""
-    path = Path(directory) / "MODEL_CARD.md"
-    path.parent.mkdir(parents=True, exist_ok=True)
-    body = [f"# {title}", ""]
-    for head, text in sections:
-        body += [f"## {head}", text, ""]
-    path.write_text("\n".join(body))
-    return path

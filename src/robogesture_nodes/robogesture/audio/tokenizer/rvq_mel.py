@@ -13,7 +13,7 @@ last axis), so a frame's result does not depend on how many frames are processed
 streaming state is the left-context samples only.
 
 The artifact (``models/tokenizer_rvq``): ``model.safetensors`` (mel filterbank, normalisation, the
-codebooks) and ``config.json``; training lives in ``robogesture.audio.train_tokenizer``.
+codebooks) and ``config.json``; training lives in ``robogesture.audio.tokenizer_training.rvq_mel``.
 """
 
 from __future__ import annotations

@@ -17,7 +17,7 @@ builds the same hierarchy from what this environment has:
 Streaming equals offline by construction: ``encode`` runs the same block procedure over the clip.
 Codes come out one block at a time (``block_frames``); the streaming encoder's ``flush`` emits the
 last partial block. Trained by ``robogesture train-tokenizer --backend whisper_rvq`` on TTS speech
-that is not the gesture corpus (``robogesture.audio.train_tokenizer.train_whisper_rvq``).
+that is not the gesture corpus (``robogesture.audio.tokenizer_training.whisper_rvq``).
 """
 
 from __future__ import annotations
