@@ -7,7 +7,7 @@ out_dir: out/train/stage1   # relative to the repository root
 data:
   kind: loader              # loader | synthetic (smoke runs: or pass --synthetic)
   loader: robogesture.data.training:gesture_data   # function(options, model_cfg, train_cfg) -> DataBundle
-  options:                  # see src/robogesture_nodes/robogesture/data/training.py
+  options:                  # see src/robogesture_nodes/robogesture/data/training_options.py
     # corpus folder per source; null = $ROBOGESTURE_DATA/corpus/<source> (ROBOGESTURE_DATA defaults
     # to ~/.cache/robogesture); relative paths are taken from the repository root
     corpora: {semantic: null}

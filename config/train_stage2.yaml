@@ -7,7 +7,7 @@ out_dir: out/train/stage2
 data:
   kind: loader
   loader: robogesture.data.training:gesture_data
-  options:                  # see src/robogesture_nodes/robogesture/data/training.py
+  options:                  # see src/robogesture_nodes/robogesture/data/training_options.py
     # corpus folder per source; null = $ROBOGESTURE_DATA/corpus/<source> (ROBOGESTURE_DATA defaults
     # to ~/.cache/robogesture); relative paths are taken from the repository root
     corpora: {semantic: null, beat: null}

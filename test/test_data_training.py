@@ -343,7 +343,7 @@ def test_stale_cache_is_rebuilt(tmp_path, model_cfg, robot):
 
 
 def test_an_interrupted_cache_build_resumes_where_it_stopped(tmp_path, model_cfg, robot, monkeypatch):
-    from robogesture.data import training as tr
+    from robogesture.data import target_cache as tr
     from robogesture.data.corpus import Corpus
 
     write_corpus(tmp_path / "semantic", "semantic", SEM_UTTERANCES, 23, robot)

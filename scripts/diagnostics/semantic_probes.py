@@ -26,28 +26,28 @@ Run after `. scripts/env.sh`. Diagnostics only: nothing in the package imports t
 
 from __future__ import annotations
 
-import os
 import sys
-from pathlib import Path
 
 import numpy as np
 import torch
 
+from robogesture import paths
 from robogesture.audio.tokenizer import load_config
 from robogesture.data.corpus import Corpus
-from robogesture.data.training import WindowSource, _joint_order, _options, load_targets
+from robogesture.data.corpus_checks import joint_order
+from robogesture.data.target_cache import load_targets
+from robogesture.data.training_options import beat_settings, training_options
+from robogesture.data.windows import WindowSource
 from robogesture.models.config import load_model_config
 from robogesture.robot import RobotConfig
 
-ROOT = Path(__file__).resolve().parents[2]
-DATA = Path(os.environ.get("ROBOGESTURE_DATA", Path.home() / ".cache/robogesture"))
+ROOT = paths.project_root()
+DATA = paths.data_dir()
 torch.set_num_threads(2)
 
 
 def corpus_and_targets(tok_yaml: str):
-    opts = _options({})
-    beat = {k: float(opts[o]) for k, o in (("percentile", "beat_percentile"), ("speed_floor", "speed_floor"),
-                                           ("onset_floor", "onset_floor"))}  # fmt: skip
+    beat = beat_settings(training_options({}))
     corpus = Corpus(DATA / "corpus/semantic")
     targets, _, status = load_targets(corpus, load_config(tok_yaml), DATA / "cache", beat, False)
     return corpus, targets, status
@@ -56,7 +56,7 @@ def corpus_and_targets(tok_yaml: str):
 def windows(tok_yaml: str):
     corpus, targets, _ = corpus_and_targets(tok_yaml)
     cfg = load_model_config(ROOT / "config/model.yaml", root=ROOT, tokenizer_config=tok_yaml).aligner
-    order = _joint_order(corpus, RobotConfig.load().joint_names, "semantic")
+    order = joint_order(corpus, RobotConfig.load().joint_names, "semantic")
     common = dict(cfg=cfg, joint_order=order, batch_size=64, seed=0, source_index=0, source_names=("semantic",))
     return (WindowSource("semantic", corpus, targets, "train", **common),
             WindowSource("semantic", corpus, targets, "val", fixed_order=True, **common))  # fmt: skip
