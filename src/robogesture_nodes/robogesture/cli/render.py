@@ -18,9 +18,7 @@ def add_parser(sub) -> None:
     src = p.add_argument_group("what to render (exactly one)")
     src.add_argument("--pose", help="rest | zero | FILE.npy with 41 joint angles (config order)")
     src.add_argument("--motion", type=Path, help="FILE.npy with an (N, 41) joint trajectory")
-    # hook for the data pipeline: robogesture.data provides
-    #   load_sample_for_render(spec: str) -> (Q (N, 41), fps, audio (samples, sr) | None, label | None)
-    src.add_argument("--sample", metavar="DIR/ID", help="a dataset sample, rendered with its audio (data pipeline)")
+    src.add_argument("--sample", metavar="DIR/ID", help="a corpus sample (CORPUS_DIR/UTTERANCE_ID), rendered with its audio")
     p.add_argument("--out", type=Path, required=True, help="output .png (pose) or .mp4")
     p.add_argument("--fps", type=float, default=None, help="motion frame rate (default: robot.yaml motion.fps)")
     p.add_argument("--audio", type=Path, default=None, help="WAV/FLAC to mux into the mp4")
@@ -62,10 +60,8 @@ def run(args) -> int:
     sample_audio = None
     try:
         if args.sample is not None:
-            try:
-                from robogesture.data import load_sample_for_render
-            except ImportError:
-                return _fail("--sample needs the data pipeline (robogesture.data.load_sample_for_render)")
+            from robogesture.data.corpus import load_sample_for_render
+
             try:
                 Q, fps, sample_audio, label = load_sample_for_render(args.sample)
             except (FileNotFoundError, KeyError) as exc:

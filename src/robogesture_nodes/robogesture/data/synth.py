@@ -30,12 +30,9 @@ def _init_worker(kind: str, seed: int, config: dict, cache_dir: str, stop, only_
     global _WORKER, _STOP
     _STOP = stop
     os.environ.setdefault("OMP_NUM_THREADS", "1")
-    try:
-        import torch
+    import torch
 
-        torch.set_num_threads(1)
-    except ImportError:
-        pass
+    torch.set_num_threads(1)
     _WORKER = SamplePipeline(kind, seed, config=config, cache_dir=cache_dir, only_splits=only_splits)
 
 

@@ -84,7 +84,7 @@ def default_joint_space(num_joints: int) -> JointSpace:
         joints = JointSpace.from_robot_config()
         if joints.dim == num_joints:
             return joints
-    except (ImportError, FileNotFoundError, ValueError):
+    except (FileNotFoundError, ValueError):
         pass
     num_hand = 24 if num_joints == 41 else num_joints // 2
     return JointSpace.placeholder(num_joints - num_hand, num_hand)

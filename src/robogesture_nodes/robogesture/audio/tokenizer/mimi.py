@@ -33,14 +33,6 @@ CODEBOOK_SIZE = 2048
 MAX_CODEBOOKS = 32
 
 
-def _torch():
-    try:
-        import torch
-    except ImportError as exc:  # pragma: no cover - torch is a project dependency
-        raise RuntimeError("the mimi tokenizer needs torch") from exc
-    return torch
-
-
 def load_mimi(weights: str | Path, num_codebooks: int = 8, device: str = "cpu"):
     """The moshi MimiModel from a local weights file (safetensors or a moshi checkpoint)."""
     try:
@@ -79,7 +71,8 @@ class _MimiStream:
 
 class MimiTokenizer(Tokenizer):
     def __init__(self, weights: str | Path, num_codebooks: int = 8, device: str = "cpu", threads: int | None = None):
-        torch = _torch()
+        import torch
+
         if threads:
             torch.set_num_threads(int(threads))
         self.device = device
@@ -95,7 +88,8 @@ class MimiTokenizer(Tokenizer):
         )
 
     def _run(self, wav: np.ndarray) -> np.ndarray:
-        torch = _torch()
+        import torch
+
         x = torch.from_numpy(np.ascontiguousarray(wav, dtype=np.float32)).to(self.device)[None, None]
         with torch.no_grad():
             codes = self.model.encode(x)  # (1, K, frames)
@@ -152,7 +146,7 @@ def make_random_weights(path: str | Path, seed: int = 0) -> Path:
     random points around the distribution of the (residual) latents of a calibration signal, stage
     after stage, and marked initialised, so codes vary with the input.
     """
-    torch = _torch()
+    import torch
     from moshi.models import loaders
     from safetensors.torch import save_file
 
