@@ -8,7 +8,7 @@ import pytest
 from robogesture.audio.words import text_words
 from robogesture.data.llm import LLMError, parse_response
 from robogesture.data.pipeline import load_synth_config
-from robogesture.data.scripts import Script, Tag, TemplateScripts, tagged_words_ok
+from robogesture.data.scripts import Script, Tag, TemplateScripts, make_sentences, tagged_words_ok
 from robogesture.data.splits import SPLITS, SettingsGrid, split_of_text
 from robogesture.data.tagging import TaggingError, align_words, find_triggers, place_tags, resolve_tags, schedule
 from robogesture.gestures.library import load_library
@@ -104,6 +104,18 @@ def test_splits_are_disjoint_by_sentence_and_setting(gen):
         for _ in range(50):
             st, kwargs = grid.draw(split, rng)
             assert grid.split_of[st.id] == split
+
+
+def test_sentences_for_the_tokenizers_are_seeded_and_from_the_train_split(lib):
+    cfg = load_synth_config()["splits"]
+    a = make_sentences(60, seed=7, split="train", library=lib)
+    assert a == make_sentences(60, seed=7, split="train", library=lib) and len(set(a)) == 60
+    assert all(split_of_text(t, cfg["ratios"], cfg["salt"]) == "train" for t in a)
+    assert a != make_sentences(60, seed=8, split="train", library=lib)
+    anything = make_sentences(200, seed=7, library=lib)
+    assert {split_of_text(t, cfg["ratios"], cfg["salt"]) for t in anything} == set(SPLITS)
+    with pytest.raises(ValueError, match="split 'nowhere'"):
+        make_sentences(3, seed=0, split="nowhere", library=lib)
 
 
 def test_llm_answer_parsing_offline(lib):

@@ -7,6 +7,8 @@ Data flow (see docs/AUDIO.md)::
         -> StreamingEncoder of a Tokenizer backend ("rvq_mel" default, "mimi")  -> codes
 
 ``AudioFrontEnd`` (frontend.py) wires the chunker and a streaming encoder together for a node.
+Speech: ``tts`` (the facade) over ``piper_tts`` and ``espeak_tts`` (+ ``espeak_ng``, its helper
+process), ``words`` (word tokenization and word times); ``tokenizer_training/`` trains the tokenizers.
 """
 
 from __future__ import annotations
