@@ -72,7 +72,7 @@ def main() -> int:
     ap.add_argument("--limit", type=int, default=0, help="phrases x voices to use (0 = all)")
     ap.add_argument("--threads", type=int, default=0, help="ASR threads (0 = listener.yaml's cpu_threads)")
     args = ap.parse_args()
-    params, _ = ros_parameters("listener", ROOT / "config" / "listener.yaml")
+    params, _ = ros_parameters("listener")  # config/listener.yaml
     if args.threads:
         params["cpu_threads"] = args.threads
     keys = set(AsrConfig.__dataclass_fields__)

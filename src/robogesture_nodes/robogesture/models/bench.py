@@ -29,7 +29,7 @@ from .joints import JointSpace
 
 def _model_config() -> tuple[ModelConfig, str]:
     root = paths.project_root()
-    cfg = load_model_config(root / "config" / "model.yaml", root=root)
+    cfg = load_model_config(paths.config_path("model.yaml"), root=root)
     tok = root / (cfg.tokenizer_config or "")
     source = str(cfg.tokenizer_config) if cfg.tokenizer_config and tok.is_file() else "model.yaml fallback values"
     return cfg, source
