@@ -1,11 +1,8 @@
-"""The semi-synthetic audio-motion data pipeline (scripts, tagging, TTS, beat motion, blending,
-safety) and the corpus format with its training loader. See docs/DATA.md."""
+"""The semi-synthetic audio-motion data pipeline and the corpus training adapter. See docs/DATA.md.
 
-from __future__ import annotations
-
-
-def load_sample_for_render(spec: str):
-    """``DIR/ID`` -> (motion, fps, (audio, sr), per-frame labels); used by ``robogesture render --sample``."""
-    from robogesture.data.corpus import load_sample_for_render as _load
-
-    return _load(spec)
+Making corpora: ``scripts`` (the one sentence generator), ``tagging``, ``splits``, ``beat``,
+``blending``, ``safety``, ``pipeline`` (one sample end to end), ``synth`` (a corpus in parallel),
+``corpus`` (the on-disk format), ``eval_corpus``. Training on them: ``training`` (the adapter
+config/train_stage*.yaml names) over ``training_options``, ``corpus_checks``, ``target_cache``
+(codes + ``beat_target`` per utterance), ``windows`` and ``normalization``.
+"""
