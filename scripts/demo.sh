@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # The main job on a fresh machine: set up what is missing, then produce the demo outputs in out/demo/.
-# While the node graph is being built (see README "Status"), the demo renders the robot and its
+# While the node graph is being built (see reports/README_results.md "Status"), the demo renders the robot and its
 # gesture library; once scripts/graph.sh exists it runs the whole graph on bundled speech.
 set -euo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
