@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # Set up what is missing, then run the whole test suite (what CI runs: ~13 min here).
-# Usage: ./scripts/test.sh [--fast] [pytest args...]   e.g. ./scripts/test.sh -k filter -x
-#   --fast: the unit tier only (no ROS process graph, no test marked slow: no training beyond a few
-#           steps, no benchmark, no corpus synthesis); what to run on every change
+# Usage: ./scripts/test.sh [--fast] [pytest args...]   e.g. ./scripts/test.sh --fast -k filter -x
+#   --fast: the unit tier only (-m unit: every test not marked ros or slow, pytest.ini; no ROS
+#           process, no training beyond a few steps, no TTS corpus, no benchmark); what to run on
+#           every change (~1.5 min here). Other tiers: ./scripts/test.sh -m ros, -m "slow and not ros".
 set -euo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$ROOT"
@@ -11,14 +12,15 @@ cd "$ROOT"
 . scripts/env.sh
 # localhost-only discovery and a random domain for this run (conftest.py enforces the same)
 export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
-export ROBOGESTURE_TEST_DOMAIN_ID="$(( (RANDOM % 120) + 110 ))"
+# (a domain of your own on a shared machine: ROBOGESTURE_TEST_DOMAIN_ID=N ./scripts/test.sh)
+export ROBOGESTURE_TEST_DOMAIN_ID="${ROBOGESTURE_TEST_DOMAIN_ID:-$(( (RANDOM % 120) + 110 ))}"
 export ROS_DOMAIN_ID="$ROBOGESTURE_TEST_DOMAIN_ID"
 export NUMBA_CACHE_DIR="${NUMBA_CACHE_DIR:-$ROOT/.cache/numba}"
 echo "[test] ROS_DOMAIN_ID=$ROS_DOMAIN_ID (localhost only)"
 tier=()
 if [ "${1:-}" = --fast ]; then
   shift
-  tier=(-m "not slow and not ros")
+  tier=(-m unit)
 fi
 rc=0
 python -m pytest test -q -ra --timeout=900 "${tier[@]+"${tier[@]}"}" "$@" || rc=$?

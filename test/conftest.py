@@ -34,9 +34,20 @@ PROCS = Path(__file__).resolve().parent / "procs"
 INSTALL = REPO / "install"
 
 
-def pytest_configure(config):
-    config.addinivalue_line("markers", "slow: takes more than ~30 s")
-    config.addinivalue_line("markers", "ros: starts rclpy processes")
+TIER_MARKERS = ("ros", "slow")  # the tiers beyond the fast one (registered in pytest.ini)
+
+
+@pytest.hookimpl(tryfirst=True)
+def pytest_collection_modifyitems(config, items):
+    """Mark every test that is neither ``ros`` nor ``slow`` as ``unit``: the fast tier.
+
+    ``./scripts/test.sh --fast`` selects ``-m unit``; running before pytest's own ``-m`` deselection
+    (tryfirst) lets the expression see the marker. Unmarked tests are fast by default, so a heavy new
+    test must say so with ``ros`` or ``slow``.
+    """
+    for item in items:
+        if not any(item.get_closest_marker(m) for m in TIER_MARKERS):
+            item.add_marker(pytest.mark.unit)
 
 
 @pytest.fixture(scope="session")

@@ -18,6 +18,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+# starts a PulseAudio daemon and child processes, plays seconds of audio in real time: ~12 s
+pytestmark = pytest.mark.slow
+
 SR = 16000
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -13,6 +13,7 @@ from robogesture.audio.tokenizer import make_tokenizer
 from robogesture.audio.tokenizer.mimi import MimiTokenizer, make_random_weights
 
 pytest.importorskip("moshi")
+pytestmark = pytest.mark.slow  # builds and runs a Mimi codec (moshi) with random weights: ~6 s
 
 
 @pytest.fixture(scope="module")

@@ -449,6 +449,7 @@ def test_motion_classifier_learns_three_synthetic_classes(tmp_path):
         loaded.predict_proba(np.full((1, 60, D), np.nan))
 
 
+@pytest.mark.slow  # trains the FGD autoencoder: ~35 s
 def test_fgd_autoencoder_round_trip_and_loss_decrease(tmp_path):
     rng = np.random.default_rng(0)
     t = np.arange(40) / FPS

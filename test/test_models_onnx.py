@@ -56,7 +56,8 @@ def _chunks(stage: GeneratorStage, feats) -> np.ndarray:
 
 
 @pytest.mark.parametrize("guidance", ["none", "history", "history_audio"])
-@pytest.mark.parametrize("variant", ["full", "class_template", "only_dit"])  # class_template: + beat input
+# class_template: + beat input; the only_dit ablation in the slow tier (each case exports and runs both: ~1.5 s)
+@pytest.mark.parametrize("variant", ["full", "class_template", pytest.param("only_dit", marks=pytest.mark.slow)])
 def test_generator_stage_gives_the_same_chunks_on_both_runtimes(tmp_path, monkeypatch, guidance, variant):
     monkeypatch.setenv("ROBOGESTURE_OUT", str(tmp_path / "out"))
     ab = Ablations(only_dit=True) if variant == "only_dit" else None
@@ -159,6 +160,7 @@ def test_fastest_threads_keeps_the_faster_count(monkeypatch):
     assert best == 2 and current["n"] == 2
 
 
+@pytest.mark.slow  # times both thread counts of both stages: ~3.5 s each
 @pytest.mark.parametrize("runtime", ["onnx", "torch"])
 def test_thread_calibration_leaves_the_stream_as_it_was(tmp_path, monkeypatch, runtime):
     monkeypatch.setenv("ROBOGESTURE_OUT", str(tmp_path / "out"))

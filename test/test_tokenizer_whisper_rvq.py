@@ -83,6 +83,7 @@ def dtw_mismatch(p: np.ndarray, q: np.ndarray) -> float:
     return float(acc[n, m] / (n + m))
 
 
+@pytest.mark.slow  # Piper and espeak-ng speech through whisper-base's encoder, DTW: ~4 s
 def test_semantic_codes_follow_the_words_more_than_the_voice(tok):
     """Two sentences, each by Piper (joe) and espeak-ng (en-us): aligned code sequences of the same
     words by two voices differ less than those of other words by one voice; rvq_mel's hardly tell."""
