@@ -24,6 +24,7 @@ nodes:
   responder:  {package: robogesture_nodes, executable: responder,  params: responder.yaml}
   speaker:    {package: robogesture_nodes, executable: speaker,    params: speaker.yaml}
   recorder:   {package: robogesture_nodes, executable: recorder,   params: recorder.yaml}
+  foxglove:   {package: robogesture_nodes, executable: foxglove,   params: foxglove.yaml}   # up --foxglove: the live view
 
 profiles:
   # nodes: start waves (a name, or a list of names started together); set: parameter overrides

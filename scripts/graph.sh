@@ -3,7 +3,7 @@
 #
 #   ./scripts/graph.sh up [--profile sim|robot|converse|bridge] [--audio FILE | --text "..."]
 #                         [--listen FILE.wav] [--run-dir DIR] [--foreground] [--set NODE:PARAM:=VALUE ...]
-#                         [--no-restart NODE ...] [--remap NODE:FROM:=TO ...]
+#                         [--no-restart NODE ...] [--remap NODE:FROM:=TO ...] [--foxglove]
 #   ./scripts/graph.sh down   [--run-dir DIR]
 #   ./scripts/graph.sh status [--run-dir DIR]
 #   ./scripts/graph.sh restart NODE [--run-dir DIR]   (a node its profile does not restart by itself)
@@ -21,7 +21,9 @@
 # supervisor.hearing_timeout s; RUN_DIR/<node>.deaf says why: robogesture/hearing.py), and on SIGINT/SIGTERM or
 # `down` stops every node (SIGINT, then SIGTERM,
 # then SIGKILL) so that no process is left behind. Without --foreground, `up` returns once the graph
-# is ready and the supervisor keeps running in the background.
+# is ready and the supervisor keeps running in the background. `--foxglove` adds the live view to the
+# profile's first wave: the foxglove node on ws://127.0.0.1:8765 (--set foxglove:port:=N), for the
+# Foxglove app with config/foxglove_layout.json (docs/GRAPH.md "Live view (Foxglove)").
 # Discovery is always localhost-only; ROS_DOMAIN_ID is kept if set, else chosen per run.
 # `demo` speaks the text (or takes FILE), runs the `sim` profile on it with the recorder writing
 # DIR/bag (MCAP), waits until the speech has been played out as motion, stops the graph and writes
@@ -48,6 +50,7 @@ STOP_GRACE="${ROBOGESTURE_STOP_GRACE:-5}"
 EXTRA=()      # "node:param:=value" overrides
 REMAPS=()     # "node:from:=to" topic remappings (--remap)
 HOLD_DOWN=()  # --no-restart NODE: nodes not restarted by themselves (beside the profile's no_restart)
+WITH=()       # nodes added to the profile's first wave (--foxglove; --with NODE: any node of config/graph.yaml)
 
 log() { printf '[graph %s] %s\n' "$(date +%H:%M:%S)" "$*" >&2; }
 die() { log "error: $*"; exit 2; }
@@ -66,6 +69,8 @@ parse_args() {
       --set) EXTRA+=("$2"); shift 2 ;;
       --remap) [[ "$2" == *:*:=* ]] || die "--remap takes NODE:FROM:=TO, got $2"; REMAPS+=("$2"); shift 2 ;;
       --no-restart) HOLD_DOWN+=("$2"); shift 2 ;;
+      --foxglove) WITH+=(foxglove); shift ;;
+      --with) WITH+=("$2"); shift 2 ;;
       -h|--help) sed -n '2,/^set -uo/p' "${BASH_SOURCE[0]}" | sed '$d'; exit 0 ;;
       *) die "unknown argument: $1 (see --help)" ;;
     esac
@@ -165,7 +170,8 @@ supervise() {
   echo "$ROS_DOMAIN_ID" >"$RUN_DIR/domain_id"
   trap 'stop_all; exit 0' INT TERM
   local spec name pkg exe params wave
-  spec=$(python -m robogesture.graph_profiles "$PROFILE") || { rm -f "$RUN_DIR/supervisor.pid"; exit 2; }
+  local -a with_args=(); for name in "${WITH[@]+"${WITH[@]}"}"; do with_args+=(--with "$name"); done
+  spec=$(python -m robogesture.graph_profiles "$PROFILE" "${with_args[@]+"${with_args[@]}"}") || { rm -f "$RUN_DIR/supervisor.pid"; exit 2; }
   # profile overrides ("set NODE:PARAM:=VALUE") go before the command line's --set, which win
   local -a profile_sets=()
   mapfile -t profile_sets < <(sed -n 's/^set //p' <<<"$spec")
@@ -266,6 +272,7 @@ cmd_up() {
   local kv; for kv in "${EXTRA[@]+"${EXTRA[@]}"}"; do args+=(--set "$kv"); done
   for kv in "${REMAPS[@]+"${REMAPS[@]}"}"; do args+=(--remap "$kv"); done
   for kv in "${HOLD_DOWN[@]+"${HOLD_DOWN[@]}"}"; do args+=(--no-restart "$kv"); done
+  for kv in "${WITH[@]+"${WITH[@]}"}"; do args+=(--with "$kv"); done
   setsid "$ROOT/scripts/graph.sh" "${args[@]}" >>"$RUN_DIR/supervisor.log" 2>&1 </dev/null &
   local sup=$! deadline=$((SECONDS + READY_TIMEOUT * 8))
   while [ ! -f "$RUN_DIR/graph.ready" ]; do

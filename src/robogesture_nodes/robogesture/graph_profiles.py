@@ -1,6 +1,6 @@
 """Node graph profiles (config/graph.yaml) for the bash supervisor.
 
-``python -m robogesture.graph_profiles PROFILE`` prints the supervisor's settings
+``python -m robogesture.graph_profiles PROFILE [--with NODE ...]`` prints the supervisor's settings
 (``heartbeat SECONDS``, one ``norestart NODE`` line per node the profile does not restart), the
 profile's parameter overrides, one ``set NODE:PARAM:=VALUE`` line each, then one line per node, in
 start order: ``name package executable params_file wave``. Unknown profiles or missing files exit 2
@@ -10,6 +10,9 @@ Start waves: a profile's ``nodes`` list holds node names and lists of names; eac
 wave. The nodes of a wave start together (the model nodes load in parallel), and the next wave
 starts once all of them report ready: sources such as the tokenizer come last, so no audio flows
 before every stage downstream listens.
+
+``--with NODE`` adds a node of config/graph.yaml's ``nodes`` that the profile does not list to its
+first wave (``graph.sh up --foxglove``: the live view, up before any audio flows).
 """
 
 from __future__ import annotations
@@ -45,8 +48,9 @@ class NodeSpec:
     wave: int = 0  # start wave (0 first)
 
 
-def load_profile(profile: str, path: Path | None = None) -> tuple[list[NodeSpec], list[str]]:
-    """The profile's nodes in start order and its ``NODE:PARAM:=VALUE`` overrides."""
+def load_profile(profile: str, path: Path | None = None, extra: tuple[str, ...] = ()) -> tuple[list[NodeSpec], list[str]]:
+    """The profile's nodes in start order and its ``NODE:PARAM:=VALUE`` overrides; ``extra`` nodes
+    (not in the profile already) join its first wave."""
     raw = yaml.safe_load((path or config_path("graph.yaml")).read_text())
     profiles = raw.get("profiles", {})
     if profile not in profiles:
@@ -59,7 +63,9 @@ def load_profile(profile: str, path: Path | None = None) -> tuple[list[NodeSpec]
             if name in wave_of:
                 raise KeyError(f"profile {profile!r} names node {name!r} twice")
             wave_of[str(name)] = w
-    names = list(wave_of)
+    for name in extra:
+        wave_of.setdefault(str(name), 0)
+    names = sorted(wave_of, key=wave_of.__getitem__)  # stable: a wave's nodes in the order given
     overrides = [str(o) for o in (entry.get("set", []) if isinstance(entry, dict) else [])]
     for o in overrides:
         node, _, rest = o.partition(":")
@@ -94,11 +100,12 @@ def load_policy(profile: str, path: Path | None = None) -> Policy:
 
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
-    if len(argv) != 1:
-        print("usage: python -m robogesture.graph_profiles PROFILE", file=sys.stderr)
+    extra = tuple(argv[i + 1] for i in range(1, len(argv) - 1, 2) if argv[i] == "--with")
+    if not argv or len(argv) != 1 + 2 * len(extra):
+        print("usage: python -m robogesture.graph_profiles PROFILE [--with NODE ...]", file=sys.stderr)
         return 2
     try:
-        specs, overrides = load_profile(argv[0])
+        specs, overrides = load_profile(argv[0], extra=extra)
         policy = load_policy(argv[0])
     except (KeyError, FileNotFoundError, ValueError) as exc:
         print(f"graph: {exc}", file=sys.stderr)
