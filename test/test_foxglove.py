@@ -322,10 +322,14 @@ def test_foxglove_node_serves_what_the_graph_publishes(launch_node, repo_root, c
             return any(m.decoded.transforms and m.decoded.transforms[0].timestamp.seconds == 1000
                        for m in client.messages.get(lv.TF, []))  # fmt: skip
 
+        def whole_beat_chunk() -> bool:  # the subscription may have begun within a chunk's frames
+            frames = [m.decoded["frame"] for m in client.messages.get(lv.BEAT, [])]
+            return 0 in frames and len(frames) - frames.index(0) >= 30
+
         done = {lv.JOINT_CMD, lv.JOINT_STATES, lv.ROBOT_DESCRIPTION, lv.GESTURE_CLASS, lv.BEAT, lv.AUDIO_LEVEL,
                 lv.AUDIO, lv.DIAGNOSTICS}  # fmt: skip
         deadline = time.monotonic() + 30
-        while not (done <= set(client.messages) and tf_at_pose()):
+        while not (done <= set(client.messages) and tf_at_pose() and whole_beat_chunk()):
             assert proc.poll() is None, f"foxglove exited ({proc.returncode})"
             assert time.monotonic() < deadline, (f"no messages on {sorted(done - set(client.messages))} "
                                                  f"(tf at the pose: {tf_at_pose()}); node status {status}")
@@ -360,7 +364,9 @@ def test_foxglove_node_serves_what_the_graph_publishes(launch_node, repo_root, c
         assert client.messages[lv.ROBOT_DESCRIPTION][0].decoded == {"data": urdf}
         c = client.messages[lv.GESTURE_CLASS][-1].decoded
         assert (c["class_id"], c["label"], c["confidence"], c["chunk_seq"]) == (5, "point", 0.75, 2)
-        beat = [m.decoded for m in client.messages[lv.BEAT]][:30]
+        beat = [m.decoded for m in client.messages[lv.BEAT]]
+        first = [b["frame"] for b in beat].index(0)
+        beat = beat[first:first + 30]
         assert [b["frame"] for b in beat] == list(range(30))
         assert [b["onset"] for b in beat] == pytest.approx(list(feats.beat[1::2]))
         assert beat[3]["header"]["stamp"] == {"sec": 3000, "nsec": 100_000_000}
