@@ -5,7 +5,8 @@ offering the ``foxglove.sdk.v1`` and ``foxglove.websocket.v1`` subprotocols (the
 two names; foxglove-sdk 0.30.3 accepts only the first, older servers only the second), masked client frames, unmasked server frames
 (fragmented or not), ping/pong and close. On top of it the Foxglove protocol's server side as a
 viewer sees it: ``serverInfo``, ``advertise`` / ``unadvertise`` (the channels), ``subscribe``, and
-binary message data (opcode 1: subscription id u32, log time u64, payload, little-endian).
+binary message data (opcode 1: subscription id u32, log time u64, payload, little-endian) and
+``fetchAsset`` (answered with binary opcode 4).
 
 Payloads are decoded with the schema the server advertised: ``json`` with ``json.loads``,
 ``protobuf`` by building the message class from the advertised FileDescriptorSet (google.protobuf,
@@ -46,6 +47,7 @@ class FoxgloveClient:
     server_info: dict | None = None
     messages: dict[str, list[Received]] = field(default_factory=dict)  # topic -> received, in order
     statuses: list[dict] = field(default_factory=list)
+    assets: dict[int, tuple[int, str, bytes]] = field(default_factory=dict)  # request id -> (status, error, data)
 
     def __post_init__(self) -> None:
         self._sock = socket.create_connection((self.host, self.port), timeout=self.timeout)
@@ -170,6 +172,11 @@ class FoxgloveClient:
             self.statuses.append(msg)
 
     def _on_binary(self, data: bytes) -> None:
+        if data[0] == 0x04:  # fetchAsset response: request id u32, status u8 (0 ok), error length u32, error, data
+            request_id, status, n = struct.unpack_from("<IBI", data, 1)
+            error = data[10:10 + n].decode(errors="replace")
+            self.assets[request_id] = (status, error, data[10 + n:])
+            return
         if data[0] != 0x01:  # 0x02 = server time: not used here
             return
         sub_id, log_time = struct.unpack_from("<IQ", data, 1)
@@ -196,6 +203,18 @@ class FoxgloveClient:
             self._subs[sub_id] = topic
             subs.append({"id": sub_id, "channelId": self.channels[topic]["id"]})
         self._send_frame(OP_TEXT, json.dumps({"op": "subscribe", "subscriptions": subs}).encode())
+
+
+    def fetch_asset(self, uri: str, timeout: float) -> tuple[int, str, bytes]:
+        """The server's answer to fetchAsset ``uri``: (status: 0 ok, 1 error; error text; data)."""
+        request_id = len(self.assets) + 1000
+        self._send_frame(OP_TEXT, json.dumps({"op": "fetchAsset", "uri": uri, "requestId": request_id}).encode())
+        deadline = time.monotonic() + timeout
+        while request_id not in self.assets:
+            if time.monotonic() > deadline:
+                raise TimeoutError(f"no answer to fetchAsset {uri}")
+            self.poll(0.1)
+        return self.assets[request_id]
 
 
 def make_decoder(channel: dict):

@@ -301,7 +301,13 @@ def test_foxglove_node_serves_what_the_graph_publishes(launch_node, repo_root, c
                   lv.AUDIO_LEVEL, lv.AUDIO, lv.DIAGNOSTICS]  # fmt: skip
         client.wait_channels(topics, 20)
         assert client.subprotocol in ("foxglove.sdk.v1", "foxglove.websocket.v1")
-        assert client.server_info["capabilities"] == [], "a read-only view: no client capabilities"
+        # read-only: no clientPublish, parameters, services or connectionGraph; assets: the URDF and nothing else
+        assert client.server_info["capabilities"] == ["assets"]
+        status_ok, _, data = client.fetch_asset("package://robogesture_sim/description/g1_brainco.urdf", 10)
+        assert (status_ok, data.decode()) == (0, urdf)
+        for uri in ("file:///etc/passwd", "package://robogesture_sim/../../../etc/passwd", "/etc/hostname"):
+            status_err, error, data = client.fetch_asset(uri, 10)
+            assert status_err == 1 and data == b"", f"{uri} was served"
         assert client.channels[lv.TF]["schemaName"] == "foxglove.FrameTransforms"
         assert client.channels[lv.JOINT_CMD]["schemaName"] == "foxglove.JointStates"
         client.subscribe(*topics)
@@ -399,3 +405,59 @@ def listening_addresses(port: int) -> set[str]:
                 else:
                     found.add(addr)
     return found
+
+
+# ---------------------------------------------------------------------------------------------- graph.sh up --foxglove
+def test_graph_profiles_with_adds_a_node_to_the_first_wave():
+    from robogesture.graph_profiles import load_profile, main
+
+    plain, _ = load_profile("sim")
+    specs, _ = load_profile("sim", extra=("foxglove",))
+    assert [s.name for s in specs if s.name != "foxglove"] == [s.name for s in plain]  # the rest unchanged
+    waves = {s.name: s.wave for s in specs}
+    assert waves["foxglove"] == 0 and waves["tokenizer"] == 1
+    assert [s.wave for s in specs] == sorted(s.wave for s in specs)  # graph.sh starts waves in list order
+    assert [s.name for s in load_profile("bridge", extra=("sim",))[0]] == ["sim", "g1_bridge"]  # already there
+    assert main(["sim", "--with"]) == 2
+
+
+@pytest.mark.ros
+@pytest.mark.slow
+def test_graph_up_foxglove_serves_the_sims_robot(repo_root, urdf, tmp_path):
+    """`graph.sh up --profile bridge --foxglove`: the node runs under the supervisor, /tf follows the sim."""
+    import os
+    import re
+    import subprocess
+
+    run = tmp_path / "graph"
+
+    def graph(*args):
+        return subprocess.run(["bash", str(repo_root / "scripts/graph.sh"), *args], capture_output=True, text=True,
+                              timeout=180, env=os.environ.copy())  # fmt: skip
+
+    up = graph("up", "--profile", "bridge", "--foxglove", "--run-dir", str(run), "--set", "foxglove:port:=0")
+    assert up.returncode == 0, up.stderr
+    client = None
+    try:
+        assert {p.stem for p in run.glob("*.pid")} >= {"sim", "g1_bridge", "foxglove", "supervisor"}
+        port = int(re.search(r"ws://127\.0\.0\.1:(\d+)", (run / "logs/foxglove.log").read_text()).group(1))
+        client = FoxgloveClient("127.0.0.1", port)
+        client.wait_channels([lv.TF, lv.ROBOT_DESCRIPTION, lv.JOINT_STATES], 20)
+        client.subscribe(lv.TF, lv.ROBOT_DESCRIPTION, lv.JOINT_STATES)
+        deadline = time.monotonic() + 30
+        while len(client.messages.get(lv.TF, [])) < 20 or lv.JOINT_STATES not in client.messages:
+            assert time.monotonic() < deadline, f"{len(client.messages.get(lv.TF, []))} /tf messages in 30 s"
+            client.poll(0.2)
+        assert client.messages[lv.ROBOT_DESCRIPTION][0].decoded == {"data": urdf}
+        tfs = [m.decoded for m in client.messages[lv.TF]]
+        stamps = [t.transforms[0].timestamp.seconds + t.transforms[0].timestamp.nanos * 1e-9 for t in tfs]
+        assert all(len(t.transforms) == 44 for t in tfs) and stamps == sorted(stamps) and stamps[-1] > stamps[0]
+        names = {j.name for j in client.messages[lv.JOINT_STATES][-1].decoded.joints}
+        assert names == set(RobotConfig.load().ros_joint_names)  # the sim's measured pose, URDF names
+        assert (run / "foxglove.restarts").read_text().strip() == "0"
+        assert (run / "foxglove.state").read_text().strip() == "running"
+    finally:
+        if client is not None:
+            client.close()
+        down = graph("down", "--run-dir", str(run))
+    assert down.returncode == 0

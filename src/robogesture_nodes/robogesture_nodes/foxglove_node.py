@@ -11,8 +11,8 @@ that subscribes, as a latched topic would be), /robot/joint_cmd and /joint_state
 (from /gesture/features), /diagnostics. A channel nobody subscribes to costs nothing but the ROS
 callback: nothing is converted for it.
 
-Read-only and local: no client capabilities (a viewer cannot publish, call services or set
-parameters), the only asset served is the URDF (``package://robogesture_sim/description/
+Read-only and local: the only capability is ``assets`` (a viewer cannot publish, call services or
+set parameters), the only asset served is the URDF (``package://robogesture_sim/description/
 g1_brainco.urdf``), and the socket listens on localhost only; docs/GRAPH.md "Live view (Foxglove)".
 Parameters: config/foxglove.yaml.
 """
