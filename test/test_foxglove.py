@@ -288,7 +288,7 @@ def test_foxglove_node_serves_what_the_graph_publishes(launch_node, repo_root, c
 
         node.create_subscription(DiagnosticArray, "/diagnostics", on_diag, sub_qos("/diagnostics"))
         deadline = time.monotonic() + 60
-        while "port" not in status or not all(p.get_subscription_count() for p in pubs.values()):
+        while "port" not in status:
             assert proc.poll() is None, f"foxglove exited ({proc.returncode}); see {tmp_path}/foxglove.log"
             assert time.monotonic() < deadline, "the foxglove node did not come up (no /diagnostics with its port)"
             rclpy.spin_once(node, timeout_sec=0.05)
@@ -310,7 +310,13 @@ def test_foxglove_node_serves_what_the_graph_publishes(launch_node, repo_root, c
             assert status_err == 1 and data == b"", f"{uri} was served"
         assert client.channels[lv.TF]["schemaName"] == "foxglove.FrameTransforms"
         assert client.channels[lv.JOINT_CMD]["schemaName"] == "foxglove.JointStates"
+        assert status["ros_inputs"] == "", "no viewer, no ROS subscriptions but /robot_description"
         client.subscribe(*topics)
+        deadline = time.monotonic() + 20  # the node subscribes to the ROS inputs of the channels viewed
+        while not all(p.get_subscription_count() for p in pubs.values()):
+            assert time.monotonic() < deadline, "the node did not subscribe to the inputs of the viewed channels"
+            rclpy.spin_once(node, timeout_sec=0.05)
+            client.poll(0.01)
 
         meas = JointState(name=list(cfg.ros_joint_names), position=q_meas.tolist())
         meas.header.stamp = to_stamp(1000.5)
@@ -381,6 +387,14 @@ def test_foxglove_node_serves_what_the_graph_publishes(launch_node, repo_root, c
         assert np.frombuffer(client.messages[lv.AUDIO][-1].decoded.data, "<i2").size == 320
         diag = [s for m in client.messages[lv.DIAGNOSTICS] for s in m.decoded["status"]]
         assert any(s["name"] == "foxglove" and s["level"] == 0 for s in diag)
+
+        # the viewer leaves: the node drops its ROS subscriptions again
+        client.close()
+        client = None
+        deadline = time.monotonic() + 20
+        while any(p.get_subscription_count() for p in pubs.values()):
+            assert time.monotonic() < deadline, "the node kept its ROS subscriptions after the viewer left"
+            rclpy.spin_once(node, timeout_sec=0.05)
     finally:
         if client is not None:
             client.close()

@@ -8,8 +8,10 @@ transforms from ``pose_topic``, at most ``tf_rate`` Hz, and at least once a seco
 (the URDF: the committed file until the sim's latched topic arrives; sent again to every client
 that subscribes, as a latched topic would be), /robot/joint_cmd and /joint_states
 (foxglove.JointStates), /audio/chunk (RawAudio) and /audio/level, /gesture/class and /gesture/beat
-(from /gesture/features), /diagnostics. A channel nobody subscribes to costs nothing but the ROS
-callback: nothing is converted for it.
+(from /gesture/features), /diagnostics. The node subscribes to a ROS topic only while a viewer
+subscribes to a channel it feeds (checked 4 times a second): with no viewer it costs next to
+nothing. /joint_states (250 Hz) is not handed to a callback per message: each tick takes the newest
+sample from a keep-last-1 reader and converts only that one.
 
 Read-only and local: the only capability is ``assets`` (a viewer cannot publish, call services or
 set parameters), the only asset served is the URDF (``package://robogesture_sim/description/
@@ -26,6 +28,8 @@ import foxglove
 from diagnostic_msgs.msg import DiagnosticArray
 from foxglove import channels as fox_channels
 from rclpy.node import Node
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
@@ -46,6 +50,9 @@ from robogesture_nodes.description_pub import robot_description_path
 HOST = "127.0.0.1"  # localhost only, deliberately not a parameter: the server has no authentication
 URDF_ASSET = "package://robogesture_sim/description/g1_brainco.urdf"
 IDLE_TF_PERIOD = 1.0  # s: /tf goes out at least this often, so a viewer that joins a still robot sees it
+FOLLOW_PERIOD = 0.25  # s between checks of which channels viewers subscribe to (the ROS side follows)
+FEATURES = "/gesture/features"
+QOS_NEWEST = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
 
 
 class FoxgloveNode(Node):
@@ -86,16 +93,29 @@ class FoxgloveNode(Node):
                                             asset_handler=self._asset, capabilities=[])  # fmt: skip
         self.port = self.server.port
 
-        self._pose: JointState | None = None  # the latest message of pose_topic
+        self._pose: JointState | bytes | None = None  # the latest message of pose_topic (raw: /joint_states)
         self._pose_new = False
-        self._measured: JointState | None = None  # the latest /joint_states (sent throttled, with /tf)
+        self._measured: bytes | None = None  # the latest /joint_states, serialized (sent throttled, with /tf)
         self._measured_new = False
         self._last_tf = 0.0
-        self.create_subscription(JointState, lv.JOINT_STATES, self._on_joint_states, sub_qos(lv.JOINT_STATES))
-        self.create_subscription(JointState, lv.JOINT_CMD, self._on_joint_cmd, sub_qos(lv.JOINT_CMD))
-        self.create_subscription(AudioChunk, lv.AUDIO, self._on_audio, sub_qos(lv.AUDIO))
-        self.create_subscription(AlignerFeatures, "/gesture/features", self._on_features, sub_qos("/gesture/features"))
-        self.create_subscription(DiagnosticArray, lv.DIAGNOSTICS, self._on_diagnostics, sub_qos(lv.DIAGNOSTICS))
+        # ROS topic -> (type, QoS, callback, raw, the Foxglove channels it feeds): subscribed only while a
+        # viewer subscribes to one of those channels. /joint_states (250 Hz) is not spun at all: a callback
+        # per message cost 20 % of a core here; its reader keeps the newest sample only and each tick takes
+        # that (as rclpy.wait_for_message does), on a node of its own that no executor spins
+        pose_feeds = (lv.TF,)
+        self._reader = Node(f"{self.get_name()}_joint_states_reader", use_global_arguments=False)  # not renamed by -r __node:=
+        self.inputs = {
+            lv.JOINT_STATES: (JointState, QOS_NEWEST, None, True,
+                              (lv.JOINT_STATES, *(pose_feeds if self.pose_topic == lv.JOINT_STATES else ()))),
+            lv.JOINT_CMD: (JointState, sub_qos(lv.JOINT_CMD), self._on_joint_cmd, False,
+                           (lv.JOINT_CMD, *(pose_feeds if self.pose_topic == lv.JOINT_CMD else ()))),
+            lv.AUDIO: (AudioChunk, sub_qos(lv.AUDIO), self._on_audio, False, (lv.AUDIO, lv.AUDIO_LEVEL)),
+            FEATURES: (AlignerFeatures, sub_qos(FEATURES), self._on_features, False, (lv.GESTURE_CLASS, lv.BEAT)),
+            lv.DIAGNOSTICS: (DiagnosticArray, sub_qos(lv.DIAGNOSTICS), self._on_diagnostics, False, (lv.DIAGNOSTICS,)),
+        }  # fmt: skip
+        self.ros_subs: dict[str, object] = {}
+        self._retired_subs: list[object] = []
+        self.create_timer(FOLLOW_PERIOD, self._follow_viewers)
         self.create_subscription(String, lv.ROBOT_DESCRIPTION, self._on_description, QOS_ROBOT_DESCRIPTION)
         self.create_timer(1.0 / tf_rate, self._tick)
         self.diagnostics = DiagnosticsPublisher(self, self._status, declare(self, "diagnostics_period", 1.0))
@@ -120,15 +140,32 @@ class FoxgloveNode(Node):
         self.urdf_source = lv.ROBOT_DESCRIPTION
         self._log(lv.ROBOT_DESCRIPTION, self.description)
 
-    def _on_joint_states(self, msg: JointState) -> None:
-        self._measured, self._measured_new = msg, True  # sent on the next tick (the sim publishes 250 Hz)
-        if self.pose_topic == lv.JOINT_STATES:
-            self._pose, self._pose_new = msg, True
+    def _follow_viewers(self) -> None:
+        """Subscribe to each ROS input while a viewer subscribes to a channel it feeds; unsubscribe after."""
+        for topic, (msg_type, qos, callback, raw, feeds) in self.inputs.items():
+            wanted = any(self._wanted(c) for c in feeds)
+            node = self if callback is not None else self._reader
+            if wanted and topic not in self.ros_subs:
+                self.ros_subs[topic] = node.create_subscription(msg_type, topic, callback or _unused, qos, raw=raw)
+            elif not wanted and topic in self.ros_subs:
+                sub = self.ros_subs.pop(topic)
+                node.destroy_subscription(sub)
+                # kept referenced: the supervisor's hearing check (common.GraphHearing) knows the subscriptions
+                # it counts by id(), which a new subscription would reuse once this object is freed
+                self._retired_subs.append(sub)
+                if topic == lv.JOINT_STATES:
+                    self._measured_new = False
 
     def _tick(self) -> None:
         """/tf from the latest pose (when it is new, or a second went by) and the latest /joint_states."""
+        reader = self.ros_subs.get(lv.JOINT_STATES)
+        taken = reader.handle.take_message(JointState, True) if reader is not None else None
+        if taken is not None:  # the newest /joint_states since the last tick, serialized
+            self._measured, self._measured_new = taken[0], True
+            if self.pose_topic == lv.JOINT_STATES:
+                self._pose, self._pose_new = taken[0], True
         if self._measured_new and self._wanted(lv.JOINT_STATES):
-            msg = self._measured
+            msg = deserialize_message(self._measured, JointState)
             self._convert(lv.JOINT_STATES, lambda: lv.joint_states(msg, self._urdf_name))
         self._measured_new = False
         now = time.monotonic()
@@ -137,6 +174,8 @@ class FoxgloveNode(Node):
         msg, self._pose_new, self._last_tf = self._pose, False, now
         stamp = self.get_clock().now().nanoseconds
         if msg is not None:
+            if isinstance(msg, bytes):
+                msg = deserialize_message(msg, JointState)
             try:
                 self.unknown_joints.update(self.kin.update(list(msg.name), list(msg.position)))
             except ValueError as exc:
@@ -219,6 +258,7 @@ class FoxgloveNode(Node):
         values: dict[str, object] = {
             "url": f"ws://{HOST}:{self.port}", "port": self.port, "pose_topic": self.pose_topic,
             "urdf": self.urdf_source, "subscriptions": self.subscriptions_active,
+            "ros_inputs": ",".join(sorted(self.ros_subs)),
             "unknown_joints": ",".join(sorted(self.unknown_joints)), "last_error": self.last_error,
             **{f"sent{t.replace('/', '_')}": n for t, n in self.counts.items()},
             **{f"errors{t.replace('/', '_')}": n for t, n in self.errors.items()},
@@ -229,7 +269,12 @@ class FoxgloveNode(Node):
 
     def destroy_node(self) -> None:
         self.server.stop()
+        self._reader.destroy_node()
         super().destroy_node()
+
+
+def _unused(_msg) -> None:
+    """The callback of a subscription that no executor runs (its messages are taken by the tick)."""
 
 
 def _xyzw(wxyz) -> tuple[float, float, float, float]:
