@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # RoboGesture node-graph supervisor.
 #
-#   ./scripts/graph.sh up [--profile sim|robot|converse|bridge] [--audio FILE | --text "..."]
+#   ./scripts/graph.sh up [--profile sim|robot|converse|bridge|safety] [--audio FILE | --text "..."]
 #                         [--listen FILE.wav] [--run-dir DIR] [--foreground] [--set NODE:PARAM:=VALUE ...]
 #                         [--no-restart NODE ...] [--remap NODE:FROM:=TO ...] [--foxglove]
 #   ./scripts/graph.sh down   [--run-dir DIR]
