@@ -184,6 +184,7 @@ class GraphHearing:
     """
 
     SKIP = ("/diagnostics", "/rosout", "/parameter_events")  # /diagnostics is judged per peer, by name
+    MARK = "_robogesture_counted"
 
     def __init__(self, node: Node, ready_dir: str, period: float) -> None:
         self._node = node
@@ -193,7 +194,6 @@ class GraphHearing:
         self.check = HearingCheck(self.name, timeout=timeout, period=period, fresh_s=3 * period)
         self.published: dict[str, int] = {}
         self.received: dict[str, float] = {}
-        self._wrapped: set[int] = set()
         self._own_sub = node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diagnostics, _qos(50))
 
     def _on_diagnostics(self, msg: DiagnosticArray) -> None:
@@ -202,13 +202,15 @@ class GraphHearing:
             self.check.heard(status.name, now)
 
     def _wrap(self) -> None:
+        # the wrapped objects carry a mark: an id() set would skip a new subscription that reuses the
+        # id of a destroyed one (a node that subscribes only while someone watches, e.g. foxglove)
         for pub in self._node.publishers:
-            if id(pub) not in self._wrapped and pub.topic_name not in self.SKIP:
-                self._wrapped.add(id(pub))
+            if not getattr(pub, self.MARK, False) and pub.topic_name not in self.SKIP:
+                setattr(pub, self.MARK, True)
                 pub.publish = self._counting(pub.publish, pub.topic_name)
         for sub in self._node.subscriptions:
-            if id(sub) not in self._wrapped and sub is not self._own_sub and sub.topic_name not in self.SKIP:
-                self._wrapped.add(id(sub))
+            if not getattr(sub, self.MARK, False) and sub is not self._own_sub and sub.topic_name not in self.SKIP:
+                setattr(sub, self.MARK, True)
                 sub.callback = self._stamping(sub.callback, sub.topic_name)
 
     def _counting(self, publish, topic: str):
