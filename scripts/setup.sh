@@ -82,7 +82,7 @@ PYEOF
 fi
 
 # 4. colcon build ------------------------------------------------------------------------------------
-SRC_HASH=$( (find src colcon.meta config -type f ! -name '*.pyc' -print0 | sort -z | xargs -0 sha256sum) | sha256sum | cut -c1-16)
+SRC_HASH=$( (find src colcon.meta -type f ! -name '*.pyc' -print0 | sort -z | xargs -0 sha256sum) | sha256sum | cut -c1-16)
 if ! stamp_ok colcon "$SRC_HASH" || [ ! -f install/setup.bash ]; then
   log "colcon build"
   (

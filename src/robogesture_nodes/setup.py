@@ -7,7 +7,6 @@ from setuptools import find_packages, setup
 
 PACKAGE = "robogesture_nodes"
 HERE = Path(__file__).resolve().parent
-ROOT = HERE.parents[1]  # repository root: config/ and models/ live there
 
 
 def tree(src: Path, dest: str) -> list[tuple[str, list[str]]]:
@@ -32,8 +31,10 @@ setup(
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),
-        *tree(ROOT / "config", "config"),
-        *tree(ROOT / "models", "models"),
+        # only from inside this package: the repository's top-level config/ and models/ are
+        # symlinks to these two folders
+        *tree(HERE / "config", "config"),
+        *tree(HERE / "models", "models"),
     ],
     install_requires=["setuptools"],
     zip_safe=False,

@@ -2,7 +2,10 @@
 
 The project root is found in this order:
 1. ``$ROBOGESTURE_ROOT`` (set by ``scripts/env.sh`` to the repository root);
-2. a parent directory of this file that holds ``config/robot.yaml`` (running from the source tree);
+2. a parent directory of this file that holds ``config/robot.yaml`` (running from the source tree
+   or from the repository's own install/): the repository root, whose ``config`` and ``models`` are
+   symlinks to the real folders inside the robogesture_nodes package; the package folder itself
+   (it holds package.xml) only when no directory above it has a config/;
 3. the installed share directory of robogesture_nodes (a colcon install on a normal ROS system).
 
 Generated outputs go to ``$ROBOGESTURE_OUT`` (default ``<root>/out``); corpora, caches and
@@ -24,9 +27,10 @@ def project_root() -> Path:
         if not (root / "config" / "robot.yaml").is_file():
             raise FileNotFoundError(f"ROBOGESTURE_ROOT={env} has no config/robot.yaml")
         return root
-    for parent in Path(__file__).resolve().parents:
-        if (parent / "config" / "robot.yaml").is_file():
-            return parent
+    found = [p for p in Path(__file__).resolve().parents if (p / "config" / "robot.yaml").is_file()]
+    roots = [p for p in found if not (p / "package.xml").is_file()]
+    if roots or found:
+        return (roots or found)[0]
     try:
         from ament_index_python.packages import get_package_share_directory
 
