@@ -637,7 +637,7 @@ def closed_loop(cfg, sim, bridge, traj, t_end, t_cmd_end, fps=30, rate=200):
 
 
 def test_bridge_drives_sim_tracks_commands_then_rests(cfg):
-    from robogesture_sim.sim import SimStage
+    from robogesture.sim.stage import SimStage
 
     sim = SimStage(cfg, contacts=False)
     c = BridgeConfig(hold_duration=0.5, ramp_duration=1.0, return_to_rest=True)
@@ -655,7 +655,7 @@ def test_bridge_drives_sim_tracks_commands_then_rests(cfg):
 
 
 def test_gravity_feedforward_removes_the_sag(cfg):
-    from robogesture_sim.sim import SimStage
+    from robogesture.sim.stage import SimStage
 
     sag = {}
     for ff in (False, True):
@@ -671,7 +671,7 @@ def test_gravity_feedforward_removes_the_sag(cfg):
 
 # ---------------------------------------------------------------------------------------------- sim stage
 def test_sim_counts_self_contacts_and_rejects_bad_targets(cfg):
-    from robogesture_sim.sim import SimStage
+    from robogesture.sim.stage import SimStage
 
     sim = SimStage(cfg)
     assert sim.model.opt.timestep == 0.002
@@ -696,7 +696,7 @@ def test_sim_counts_self_contacts_and_rejects_bad_targets(cfg):
 
 
 def test_sim_holds_initial_pose_before_commands(cfg):
-    from robogesture_sim.sim import SimStage
+    from robogesture.sim.stage import SimStage
 
     sim = SimStage(cfg, contacts=False)
     sim.step(500)  # 1 s with no commands: own gravity compensation holds the rest pose
@@ -707,7 +707,7 @@ def test_sim_records_video(cfg, tmp_path):
     pytest.importorskip("imageio")
     import imageio.v3 as iio
 
-    from robogesture_sim.sim import SimStage
+    from robogesture.sim.stage import SimStage
 
     sim = SimStage(cfg, contacts=False)
     sim.start_recording(fps=30)

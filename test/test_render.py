@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from robogesture.robot import RobotConfig
-from robogesture_sim.render import Renderer
+from robogesture.sim.render import Renderer
 
 W, H = 320, 240
 

@@ -10,7 +10,7 @@ import pytest
 
 from robogesture.collision import CollisionGroup, CollisionModel
 from robogesture.robot import RobotConfig, RobotConfigError
-from robogesture_sim import description
+from robogesture.sim import description
 
 ARM = ["shoulder_pitch", "shoulder_roll", "shoulder_yaw", "elbow", "wrist_roll", "wrist_pitch", "wrist_yaw"]
 HAND = ["thumb_metacarpal", "thumb_proximal", "thumb_distal", "thumb_tip", "index_proximal", "index_distal",
@@ -104,7 +104,7 @@ def test_mjcf_matches_config(cfg, robot):
 def test_committed_mjcf_is_generator_output(cfg):
     assert description.model_path().is_file()
     assert description.model_path().read_text() == description.generate_mjcf(cfg), (
-        "committed MJCF is stale: run python -m robogesture_sim.description --write"
+        "committed MJCF is stale: run python -m robogesture.sim.description --write"
     )
 
 

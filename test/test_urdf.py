@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from robogesture.robot import RobotConfig
-from robogesture_sim import urdf
+from robogesture.sim import urdf
 
 FK_RANDOM_POSES = 20  # random poses within limits, plus the zero and rest poses
 FK_TOL = 1e-3  # m
@@ -33,7 +33,7 @@ def robot(cfg):
 def test_committed_urdf_is_generator_output(cfg):
     assert urdf.urdf_path().is_file()
     assert urdf.urdf_path().read_text() == urdf.generate_urdf(cfg), (
-        "committed URDF is stale: run python -m robogesture_sim.urdf --write"
+        "committed URDF is stale: run python -m robogesture.sim.urdf --write"
     )
 
 

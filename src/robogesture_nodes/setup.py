@@ -28,9 +28,14 @@ setup(
     name=PACKAGE,
     version="0.1.0",
     packages=find_packages(exclude=["test"]),
+    # the committed robot description (robogesture.sim.description / .urdf generate it from robot.yaml)
+    package_data={"robogesture.sim": ["description/*.xml", "description/*.urdf"]},
+    include_package_data=True,
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),
+        # the URDF where ROS tools look for a description (robot_state_publisher, RViz launch files)
+        (f"share/{PACKAGE}/description", ["robogesture/sim/description/g1_brainco.urdf"]),
         # only from inside this package: the repository's top-level config/ and models/ are
         # symlinks to these two folders
         *tree(HERE / "config", "config"),

@@ -1,7 +1,7 @@
 # RoboGesture robot description: the ONE source of truth for the Unitree G1 (29-DoF rev 1.0) upper body
 # with BrainCo Revo2 hands, as modelled by this project. Read by robogesture.robot.RobotConfig (joint
-# order, limits, gains, rest pose, couplings, collision settings) and by robogesture_sim.description
-# (the MJCF generator). After editing: `python -m robogesture_sim.description --write` regenerates the
+# order, limits, gains, rest pose, couplings, collision settings) and by robogesture.sim.description
+# (the MJCF generator). After editing: `python -m robogesture.sim.description --write` regenerates the
 # committed MJCF; test/test_robot_model.py fails while the two disagree.
 #
 # Sources: kinematics, ranges, velocity and effort limits of the arms/waist and the hand joint table
@@ -118,7 +118,7 @@ collision:
     - [right_shoulder_roll_housing, torso_chest]
 
 # ---------------------------------------------------------------------------------------------------
-# Kinematic tree and primitives for the MJCF generator (robogesture_sim.description). Bodies named
+# Kinematic tree and primitives for the MJCF generator (robogesture.sim.description). Bodies named
 # left_* are mirrored into right_*: positions y -> -y, quaternions (w, x, y, z) -> (w, -x, y, -z),
 # geom fromto/pos mirrored likewise. Arm joint axes are kept (Unitree convention; ranges mirrored in
 # the joint table); hand joint axes (a_x, a_y, a_z) -> (-a_x, a_y, -a_z) so positive still closes.

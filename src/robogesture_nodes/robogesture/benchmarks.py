@@ -20,9 +20,9 @@ COMPONENTS: dict[str, str] = {
     "aligner": "robogesture.models.bench:bench_aligner",
     "generator": "robogesture.models.bench:bench_generator",
     "stack": "robogesture.models.bench:bench_stack",
-    "render": "robogesture_sim.render:bench_render",
+    "render": "robogesture.sim.render:bench_render",
     "collision": "robogesture.collision:bench_collision",
-    "sim_bridge": "robogesture_sim.sim:bench_sim_bridge",
+    "sim_bridge": "robogesture.sim.stage:bench_sim_bridge",
     "dialogue": "robogesture.dialogue.bench:bench_dialogue",
 }
 

@@ -188,7 +188,7 @@ def render_converse(conv: ConverseBag, data, out: str | Path, listen: tuple[np.n
     t_end = (data.cmd_stamp[-1] if data.cmd_stamp else t0) + 1.0
     frames, fps = render_frames(data, t0, t_end)
     audio = sound_track(conv, data, t0, len(frames) / fps, listen)
-    from robogesture_sim.render import Renderer
+    from robogesture.sim.render import Renderer
 
     return Renderer(640, 480).render_trajectory(frames, fps, out, audio=(audio, 16000), progress=sys.stderr.isatty())
 

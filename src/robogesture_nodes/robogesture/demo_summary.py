@@ -223,7 +223,7 @@ def render_demo(data: DemoBag, out: str | Path, audio: tuple[np.ndarray, int] | 
                 width: int = 640, height: int = 480) -> Path:  # fmt: skip
     """Video of the measured robot (/joint_states) from the speech start, with the speech delayed by the
     playout delay: what a speaker playing the audio ``playout_delay`` late hears is what the robot does."""
-    from robogesture_sim.render import Renderer
+    from robogesture.sim.render import Renderer
 
     if not data.js_stamp:
         raise ValueError("the bag has no /joint_states to render")

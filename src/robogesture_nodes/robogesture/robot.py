@@ -288,7 +288,7 @@ class RobotConfig:
         """Load the committed MJCF and map config order to MuJoCo qpos / dof / actuator addresses."""
         import mujoco
 
-        from robogesture_sim.description import model_path
+        from robogesture.sim.description import model_path
 
         model = mujoco.MjModel.from_xml_path(str(model_path()))
         return MujocoRobot.from_model(model, self)

@@ -1,8 +1,8 @@
 """/robot_description: the URDF of the model we drive, latched, for robot_state_publisher and RViz.
 
 The sim node and the g1 bridge each call :func:`publish_robot_description` once in their
-constructor: the URDF text (``robogesture_sim/description/g1_brainco.urdf``, generated from
-robot.yaml by ``python -m robogesture_sim.urdf --write``) goes out as one ``std_msgs/String``, and
+constructor: the URDF text (``robogesture/sim/description/g1_brainco.urdf``, generated from
+robot.yaml by ``python -m robogesture.sim.urdf --write``) goes out as one ``std_msgs/String``, and
 the node keeps the returned publisher so that late subscribers still get it. Its joint names are
 ``<config name>_joint``, those of /joint_states plus the ``_joint`` suffix (Unitree's convention).
 
@@ -22,7 +22,7 @@ from rclpy.node import Node
 from rclpy.publisher import Publisher
 from std_msgs.msg import String
 
-from robogesture.paths import project_root
+from robogesture.sim.urdf import urdf_path
 from robogesture_nodes.common import QOS_ROBOT_DESCRIPTION
 
 TOPIC = "/robot_description"
@@ -30,15 +30,15 @@ URDF_NAME = "g1_brainco.urdf"
 
 
 def robot_description_path() -> Path:
-    """The installed share/robogesture_sim/description URDF, else the source tree's (found as a file,
-    not imported: robogesture_sim depends on robogesture_nodes, not the other way round)."""
+    """The installed share/robogesture_nodes/description URDF (where ROS tools look for it), else
+    the committed one next to its generator (robogesture.sim.urdf, running from the source tree)."""
     try:
-        path = Path(get_package_share_directory("robogesture_sim")) / "description" / URDF_NAME
+        path = Path(get_package_share_directory("robogesture_nodes")) / "description" / URDF_NAME
         if path.is_file():
             return path
     except (PackageNotFoundError, ValueError):
         pass
-    return project_root() / "src" / "robogesture_sim" / "robogesture_sim" / "description" / URDF_NAME
+    return urdf_path()
 
 
 def publish_robot_description(node: Node) -> Publisher:

@@ -1,7 +1,8 @@
 """The sim node's parameters (config/sim.yaml), one dataclass as for the nodes of robogesture.node_params.
 
-Here rather than there: its physics limits are this package's (robogesture_sim.sim), and the
-robogesture library does not import the sim package. Every parameter is read once at start.
+Here rather than in robogesture.node_params: the sim node lives in this package, and its physics
+limits are those of the library's sim stage (robogesture.sim.stage). Every parameter is read once at
+start.
 """
 
 from __future__ import annotations
@@ -9,7 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from robogesture.params import param
-from robogesture_sim.sim import DEFAULT_TIMESTEP
+from robogesture.sim.stage import DEFAULT_TIMESTEP
 
 __all__ = ["SimParams"]
 

@@ -1,6 +1,6 @@
 """sim: MuJoCo G1 + BrainCo stand-in. /robot/motor_cmd in, /joint_states out.
 
-Thin adapter around :class:`robogesture_sim.sim.SimStage`. A timer at ``publish_every`` x
+Thin adapter around :class:`robogesture.sim.stage.SimStage`. A timer at ``publish_every`` x
 ``timestep`` (default 2 x 2 ms: /joint_states at 250 Hz) steps the physics until sim time has
 caught up with the ROS clock (real-time pacing; at most ``max_catchup`` s per callback, the rest is
 dropped and shows as a real-time factor below 1), then publishes the measured state stamped with
@@ -17,6 +17,7 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
 from robogesture.robot import RobotConfig
+from robogesture.sim.stage import SimStage
 from robogesture_msgs.msg import MotorCommand
 from robogesture_nodes.common import (
     OK,
@@ -32,7 +33,6 @@ from robogesture_nodes.common import (
 from robogesture_nodes.description_pub import publish_robot_description
 from robogesture_nodes.params import NodeParams
 from robogesture_sim.node_params import SimParams
-from robogesture_sim.sim import SimStage
 
 
 class SimNode(Node):

@@ -73,7 +73,7 @@ def run(args) -> int:
     if args.render:
         import numpy as np
 
-        from robogesture_sim.render import Renderer
+        from robogesture.sim.render import Renderer
 
         try:
             inst = gen.instance(args.render, np.random.default_rng(args.seed), variant=args.variant)

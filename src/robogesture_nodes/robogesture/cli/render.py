@@ -104,7 +104,7 @@ def run(args) -> int:
             return _fail(f"cannot read audio {args.audio}: {exc}")
         audio = (samples, sr)
 
-    from robogesture_sim.render import RenderError, Renderer
+    from robogesture.sim.render import RenderError, Renderer
 
     quality = args.quality or ("pretty" if suffix == ".png" else "fast")
     try:

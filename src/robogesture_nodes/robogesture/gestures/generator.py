@@ -142,7 +142,7 @@ class GestureGenerator:
         self._errors: dict[tuple[str, str], str] = {}
         self.cache_path = None
         if cache_dir is not None:
-            from robogesture_sim.description import model_path
+            from robogesture.sim.description import model_path
 
             robot_yaml = self.cfg.source if self.cfg.source else Path(model_path())
             key = f"{library.motion_digest}-{_digest_files(Path(robot_yaml), Path(model_path()))}"

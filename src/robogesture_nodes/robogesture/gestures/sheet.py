@@ -25,7 +25,7 @@ def render_sheet(
     Returns the PNG path and {class: error} for classes that could not be posed (drawn as a red
     tile with the error, never silently left out).
     """
-    from robogesture_sim.render import Renderer, draw_label, save_png
+    from robogesture.sim.render import Renderer, draw_label, save_png
 
     names = names or gen.lib.names
     errors: dict[str, str] = {}

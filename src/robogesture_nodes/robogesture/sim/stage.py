@@ -12,7 +12,7 @@
 - self-contacts: :meth:`check_contacts` counts the collision pairs deeper than the Col metric's
   threshold (``robogesture.collision``, -0.01 m) and the frames that have any;
 - optional video: :meth:`record_frame` keeps poses at ``video_fps`` of sim time and
-  :meth:`write_video` renders them offscreen (``robogesture_sim.render``) to an mp4.
+  :meth:`write_video` renders them offscreen (``robogesture.sim.render``) to an mp4.
 """
 
 from __future__ import annotations
@@ -164,7 +164,7 @@ class SimStage:
         """Render the recorded poses to an H.264 mp4 at the recording fps."""
         if self.video_fps is None or not self.video_frames:
             raise RuntimeError("nothing recorded: call start_recording() before stepping")
-        from robogesture_sim.render import Renderer
+        from robogesture.sim.render import Renderer
 
         with Renderer(width, height, camera=camera, cfg=self.cfg) as r:
             return r.render_trajectory(np.array(self.video_frames), self.video_fps, path, progress=progress)
