@@ -18,6 +18,9 @@
   <exec_depend>std_srvs</exec_depend>
   <exec_depend>ament_index_python</exec_depend>
   <exec_depend>robogesture_msgs</exec_depend>
+  <!-- launch/robogesture.launch.py -->
+  <exec_depend>launch</exec_depend>
+  <exec_depend>launch_ros</exec_depend>
 
   <!-- Python dependencies with a rosdep key (ros/rosdistro rosdep/python.yaml) -->
   <exec_depend>python3-numpy</exec_depend>

@@ -36,6 +36,8 @@ setup(
         (f"share/{PACKAGE}", ["package.xml"]),
         # the URDF where ROS tools look for a description (robot_state_publisher, RViz launch files)
         (f"share/{PACKAGE}/description", ["robogesture/sim/description/g1_brainco.urdf"]),
+        # ros2 launch robogesture_nodes robogesture.launch.py profile:=sim (the profiles of config/graph.yaml)
+        (f"share/{PACKAGE}/launch", ["launch/robogesture.launch.py"]),
         # only from inside this package: the repository's top-level config/ and models/ are
         # symlinks to these two folders
         *tree(HERE / "config", "config"),
