@@ -28,7 +28,7 @@ from robogesture import foxglove_layout
 from robogesture import live_view as lv
 from robogesture.robot import RobotConfig
 
-REPO_URDF = "src/robogesture_sim/robogesture_sim/description/g1_brainco.urdf"
+REPO_URDF = "src/robogesture_nodes/robogesture/sim/description/g1_brainco.urdf"
 TOL = 1e-6  # m / rad: the same kinematics in double precision
 
 
@@ -303,9 +303,9 @@ def test_foxglove_node_serves_what_the_graph_publishes(launch_node, repo_root, c
         assert client.subprotocol in ("foxglove.sdk.v1", "foxglove.websocket.v1")
         # read-only: no clientPublish, parameters, services or connectionGraph; assets: the URDF and nothing else
         assert client.server_info["capabilities"] == ["assets"]
-        status_ok, _, data = client.fetch_asset("package://robogesture_sim/description/g1_brainco.urdf", 10)
+        status_ok, _, data = client.fetch_asset("package://robogesture_nodes/description/g1_brainco.urdf", 10)
         assert (status_ok, data.decode()) == (0, urdf)
-        for uri in ("file:///etc/passwd", "package://robogesture_sim/../../../etc/passwd", "/etc/hostname"):
+        for uri in ("file:///etc/passwd", "package://robogesture_nodes/../../../etc/passwd", "/etc/hostname"):
             status_err, error, data = client.fetch_asset(uri, 10)
             assert status_err == 1 and data == b"", f"{uri} was served"
         assert client.channels[lv.TF]["schemaName"] == "foxglove.FrameTransforms"

@@ -7,7 +7,6 @@ from setuptools import find_packages, setup
 
 PACKAGE = "robogesture_nodes"
 HERE = Path(__file__).resolve().parent
-ROOT = HERE.parents[1]  # repository root: config/ and models/ live there
 
 
 def tree(src: Path, dest: str) -> list[tuple[str, list[str]]]:
@@ -29,11 +28,20 @@ setup(
     name=PACKAGE,
     version="0.1.0",
     packages=find_packages(exclude=["test"]),
+    # the committed robot description (robogesture.sim.description / .urdf generate it from robot.yaml)
+    package_data={"robogesture.sim": ["description/*.xml", "description/*.urdf"]},
+    include_package_data=True,
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),
-        *tree(ROOT / "config", "config"),
-        *tree(ROOT / "models", "models"),
+        # the URDF where ROS tools look for a description (robot_state_publisher, RViz launch files)
+        (f"share/{PACKAGE}/description", ["robogesture/sim/description/g1_brainco.urdf"]),
+        # ros2 launch robogesture_nodes robogesture.launch.py profile:=sim (the profiles of config/graph.yaml)
+        (f"share/{PACKAGE}/launch", ["launch/robogesture.launch.py"]),
+        # only from inside this package: the repository's top-level config/ and models/ are
+        # symlinks to these two folders
+        *tree(HERE / "config", "config"),
+        *tree(HERE / "models", "models"),
     ],
     install_requires=["setuptools"],
     zip_safe=False,

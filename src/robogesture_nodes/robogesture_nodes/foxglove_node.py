@@ -14,7 +14,7 @@ nothing. /joint_states (250 Hz) is not handed to a callback per message: each ti
 sample from a keep-last-1 reader and converts only that one.
 
 Read-only and local: the only capability is ``assets`` (a viewer cannot publish, call services or
-set parameters), the only asset served is the URDF (``package://robogesture_sim/description/
+set parameters), the only asset served is the URDF (``package://robogesture_nodes/description/
 g1_brainco.urdf``), and the socket listens on localhost only; docs/GRAPH.md "Live view (Foxglove)".
 Parameters: config/foxglove.yaml.
 """
@@ -48,7 +48,7 @@ from robogesture_nodes.common import (
 from robogesture_nodes.description_pub import robot_description_path
 
 HOST = "127.0.0.1"  # localhost only, deliberately not a parameter: the server has no authentication
-URDF_ASSET = "package://robogesture_sim/description/g1_brainco.urdf"
+URDF_ASSET = "package://robogesture_nodes/description/g1_brainco.urdf"
 IDLE_TF_PERIOD = 1.0  # s: /tf goes out at least this often, so a viewer that joins a still robot sees it
 FOLLOW_PERIOD = 0.25  # s between checks of which channels viewers subscribe to (the ROS side follows)
 FEATURES = "/gesture/features"
