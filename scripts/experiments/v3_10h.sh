@@ -41,20 +41,27 @@ if [[ $WHAT == stage1 || $WHAT == all ]]; then
         --set train.warmup_steps=200 --set train.ckpt_every=250 --set train.val_every=250 --set train.schedule=wsd \
         --set train.best_metric=ce
 fi
-if [[ $WHAT == v3d || $WHAT == all ]]; then
-    step "v3d: stage 2 on the best stage-1 aligner"
-    extra=()
-    for kv in $STAGE2_EXTRA; do extra+=(--set "$kv"); done
-    rg train --stage 2 --out "$D/train_v3d/stage2" "${common[@]}" --set model.generator.beat_input=true \
+# stage2 RUN ALIGNER [train.*=value ...]: the v3 stage 2 (frozen aligner) into $D/RUN/stage2, then scored
+stage2() {
+    local run=$1 aligner=$2 extra=()
+    shift 2
+    for kv in "$@"; do extra+=(--set "$kv"); done
+    rg train --stage 2 --out "$D/$run/stage2" "${common[@]}" --set model.generator.beat_input=true \
         --set model.inference.smooth_hz=3.0 --set model.inference.smooth_hz_hands=6.0 \
-        --set "train.init_aligner=$D/train_v3w10/stage1/best/aligner" --set train.max_steps=3000 \
+        --set "train.init_aligner=$aligner" --set train.max_steps=3000 \
         --set train.warmup_steps=200 --set train.ckpt_every=250 --set train.val_every=500 --set train.schedule=wsd \
         --set train.freeze_aligner=true --set train.p_class_teacher=0.5 --set train.losses.hand_weight=1.0 \
         --set train.losses.coupled_weight=0 --set train.history_noise=0.1 --set train.p_history_drop=0.3 \
         --set train.p_audio_drop=0.1 --set train.losses.lambda_limit=30 --set train.p_template_drop=0.1 \
         --set train.sources.semantic=1.0 --set train.sources.beat=0 --set train.ema_decay=0.995 "${extra[@]}"
-    [[ -f $D/train_v3d/eval/eval.json ]] ||
-        rg eval --corpus "$C" --models "$D/train_v3d/stage2" --out "$D/train_v3d/eval/eval.json" --no-progress
+    [[ -f $D/$run/eval/eval.json ]] ||
+        rg eval --corpus "$C" --models "$D/$run/stage2" --out "$D/$run/eval/eval.json" --no-progress
+}
+
+if [[ $WHAT == v3d || $WHAT == all ]]; then
+    step "v3d: stage 2 on the best stage-1 aligner"
+    # shellcheck disable=SC2086  # STAGE2_EXTRA is a space-separated list
+    stage2 train_v3d "$D/train_v3w10/stage1/best/aligner" $STAGE2_EXTRA
     ROBOGESTURE_DATA=$D nice -n 19 python scripts/diagnostics/speech_vs_silence.py "$D/train_v3d/stage2" 12 "$C" || true
 fi
 if [[ $WHAT == stage1m ]]; then
@@ -65,15 +72,6 @@ if [[ $WHAT == stage1m ]]; then
 fi
 if [[ $WHAT == v3e ]]; then
     step "v3e: v3d's stage 2 on the stage1m aligner"
-    rg train --stage 2 --out "$D/train_v3e/stage2" "${common[@]}" --set model.generator.beat_input=true \
-        --set model.inference.smooth_hz=3.0 --set model.inference.smooth_hz_hands=6.0 \
-        --set "train.init_aligner=$D/train_v3m/stage1/best/aligner" --set train.max_steps=3000 \
-        --set train.warmup_steps=200 --set train.ckpt_every=250 --set train.val_every=500 --set train.schedule=wsd \
-        --set train.freeze_aligner=true --set train.p_class_teacher=0.5 --set train.losses.hand_weight=1.0 \
-        --set train.losses.coupled_weight=0 --set train.history_noise=0.1 --set train.p_history_drop=0.3 \
-        --set train.p_audio_drop=0.1 --set train.losses.lambda_limit=30 --set train.p_template_drop=0.1 \
-        --set train.sources.semantic=1.0 --set train.sources.beat=0 --set train.ema_decay=0.995
-    [[ -f $D/train_v3e/eval/eval.json ]] ||
-        rg eval --corpus "$C" --models "$D/train_v3e/stage2" --out "$D/train_v3e/eval/eval.json" --no-progress
+    stage2 train_v3e "$D/train_v3m/stage1/best/aligner"
 fi
 step "done"

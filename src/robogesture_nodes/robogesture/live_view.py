@@ -35,6 +35,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from robogesture.sim.urdf import quat_to_matrix
+
 # ---------------------------------------------------------------------------------------------- channels
 TF = "/tf"
 ROBOT_DESCRIPTION = "/robot_description"
@@ -155,13 +157,9 @@ def matrix_to_quaternion(R: np.ndarray) -> tuple[float, float, float, float]:
 
 
 def quaternion_to_matrix(q: Sequence[float]) -> np.ndarray:
-    """Quaternion (x, y, z, w) -> rotation matrix (normalised first)."""
-    x, y, z, w = np.asarray(q, dtype=float) / np.linalg.norm(q)
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-    ])  # fmt: skip
+    """Quaternion (x, y, z, w), Foxglove's order -> rotation matrix (normalised first)."""
+    x, y, z, w = q
+    return quat_to_matrix((w, x, y, z))
 
 
 # ---------------------------------------------------------------------------------------------- kinematics
