@@ -33,13 +33,14 @@ from std_srvs.srv import Trigger  # noqa: E402
 from robogesture.bridge.bridge import move_duration  # noqa: E402
 from robogesture.robot import RobotConfig  # noqa: E402
 from robogesture_msgs.msg import MotorCommand  # noqa: E402
-from robogesture_nodes.common import QOS_ESTOP, QOS_JOINT_CMD, QOS_STATE_SUB, diagnostic_values, to_sec  # noqa: E402
+from robogesture_nodes.common import QOS_ESTOP, QOS_JOINT_CMD, QOS_STATE_SUB, diagnostic_values, to_sec, to_stamp  # noqa: E402
 from robogesture_nodes.description_pub import QOS_ROBOT_DESCRIPTION  # noqa: E402
 from ros_wait import wait_for as spin_wait  # noqa: E402
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 REPO = Path(__file__).resolve().parents[1]
 FPS = 30.0
+LEAD_S = 0.1  # s: how far ahead of its playout time the probe sends a frame (the bridge allows max_lead 1 s)
 
 
 # ---------------------------------------------------------------------------------------------- common.py
@@ -85,8 +86,6 @@ def test_joint_names_accept_the_bare_aliases_and_publish_unitree_names():
 
 
 def test_stamp_conversion_round_trips():
-    from robogesture_nodes.common import to_sec, to_stamp
-
     for t in (0.5, 1797060000.123456789, 12.999999999):
         assert abs(to_sec(to_stamp(t)) - t) < 1e-6
     assert to_stamp(1.5).sec == 1 and to_stamp(1.5).nanosec == 500_000_000
@@ -108,6 +107,7 @@ class Probe(Node):
         self.mc: list[tuple[float, float, bool, np.ndarray, int]] = []  # (wall, stamp, hold, q, source time ns)
         self.diag: dict[str, list[dict[str, str]]] = {}
         self.trajectory = None  # t -> (q, dq) while commands are being sent
+        self._next: float | None = None  # stamp of the next frame to send
         self.sent: list[tuple[float, np.ndarray]] = []  # (stamp, q) of every command
         self.cmd_pub = self.create_publisher(JointState, "/robot/joint_cmd", QOS_JOINT_CMD)
         self.estop_pub = self.create_publisher(Bool, "/robot/estop", QOS_ESTOP)
@@ -139,12 +139,25 @@ class Probe(Node):
             self.diag.setdefault(st.name, []).append({"message": st.message, **diagnostic_values(st)})
 
     def _send(self) -> None:
+        """Frames on a regular 30 Hz grid of stamps, each sent LEAD_S before its playout time.
+
+        A tick sends every grid frame due within LEAD_S, so a late timer (a loaded machine) neither
+        leaves a gap in the stamps nor makes a frame late, unless it stalls for longer than that.
+        """
         if self.trajectory is None:
+            self._next = None
             return
-        t = self.now()
+        now = self.now()
+        if self._next is None or self._next < now - 0.5:  # (re)start the grid after a long stall
+            self._next = now
+        while self._next <= now + LEAD_S:
+            self._publish(self._next)
+            self._next += 1.0 / FPS
+
+    def _publish(self, t: float) -> None:
         q, dq = self.trajectory(t)
         msg = JointState()
-        msg.header.stamp = self.get_clock().now().to_msg()  # stamped at its playout time: now
+        msg.header.stamp = to_stamp(t)  # stamped at its playout time
         self.sent.append((to_sec(msg.header.stamp), q))
         msg.name = list(self.cfg.ros_joint_names)  # Unitree's names (the bridge also takes the bare ones)
         msg.position = q.tolist()
