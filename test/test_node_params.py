@@ -3,7 +3,7 @@
 First without ROS: the params files load into the dataclasses, every parameter has a description,
 and the run-time ones are the expected few; list parameters (the responder's styles, the
 tokenizer's paths) are typed and checked element by element. Then each of g1_bridge, mpc_filter,
-generator and responder runs as the installed executable with its params file, and the test calls
+generator, responder and aligner (which has no run-time parameters) runs as the installed executable with its params file, and the test calls
 its /<node>/set_parameters service from this process (rclpy's AsyncParameterClient): a value out of
 range, of the wrong type or not among the choices is refused with a reason, and so is a read-only
 parameter; a valid change is accepted, reported on /diagnostics and acts on the next control tick
@@ -27,6 +27,7 @@ import yaml
 
 from robogesture.node_params import (
     DEFAULT_TOPICS,
+    AlignerParams,
     G1BridgeParams,
     GeneratorParams,
     ListenerParams,
@@ -53,6 +54,7 @@ RUNTIME = {
     "responder": (ResponderParams, {"max_repeat_prompts"}),
     "speaker": (SpeakerParams, set()),
     "sim": (SimParams, set()),
+    "aligner": (AlignerParams, set()),
 }
 FILES = {"tokenizer": REPO / "config" / "tokenizer_node.yaml"}  # (config/tokenizer.yaml: the backend)
 
@@ -408,6 +410,29 @@ def test_generator_amplitude_and_guidance_change_at_run_time(tiny_gesture_model,
         probe.destroy_node()
 
 
+@pytest.mark.ros
+@pytest.mark.slow
+def test_aligner_parameters_are_typed_ranged_and_read_only(tiny_gesture_model, launch_node, ros):
+    """The aligner reads every parameter once at start: each is read-only, typed and ranged."""
+    model = tiny_gesture_model
+    # text_weight: an integer for a float parameter, as a params file or `-p` may give it
+    proc = launch_node("robogesture_nodes", "aligner", "-p", f"checkpoint:={model['aligner']}", "-p", "threads:=1",
+                       "-p", "text_weight:=1")  # fmt: skip
+    probe = Probe("aligner")
+    try:
+        probe.wait_for(lambda: probe.diag, 60, "the aligner", (proc,))
+        assert probe.diag[-1]["threads"] == "1" and probe.diag[-1]["semantics"] == "audio"
+        # every one is read-only (rclpy says so before it looks at the value's type)
+        read_only(probe, ("topk", 3), ("semantics", "fused"), ("max_gap_s", 2.0), ("checkpoint", "models/aligner"),
+                  ("lookahead_s", "soon"))  # fmt: skip
+        values = probe.get("lookahead_s", "topk", "semantics", "text_weight")
+        assert [v.type for v in values] == [Parameter.Type.DOUBLE.value, Parameter.Type.INTEGER.value,
+                                            Parameter.Type.STRING.value, Parameter.Type.DOUBLE.value]  # fmt: skip
+        assert values[0].double_value == -1.0 and values[1].integer_value == 5 and values[3].double_value == 1.0
+        assert proc.poll() is None
+    finally:
+        probe.destroy_node()
+
 
 @pytest.mark.ros
 @pytest.mark.slow
@@ -464,6 +489,9 @@ def test_responder_max_repeat_prompts_changes_at_run_time(launch_node, ros):
     ("recorder", ["-p", "depth:=fast"], "parameter depth must be an int, got 'fast'"),
     ("tokenizer", ["-p", "audio_path:=5"], "parameter audio_path must be a string or a list of strings, got 5"),
     ("speaker", ["-p", "tts_engine:=radio"], "parameter tts_engine must be one of ['piper', 'espeak'], got 'radio'"),
+    ("aligner", ["-p", "semantics:=words"], "parameter semantics must be one of ['audio', 'text', 'fused'], got 'words'"),
+    ("aligner", ["-p", "text_weight:=1.5"], "parameter text_weight must be in [0, 1], got 1.5"),
+    ("aligner", ["-p", "topk:=0"], "parameter topk must be in [1, inf], got 0"),
 ])  # fmt: skip
 def test_a_bad_value_at_start_exits_2_with_one_line(node, args, why, tmp_path):
     proc = subprocess.run([str(BIN / node), "--ros-args", "--params-file", str(params_file(node)), *args],

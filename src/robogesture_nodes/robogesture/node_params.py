@@ -22,12 +22,13 @@ from robogesture.dialogue.asr import AsrConfig
 from robogesture.dialogue.endpoint import EndpointConfig
 from robogesture.dialogue.responder import DEFAULT_STYLES, SYSTEM_PROMPT, ChatEndpointConfig
 from robogesture.dialogue.style import AMPLITUDE_RANGE, TEMPO_RANGE
+from robogesture.dialogue.text_semantics import MODES as SEMANTICS
 from robogesture.models.config import GUIDANCE_MODES, RUNTIMES
 from robogesture.models.degrade import ORDERS
 from robogesture.params import Floats, StringOrList, Strings, load_params, param
 from robogesture.playout import LATE_POLICIES
 
-__all__ = ["G1BridgeParams", "GeneratorParams", "MpcFilterParams", "UnitreeParams", "load_params"]
+__all__ = ["AlignerParams", "G1BridgeParams", "GeneratorParams", "MpcFilterParams", "UnitreeParams", "load_params"]
 
 B = BridgeConfig  # its field defaults are the bridge's defaults
 BACKENDS = ("sim", "unitree")
@@ -203,6 +204,28 @@ class GeneratorParams:
         return out
 
 
+@dataclass(frozen=True)
+class AlignerParams:
+    """aligner (config/aligner.yaml; docs/GRAPH.md). Sizes, window and chunk length come from the
+    checkpoint's config.json; every parameter is read once at start."""
+
+    checkpoint: str = param("models/aligner", "aligner checkpoint directory (relative: from the project root)")
+    threads: int = param(0, "inference threads; 0 = 1 or 2, whichever is faster here (measured at start)", lo=0, hi=16)
+    runtime: str = param("", "onnx | torch; '' = config/model.yaml's inference.runtime", choices=("", *RUNTIMES))
+    lookahead_s: float = param(-1.0, "s of audio after a chunk's end heard before it is emitted; < 0 = as the "
+                               "aligner was trained", lo=-1.0, hi=2.0)  # fmt: skip
+    topk: int = param(5, "number of top classes in each message", lo=1)
+    tokenizer: str = param("", "expected tokenizer name; '' = from the checkpoint / config")
+    labels: str = param("", "class names: corpus meta.json, or a JSON/YAML list; '' = auto")
+    max_gap_s: float = param(1.0, "s of missing token frames bridged by holding the last frame; a longer gap "
+                             "ends the utterance and starts a new one", lo=0.0)  # fmt: skip
+    semantics: str = param("audio", "chunk classes from: audio (the semantic head) | text (the known words' "
+                           "trigger phrases) | fused (both); unknown words: audio", choices=SEMANTICS)  # fmt: skip
+    text_weight: float = param(0.8, "fused: weight of the text's class distribution", lo=0.0, hi=1.0)
+    text_lead_s: float = param(0.4, "s a gesture starts before its keyword (the corpus' lead)", lo=0.0, hi=2.0)
+    diagnostics_period: float = param(1.0, "s between /diagnostics reports", lo=0.0, lo_open=True)
+
+
 # ---------------------------------------------------------------------------------------------- audio & dialogue
 # tokenizer, listener, recorder, responder, speaker (the sim's are robogesture_sim.node_params). Every
 # parameter is read once at start (read-only) but responder.max_repeat_prompts.
@@ -373,3 +396,4 @@ class SpeakerParams:
     interrupt: bool = param(False, "true: a new reply cuts the one being spoken")
     seed: int = param(0, "Piper noise seed", lo=0)
     diagnostics_period: float = param(1.0, "s between /diagnostics reports", lo=0.0, lo_open=True)
+

@@ -1,12 +1,14 @@
 """The robot's one source of truth, ``config/robot.yaml``, as a validated frozen dataclass.
 
 Every stage (filter, data pipeline, sim, bridge) reads joint names and order, limits, gains, the
-rest pose, hand couplings and collision settings from :class:`RobotConfig`. No ROS, no MuJoCo at
-import time (``mujoco_model()`` imports it on demand).
+rest pose, hand couplings and collision settings from :class:`RobotConfig`; :class:`JointOrder`
+maps a message's joint names onto the config order. No ROS, no MuJoCo at import time
+(``mujoco_model()`` imports it on demand).
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -326,3 +328,52 @@ class MujocoRobot:
 
     def get_q(self, data: mujoco.MjData) -> np.ndarray:
         return data.qpos[self.qpos_index].copy()
+
+
+class JointOrder:
+    """Maps a message's joint names onto the config order; caches the mapping per name list.
+
+    :meth:`indices` returns, for a list of names, the position in the message of each config
+    joint, or raises ``ValueError`` naming the unknown and missing joints. ``aliases`` (one per
+    joint, same order) are accepted in place of the names, e.g. the config names without
+    robot.yaml's ``ros_joint_suffix`` on a topic that speaks Unitree's names.
+    """
+
+    def __init__(self, joint_names: Sequence[str], aliases: Sequence[str] = ()) -> None:
+        self.names = tuple(joint_names)
+        if aliases and len(aliases) != len(self.names):
+            raise ValueError(f"{len(aliases)} aliases for {len(self.names)} joint names")
+        self._canonical = {a: n for a, n in zip(aliases, self.names)} | {n: n for n in self.names}
+        self._cache: dict[tuple[str, ...], np.ndarray | None] = {self.names: None}  # None: identity
+
+    def indices(self, names: Sequence[str]) -> np.ndarray | None:
+        """``perm`` such that ``values[perm]`` is in config order (``None`` when already in order)."""
+        given = tuple(names)
+        if given in self._cache:
+            return self._cache[given]
+        key = tuple(self._canonical.get(n, n) for n in given)
+        unknown = sorted(set(key) - set(self.names))
+        missing = [n for n in self.names if n not in set(key)]
+        if unknown or missing or len(key) != len(self.names):
+            dup = len(key) != len(set(key))
+            raise ValueError(
+                "joint names do not match the robot config"
+                + (f"; unknown {unknown[:5]}{'...' if len(unknown) > 5 else ''}" if unknown else "")
+                + (f"; missing {missing[:5]}{'...' if len(missing) > 5 else ''}" if missing else "")
+                + ("; duplicates" if dup else "")
+            )
+        where = {n: i for i, n in enumerate(key)}
+        perm = np.array([where[n] for n in self.names], dtype=np.intp)
+        if np.array_equal(perm, np.arange(len(perm))):
+            perm = None
+        if len(self._cache) < 64:
+            self._cache[given] = perm
+        return perm
+
+    def reorder(self, names: Sequence[str], values: Sequence[float], what: str = "values") -> np.ndarray:
+        """``values`` (one per name) in config order as float64; raises ValueError when invalid."""
+        a = np.asarray(values, dtype=np.float64)
+        if a.shape != (len(names),):
+            raise ValueError(f"{what}: {a.size} values for {len(names)} joint names")
+        perm = self.indices(names)
+        return a if perm is None else a[perm]

@@ -56,6 +56,8 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from sensor_msgs.msg import JointState
 
 from robogesture.hearing import HearingCheck, Peer, Topic
+from robogesture.robot import JointOrder  # noqa: F401 - ROS-free; here for the nodes that import it from common
+from robogesture.utterance import InputRejected  # noqa: F401 - the nodes' rejection, defined with the stream logic
 
 
 def _qos(depth: int, reliable: bool = True, latched: bool = False) -> QoSProfile:
@@ -329,15 +331,6 @@ def declare(node: Node, name: str, default: bool | int | float | str, descriptio
     return value
 
 
-# ---------------------------------------------------------------------------------------------- input
-class InputRejected(ValueError):
-    """A message a node refuses: ``reason`` is the short key counted on /diagnostics, the text says why."""
-
-    def __init__(self, reason: str, detail: str) -> None:
-        super().__init__(detail)
-        self.reason = reason
-
-
 # ---------------------------------------------------------------------------------------------- main
 def mark_ready(node: Node) -> None:
     """Tell the supervisor (scripts/graph.sh) that the node is up: $ROBOGESTURE_READY_DIR/<name>.ready.
@@ -397,55 +390,6 @@ def run_node(node_cls: Callable[[], Node], args: Sequence[str] | None = None) ->
 
 
 # ---------------------------------------------------------------------------------------------- joints
-class JointOrder:
-    """Maps a message's joint names onto the config order; caches the mapping per name list.
-
-    :meth:`indices` returns, for a list of names, the position in the message of each config
-    joint, or raises ``ValueError`` naming the unknown and missing joints. ``aliases`` (one per
-    joint, same order) are accepted in place of the names, e.g. the config names without
-    robot.yaml's ``ros_joint_suffix`` on a topic that speaks Unitree's names.
-    """
-
-    def __init__(self, joint_names: Sequence[str], aliases: Sequence[str] = ()) -> None:
-        self.names = tuple(joint_names)
-        if aliases and len(aliases) != len(self.names):
-            raise ValueError(f"{len(aliases)} aliases for {len(self.names)} joint names")
-        self._canonical = {a: n for a, n in zip(aliases, self.names)} | {n: n for n in self.names}
-        self._cache: dict[tuple[str, ...], np.ndarray | None] = {self.names: None}  # None: identity
-
-    def indices(self, names: Sequence[str]) -> np.ndarray | None:
-        """``perm`` such that ``values[perm]`` is in config order (``None`` when already in order)."""
-        given = tuple(names)
-        if given in self._cache:
-            return self._cache[given]
-        key = tuple(self._canonical.get(n, n) for n in given)
-        unknown = sorted(set(key) - set(self.names))
-        missing = [n for n in self.names if n not in set(key)]
-        if unknown or missing or len(key) != len(self.names):
-            dup = len(key) != len(set(key))
-            raise ValueError(
-                "joint names do not match the robot config"
-                + (f"; unknown {unknown[:5]}{'...' if len(unknown) > 5 else ''}" if unknown else "")
-                + (f"; missing {missing[:5]}{'...' if len(missing) > 5 else ''}" if missing else "")
-                + ("; duplicates" if dup else "")
-            )
-        where = {n: i for i, n in enumerate(key)}
-        perm = np.array([where[n] for n in self.names], dtype=np.intp)
-        if np.array_equal(perm, np.arange(len(perm))):
-            perm = None
-        if len(self._cache) < 64:
-            self._cache[given] = perm
-        return perm
-
-    def reorder(self, names: Sequence[str], values: Sequence[float], what: str = "values") -> np.ndarray:
-        """``values`` (one per name) in config order as float64; raises ValueError when invalid."""
-        a = np.asarray(values, dtype=np.float64)
-        if a.shape != (len(names),):
-            raise ValueError(f"{what}: {a.size} values for {len(names)} joint names")
-        perm = self.indices(names)
-        return a if perm is None else a[perm]
-
-
 class JointStateConverter:
     """``sensor_msgs/JointState`` <-> config-order numpy arrays, never raising on bad input.
 

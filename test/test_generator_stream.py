@@ -1,0 +1,217 @@
+"""robogesture.generator_stream: the generator node's stream logic, ROS-free, on a simulated clock.
+
+A small aligner + generator with random weights (the robot's 41 joints) run in the real stages;
+features chunks are fed as the node gets them, and the motion compared with the stage run offline
+(reset with the utterance's seed, stepped chunk by chunk).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+import torch
+
+from robogesture.dialogue.style import GestureStyle
+from robogesture.generator_stream import FEATURE_ARRAYS, GeneratorStream, degrade_levels, stage_features
+from robogesture.models.aligner import Aligner
+from robogesture.models.config import InferenceConfig
+from robogesture.models.degrade import Degrader
+from robogesture.models.dit import Generator
+from robogesture.models.inference import AlignerStage, GeneratorStage, utterance_seed_of
+from robogesture.models.joints import JointSpace
+from robogesture.models.synthetic import tiny_model_config
+from robogesture.robot import RobotConfig
+from robogesture.utterance import InputRejected
+
+torch.set_num_threads(1)
+T0 = 1_700_000_000.25
+
+
+class SimClock:
+    def __init__(self, t: float) -> None:
+        self.t = t
+
+    def __call__(self) -> float:
+        return self.t
+
+
+@pytest.fixture(scope="module")
+def model():
+    robot = RobotConfig.load()
+    tiny = tiny_model_config(41, 50.0, 64, 4)
+    torch.manual_seed(0)
+    aligner = Aligner(tiny.aligner).eval()
+    gen = Generator(dataclasses.replace(tiny.generator, audio_dim=tiny.aligner.d_model,
+                                        semantic_dim=tiny.aligner.semantic_dim))  # fmt: skip
+    g = torch.Generator().manual_seed(0)
+    with torch.no_grad():
+        for p in gen.parameters():
+            p.copy_(torch.randn(p.shape, generator=g) * 0.06)
+        gen.rest_pose.copy_(torch.as_tensor(robot.rest, dtype=torch.float32))
+    codes = np.random.default_rng(0).integers(0, 64, (250, 4))
+    feats = AlignerStage(aligner, 1, runtime="torch").push(codes)  # 5 chunks of features
+    inference = InferenceConfig(steps=2, num_threads=1, guidance="history", runtime="torch")
+    return {"robot": robot, "gen": gen, "joints": JointSpace.from_robot(robot), "inference": inference, "feats": feats}
+
+
+def stage_of(model) -> GeneratorStage:
+    return GeneratorStage(model["gen"], model["joints"], model["inference"])
+
+
+def make(model, clock=None, delays=None, **kw) -> GeneratorStream:
+    stage = stage_of(model)
+    playout_delay = kw.pop("playout_delay", 0.0)
+    return GeneratorStream(stage, model["robot"], Degrader(degrade_levels(stage, "steps,passes", 2, playout_delay)),
+                           clock or SimClock(T0), delays or (lambda stamp: playout_delay), playout_delay, **kw)  # fmt: skip
+
+
+def feature(model, k: int, end: bool = False):
+    return dataclasses.replace(model["feats"][k % len(model["feats"])], chunk_index=k, end_of_utterance=end)
+
+
+def step(stream, utt, k, stamp=None, end=False, feats=None, model=None):
+    """One features message (``feats`` None with ``model`` None: the empty end marker)."""
+    a = stream.arrive(utt, k)
+    f = feats if feats is not None else (feature(model, k, end) if model is not None else None)
+    return stream.step(a, f, T0 + k if stamp is None else stamp, end)
+
+
+def offline(model, utt: str, ks, initial=None) -> list[np.ndarray]:
+    stage = stage_of(model)
+    stage.reset(initial, utterance_seed_of(utt))
+    return [stage.step(feature(model, k)).positions for k in ks]
+
+
+def test_features_messages_are_checked(model):
+    f = model["feats"][0]
+    T = len(f.beat)
+    arrays = {n: (getattr(f, n).ravel(), getattr(f, n).shape) for n in FEATURE_ARRAYS}
+    args = dict(T=T, chunk_seq=3, frames=T, arrays=arrays, beat=f.beat.ravel(), global_semantic=f.global_semantic,
+                class_id=2, confidence=0.5, topk_ids=[2, 0], topk_probs=[0.5, 0.2], end_of_utterance=True)  # fmt: skip
+    out = stage_features(**args)
+    assert out.chunk_index == 3 and out.end_of_utterance and out.class_id == 2
+    np.testing.assert_array_equal(out.deep, f.deep)
+    nan_beat = f.beat.ravel().copy()
+    nan_beat[3] = np.nan
+    for change, reason in (({"frames": T - 1}, "frames"),
+                           ({"arrays": {**arrays, "deep": (f.deep.ravel()[:-1], f.deep.shape)}}, "shape"),
+                           ({"beat": f.beat.ravel()[:-2]}, "shape"), ({"beat": nan_beat}, "nonfinite"),
+                           ({"global_semantic": np.full_like(f.global_semantic, np.inf)}, "nonfinite")):  # fmt: skip
+        with pytest.raises(InputRejected) as exc:
+            stage_features(**{**args, **change})
+        assert exc.value.reason == reason
+
+
+def test_an_utterance_is_generated_as_offline_and_a_new_one_starts_from_rest(model):
+    s = make(model)
+    got = [step(s, "u", k, model=model, end=k == 2).positions for k in range(3)]
+    for q, ref in zip(got, offline(model, "u", range(3)), strict=True):
+        np.testing.assert_allclose(q, ref, rtol=1e-5, atol=1e-6)
+    assert s.generating is None  # ended
+    again = [step(s, "u", k, model=model).positions for k in range(2)]  # the same id after its end: new
+    for q, ref in zip(again, offline(model, "u", range(2)), strict=True):
+        np.testing.assert_allclose(q, ref, rtol=1e-5, atol=1e-6)
+    other = step(s, "v", 0, model=model).positions  # another id: new (its own noise, the rest pose)
+    np.testing.assert_allclose(other, offline(model, "v", [0])[0], rtol=1e-5, atol=1e-6)
+    assert s.stats["utterances"] == 3 and s.stats["chunks_published"] == 6 and s.generating == "v"
+
+
+def test_repeats_are_rejected_and_skipped_chunks_counted(model):
+    s = make(model)
+    step(s, "u", 0, model=model)
+    step(s, "u", 1, model=model)
+    with pytest.raises(InputRejected) as exc:
+        step(s, "u", 1, model=model)  # a duplicate
+    assert exc.value.reason == "out_of_order" and s.tracker.stats["duplicates"] == 1
+    with pytest.raises(InputRejected):
+        step(s, "u", 0, model=model)
+    step(s, "u", 3, model=model)  # chunk 2 lost: generation goes on from the history it has
+    assert s.stats["missing_chunks"] == 1 and s.stats["chunks_published"] == 3
+    ref = stage_of(model)
+    ref.reset(None, utterance_seed_of("u"))
+    for k in (0, 1):
+        ref.step(feature(model, k))
+    ref.step(feature(model, 3))
+    np.testing.assert_allclose(s.stage.history, ref.history, atol=1e-6)
+
+
+def test_the_end_marker_ends_the_utterance_in_progress_and_a_marker_of_nothing_is_dropped(model):
+    s = make(model)
+    step(s, "u", 0, model=model)
+    out = step(s, "u", 1)  # the aligner's empty end marker
+    assert out is not None and out.positions is None and s.generating is None
+    assert step(s, "u", 2) is None  # a second one names no utterance in progress: dropped
+    assert step(s, "w", 0) is None  # nor does a marker of an utterance never started
+    assert s.stats["markers_published"] == 1 and s.stats["utterances"] == 1
+
+
+def test_a_stream_joining_mid_utterance_draws_the_noise_of_the_joined_name(model):
+    s = make(model)
+    q = step(s, "reply#3", 4, model=model).positions
+    assert s.tracker.utterance_id == "reply#3~join4" and s.tracker.joins == 1
+    assert s.stats["missing_chunks"] == 4  # chunks 0..3 were before this node started
+    np.testing.assert_allclose(q, offline(model, "reply#3~join4", [4])[0], rtol=1e-5, atol=1e-6)
+
+
+def test_reset_pose_last_holds_the_last_produced_pose(model):
+    s = make(model, reset_pose="last")
+    step(s, "u", 0, model=model, end=True)
+    last = s.stage.history[-1].copy()
+    q = step(s, "v", 0, model=model).positions
+    np.testing.assert_allclose(q, offline(model, "v", [0], initial=last)[0], rtol=1e-5, atol=1e-6)
+
+
+def test_the_reply_style_and_the_amplitude_scale_the_upper_body_about_rest(model):
+    r = model["robot"]
+    body = r.upper_body_indices
+    s = make(model)
+    s.styles.add("reply#1", GestureStyle("calm", 0.001))
+    q = step(s, "reply#1", 2, model=model).positions  # joined mid-utterance: the joined id keeps its reply's style
+    assert s.tracker.utterance_id == "reply#1~join2" and s.style_announced and s.stats["styled_utterances"] == 1
+    assert np.abs(q[:, body] - r.rest[body]).max() < 0.01
+    free = offline(model, "reply#1~join2", [2])[0]
+    assert np.abs(free[:, body] - r.rest[body]).max() > 0.05  # the model does move
+    hands = np.setdiff1d(np.arange(r.dim), body)
+    np.testing.assert_allclose(q[:, hands], free[:, hands], atol=1e-6)  # hands unscaled
+    s.amplitude = 0.0  # the run-time parameter: from the next chunk
+    s.styles.add("reply#2", GestureStyle("chat", 1.0))
+    q = step(s, "reply#2", 0, model=model).positions
+    np.testing.assert_allclose(q[:, body], np.repeat(r.rest[None, body], len(q), 0), atol=1e-6)
+
+
+def test_deadlines_use_the_utterances_playout_delay_and_degrade_when_short(model):
+    clock = SimClock(T0)
+    delay = {"d": 1.5}
+    s = make(model, clock=clock, delays=lambda stamp: delay["d"], playout_delay=1.5, deadline_margin=0.25)
+    assert [lv.steps for lv in s.degrader.levels] == [2, 2] and [lv.passes for lv in s.degrader.levels] == [2, 1]
+    clock.t = T0 + 1.1  # chunk 0 (audio T0 .. T0 + 1) ready 1.1 s after its start
+    step(s, "u", 0, stamp=T0, model=model)
+    assert s.time_left_ms == pytest.approx(150.0, abs=1e-3) and s.degrader.level == 0
+    delay["d"] = 3.0  # a new delay comes in: not within this utterance
+    s.degrader.ms_per_unit = 1000.0  # this machine is slow now: a full chunk would take 5 s
+    clock.t = T0 + 2.1
+    step(s, "u", 1, stamp=T0 + 1, model=model)
+    assert s.time_left_ms == pytest.approx(150.0, abs=1e-3) and s.degrader.level == 1  # one guidance pass
+    assert s.utt_delay == 1.5
+    step(s, "u", 2, stamp=T0 + 2, model=model, end=True)
+    clock.t = T0 + 5.1
+    step(s, "v", 0, stamp=T0 + 4, model=model)  # the next utterance plays with the new delay
+    assert s.utt_delay == 3.0 and s.time_left_ms == pytest.approx(1650.0, abs=1e-3)
+    off = make(model, playout_delay=0.0)  # no playout delay: no deadlines, full quality only
+    step(off, "u", 0, model=model)
+    assert off.time_left_ms is None and len(off.degrader.levels) == 1
+
+
+def test_features_that_do_not_fit_the_network_are_rejected_and_an_abort_starts_afresh(model):
+    s = make(model)
+    f = feature(model, 0)
+    bad = dataclasses.replace(f, deep=f.deep[:, :-1])  # one feature dimension short
+    with pytest.raises(InputRejected) as exc:
+        step(s, "u", 0, feats=bad)
+    assert exc.value.reason == "shape" and s.stats["chunks_published"] == 0
+    step(s, "u", 0, model=model)  # the utterance started with the rejected chunk (nothing accepted yet): in order
+    assert s.stats["utterances"] == 1
+    s.abort()  # a processing error: the state is unknown
+    assert step(s, "u", 1, model=model) is not None and s.stats["utterances"] == 2
