@@ -68,12 +68,13 @@ def feed(stream, codes, utt, t0, skip=(), eou_at=None, first_seq=0):
             stream.push(utt, first_seq + i, t0 + i / FR, codes[i : i + 1], i == last)
 
 
-def same(out: list[ChunkOut], ref, t0: float, utt: str) -> None:
+def same(out: list[ChunkOut], ref, t0: float, utt: str, ended: bool = True) -> None:
+    """The utterance's chunks as offline, stamped t0 + k s, the last flagged when it ``ended``."""
     assert [o.chunk_seq for o in out] == [f.chunk_index for f in ref]
     assert all(o.utterance_id == utt for o in out)
     np.testing.assert_allclose([o.stamp for o in out], t0 + np.arange(len(out)), atol=1e-6)
+    assert [o.end_of_utterance for o in out] == [False] * (len(out) - 1) + [ended]
     for o, r in zip(out, ref, strict=True):
-        assert o.end_of_utterance == r.end_of_utterance
         for name in ("deep", "beat", "global_semantic"):
             np.testing.assert_allclose(getattr(o.features, name), getattr(r, name), rtol=1e-5, atol=1e-6)
 

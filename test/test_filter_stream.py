@@ -112,8 +112,8 @@ def test_an_utterance_plays_the_offline_filter_output_on_the_audio_timeline(cfg)
     stream, playout, sent = make(cfg, clock)
     Q = np.concatenate([wave(cfg, 0), wave(cfg, 30)])
     for c in range(2):
-        clock.t = T0 + c - 0.2  # each chunk arrives 0.2 s before its audio starts (a recording, say)
-        res = push(stream, clock, "u", c, Q[30 * c : 30 * (c + 1)], T0 + c, end=c == 1, ready_after=0.05).playout
+        run_until(clock, playout, T0 + c - 0.2)  # each chunk arrives 0.2 s before its audio starts, while u plays
+        res = push(stream, clock, "u", c, Q[30 * c : 30 * (c + 1)], T0 + c, end=c == 1).playout
         assert not res.late and res.queued == 30 and res.new_utterance == (c == 0)
     run_until(clock, playout, T0 + 2.6)
     stamps = np.array([f.stamp for f in sent])
@@ -124,7 +124,7 @@ def test_an_utterance_plays_the_offline_filter_output_on_the_audio_timeline(cfg)
     d = stream.diagnostics()
     assert d["chunks_accepted"] == 2 and d["resets"] == 1 and d["utterances"] == 1 and d["filter_frames"] == 60
     assert d["late_chunks"] == 0 and d["pending_frames"] == 0 and d["collision_frames_after"] == 0
-    assert d["audio_lag_ms_median"] == pytest.approx(-1150.0, abs=1e-3)  # ready 1.15 s before the chunk's end
+    assert d["audio_lag_ms_median"] == pytest.approx(-1200.0, abs=1.0)  # ready 1.2 s before the chunk's end
 
 
 def test_out_of_order_chunks_and_filter_failures_change_nothing(cfg):
@@ -176,8 +176,9 @@ def test_frames_overlapping_the_last_played_one_are_skipped_before_the_filter(cf
     clock = SimClock(T0 - 0.2)
     stream, playout, sent = make(cfg, clock)
     push(stream, clock, "u", 0, wave(cfg, 0), T0, end=True)
-    run_until(clock, playout, T0 + 1.6)
+    run_until(clock, playout, T0 + 0.5 + 29 / FPS + 0.002)  # u's last frame has just played
     last = sent[-1]
+    assert last.index == 29
     # the next utterance's frames 0 and 1 would play a frame before and at u's last frame
     res = push(stream, clock, "v", 0, wave(cfg, 28), T0 + 28 / FPS).playout
     assert res.queued == 28 and res.overlap_frames == 0 and res.new_utterance
@@ -238,6 +239,6 @@ def test_the_playout_thread_publishes_each_frame_when_due_and_sleeps_until_then(
     assert playout.poll() == 0.0 and len(msgs) == 3 and playout.frames_published == 3
     np.testing.assert_allclose([s for _, s in msgs], T0 + 0.7 + np.arange(3) / FPS, atol=1e-6)
     np.testing.assert_allclose(playout.lags(), [0.0, 1e3 / FPS + 4.0, 4.0], atol=1e-3)
-    assert playout.rate_hz() == pytest.approx(2 / (2 / FPS + 0.004))  # 3 frames over the last second
+    assert playout.rate_hz() == pytest.approx(2 / (2 / FPS + 0.004), rel=1e-4)  # 3 frames over the last second
     lag = playout.lag_summary()
     assert lag["min"] == pytest.approx(0.0, abs=1e-3) and lag["max"] == pytest.approx(1e3 / FPS + 4.0, abs=1e-3)

@@ -49,7 +49,7 @@ def model():
     with torch.no_grad():
         for p in gen.parameters():
             p.copy_(torch.randn(p.shape, generator=g) * 0.06)
-        gen.rest_pose.copy_(torch.as_tensor(robot.rest, dtype=torch.float32))
+        gen.rest_pose.copy_(torch.tensor(np.array(robot.rest, np.float32)))
     codes = np.random.default_rng(0).integers(0, 64, (250, 4))
     feats = AlignerStage(aligner, 1, runtime="torch").push(codes)  # 5 chunks of features
     inference = InferenceConfig(steps=2, num_threads=1, guidance="history", runtime="torch")
