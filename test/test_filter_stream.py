@@ -194,7 +194,9 @@ def test_frames_overlapping_the_last_played_one_are_skipped_before_the_filter(cf
 
 def test_adaptive_playout_sets_the_delay_of_the_next_utterance(cfg):
     clock = SimClock(T0 - 0.5)
-    stream, _, _ = make(cfg, clock, adaptive_playout=True, playout_delay=1.5, adapt_after=2, playout_min=0.5)
+    stream, _, _ = make(cfg, clock, adaptive_playout=True, playout_delay=1.5, adapt_after=2, playout_min=0.5,
+                        playout_margin=0.2, playout_release=0)  # release 0: a lower delay at once
+    assert stream.adapter.release == 0 and make(cfg, clock)[0].adapter.release == MpcFilterParams().playout_release
     told: list[tuple[float, float]] = []
     stream.on_delay = lambda d, t: told.append((d, t))
     clock.t = T0 + 0.25  # every chunk's safe frames are ready 0.25 s after its audio start
