@@ -325,6 +325,13 @@ def evaluate(corpus: str | Path | None = None, model_dir: str | Path | None = No
         "frames": int(sum(len(u.raw) for u in utts)),
         "joints": int(backend.num_joints),
     }
+    over = np.concatenate([joints.overshoot(u.raw) for u in utts]) if utts else np.zeros((0, len(joints.names)))
+    if over.size:  # where the raw motion leaves the limits, and by how much: what to fix first
+        beyond = (over > 0.05).sum(axis=0)
+        details["limit_violations"]["raw_beyond_tolerance_by_joint"] = {
+            n: int(c) for n, c in sorted(zip(joints.names, beyond), key=lambda x: -x[1]) if c
+        }
+        details["limit_violations"]["raw_max_overshoot_rad"] = float(over.max())
 
     # semantic head: per-chunk probabilities against the corpus chunk labels
     probs, labels = [], []

@@ -106,6 +106,11 @@ class JointSpace:
         hi = np.asarray(self.upper) + tol
         return int(np.count_nonzero((q < lo) | (q > hi)))
 
+    def overshoot(self, positions: np.ndarray) -> np.ndarray:
+        """(frames, D) distance of each value outside [lower, upper] (0 inside)."""
+        q = np.asarray(positions, dtype=np.float64)
+        return np.maximum(np.maximum(np.asarray(self.lower) - q, q - np.asarray(self.upper)), 0.0)
+
     def to_dict(self) -> dict[str, Any]:
         return {
             "names": list(self.names),
