@@ -12,7 +12,7 @@
 #           speech-vs-silence diagnostic
 #   stage1m the same aligner with code-span masking (train.code_mask_p 0.15, spans up to 5 frames),
 #           4000 x 32, validated on the whole val split; best val CE -> train_v3m/stage1/best/
-#   v3e     v3d's stage 2 on the stage1m aligner (train_v3e); not part of `all`
+#   v3e     v3d's stage 2 on the stage1m aligner at its last step (train_v3e); not part of `all`
 #
 # Resumable (training --resume, cache builds save every 250 utterances). Data and runs:
 # ROBOGESTURE_DATA (default ~/.cache/robogesture)/corpus/semantic, train_v3w10, train_v3d.
@@ -72,6 +72,8 @@ if [[ $WHAT == stage1m ]]; then
 fi
 if [[ $WHAT == v3e ]]; then
     step "v3e: v3d's stage 2 on the stage1m aligner"
-    stage2 train_v3e "$D/train_v3m/stage1/best/aligner"
+    # the final step, not the lowest-CE one: val top-1 / top-5 0.661 / 0.874 at 4000 against 0.625 / 0.849
+    # at the lowest CE (1750); the hit rate follows the head's argmax, not its calibration
+    stage2 train_v3e "$D/train_v3m/stage1/aligner"
 fi
 step "done"
