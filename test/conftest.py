@@ -79,14 +79,26 @@ def tiny_gesture_model(tmp_path_factory) -> dict:
     cfg = tiny_model_config(joints.dim, tok.frame_rate, tok.codebook_size, tok.num_codebooks, 4)
     data = SyntheticGestureData(cfg.aligner, joints, utterances=8, seconds=4.0, batch_size=8, seed=0)
     mean, std = data.motion_statistics()
-    train_cfg = TrainConfig(stage=2, max_steps=20, batch_size=8, lr=3e-3, warmup_steps=2, val_every=10**6,
-                            val_batches=1, ckpt_every=10**6, log_every=100, num_threads=1)  # fmt: skip
+    train_cfg = TrainConfig(
+        stage=2,
+        max_steps=20,
+        batch_size=8,
+        lr=3e-3,
+        warmup_steps=2,
+        val_every=10**6,
+        val_batches=1,
+        ckpt_every=10**6,
+        log_every=100,
+        num_threads=1,
+    )
     out = tmp_path_factory.mktemp("tiny_model")
     bundle = DataBundle(data, joints, None, (mean, std, np.asarray(robot.rest, np.float32)))
     trainer = Trainer(cfg, train_cfg, bundle, out / "run", progress=False, log=lambda m: None)
     trainer.run()
     names = ["none", *load_library().names[:4]]
-    a_dir, g_dir = export_stages(trainer.model, out, cfg.inference, {"tokenizer": tok.name, "classes": {"names": names}})
+    a_dir, g_dir = export_stages(
+        trainer.model, out, cfg.inference, {"tokenizer": tok.name, "classes": {"names": names}}
+    )
     return {"cfg": cfg, "aligner": a_dir, "generator": g_dir, "names": names, "joints": list(robot.joint_names)}
 
 
@@ -128,8 +140,9 @@ def launch_node(tmp_path):
     """
     procs: list[subprocess.Popen] = []
 
-    def _launch(package: str, executable: str, *ros_args: str, params: str | Path | None = None,
-                log_name: str | None = None) -> subprocess.Popen:  # fmt: skip
+    def _launch(
+        package: str, executable: str, *ros_args: str, params: str | Path | None = None, log_name: str | None = None
+    ) -> subprocess.Popen:
         exe = INSTALL / package / "lib" / package / executable
         assert exe.is_file(), f"{exe} is missing: build the workspace with colcon first"
         params = REPO / "config" / f"{executable}.yaml" if params is None else Path(params)

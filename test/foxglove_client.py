@@ -174,8 +174,8 @@ class FoxgloveClient:
     def _on_binary(self, data: bytes) -> None:
         if data[0] == 0x04:  # fetchAsset response: request id u32, status u8 (0 ok), error length u32, error, data
             request_id, status, n = struct.unpack_from("<IBI", data, 1)
-            error = data[10:10 + n].decode(errors="replace")
-            self.assets[request_id] = (status, error, data[10 + n:])
+            error = data[10 : 10 + n].decode(errors="replace")
+            self.assets[request_id] = (status, error, data[10 + n :])
             return
         if data[0] != 0x01:  # 0x02 = server time: not used here
             return
@@ -192,8 +192,10 @@ class FoxgloveClient:
         deadline = time.monotonic() + timeout
         while not set(topics) <= set(self.channels):
             if time.monotonic() > deadline:
-                raise TimeoutError(f"channels {sorted(set(topics) - set(self.channels))} not advertised; "
-                                   f"advertised: {sorted(self.channels)}")  # fmt: skip
+                raise TimeoutError(
+                    f"channels {sorted(set(topics) - set(self.channels))} not advertised; "
+                    f"advertised: {sorted(self.channels)}"
+                )
             self.poll(0.1)
 
     def subscribe(self, *topics: str) -> None:
@@ -203,7 +205,6 @@ class FoxgloveClient:
             self._subs[sub_id] = topic
             subs.append({"id": sub_id, "channelId": self.channels[topic]["id"]})
         self._send_frame(OP_TEXT, json.dumps({"op": "subscribe", "subscriptions": subs}).encode())
-
 
     def fetch_asset(self, uri: str, timeout: float) -> tuple[int, str, bytes]:
         """The server's answer to fetchAsset ``uri``: (status: 0 ok, 1 error; error text; data)."""

@@ -78,8 +78,9 @@ class Probe(Node):
     def _on_diag(self, msg: DiagnosticArray) -> None:
         for st in msg.status:
             if st.name in self.diag:
-                self.diag[st.name].append({"level": int.from_bytes(st.level, "little"), "message": st.message,
-                                           **diagnostic_values(st)})  # fmt: skip
+                self.diag[st.name].append(
+                    {"level": int.from_bytes(st.level, "little"), "message": st.message, **diagnostic_values(st)}
+                )
 
     def wait_for(self, cond, timeout: float, what: str, procs=()) -> None:
         spin_wait(self, cond, timeout, what, procs)
@@ -125,8 +126,9 @@ def stream(probe: Probe, msgs: list[AudioTokens], rate: float) -> None:
 
 
 def speech(tokenizer, seconds: float) -> np.ndarray:
-    u = tts.synthesize("Hello there. I am a robot, and I like to wave my hands while I am talking to you.",
-                       engine="espeak")  # fmt: skip
+    u = tts.synthesize(
+        "Hello there. I am a robot, and I like to wave my hands while I am talking to you.", engine="espeak"
+    )
     x = resample(u.samples, u.sample_rate, tokenizer.sample_rate).astype(np.float32)
     n = int(round(seconds * tokenizer.sample_rate))
     return np.pad(x, (0, max(0, n - len(x))))[:n]
@@ -142,8 +144,12 @@ def test_streamed_tokens_become_features_and_motion(model, tokenizer, launch_nod
     aligner = launch_node("robogesture_nodes", "aligner", "-p", f"checkpoint:={model['aligner']}")
     generator = launch_node("robogesture_nodes", "generator", "-p", f"checkpoint:={model['generator']}")
     procs = (aligner, generator)
-    probe.wait_for(lambda: probe.tokens_pub.get_subscription_count() >= 1
-                   and probe.count_publishers("/gesture/motion_raw") >= 1, 60, "both nodes", procs)  # fmt: skip
+    probe.wait_for(
+        lambda: probe.tokens_pub.get_subscription_count() >= 1 and probe.count_publishers("/gesture/motion_raw") >= 1,
+        60,
+        "both nodes",
+        procs,
+    )
     # handshake: short utterances until one comes back as motion, so every link is matched
     zeros = np.zeros((1, K), np.int64)
 
@@ -186,8 +192,8 @@ def test_streamed_tokens_become_features_and_motion(model, tokenizer, launch_nod
     n_diag = {k: len(v) for k, v in probe.diag.items()}
 
     def reported() -> bool:
-        g = probe.diag["generator"][n_diag["generator"]:]
-        a = probe.diag["aligner"][n_diag["aligner"]:]
+        g = probe.diag["generator"][n_diag["generator"] :]
+        a = probe.diag["aligner"][n_diag["aligner"] :]
         return bool(a) and bool(g) and int(g[-1]["rejected"]) >= 2
 
     probe.wait_for(reported, 10, "diagnostics after the stream", procs)
@@ -225,8 +231,12 @@ def test_streamed_tokens_become_features_and_motion(model, tokenizer, launch_nod
     assert [m.header.stamp for m in motion1] == [f.header.stamp for f in feats1]
     gen_off = GeneratorStage.from_dir(model["generator"], {"num_threads": 1})
     # the node draws each utterance's noise from its id (parameter noise: utterance_id)
-    clip1 = generate_clip(AlignerStage.from_dir(model["aligner"], num_threads=1), gen_off, codes1,
-                          utterance_seed=utterance_seed_of("speech-1"))  # fmt: skip
+    clip1 = generate_clip(
+        AlignerStage.from_dir(model["aligner"], num_threads=1),
+        gen_off,
+        codes1,
+        utterance_seed=utterance_seed_of("speech-1"),
+    )
     for m, c in zip(motion1, clip1.chunks, strict=True):
         assert list(m.joint_names) == model["joints"] and m.fps == pytest.approx(30.0) and m.frames == 30
         q = np.asarray(m.positions, np.float32).reshape(30, 41)
@@ -247,8 +257,12 @@ def test_streamed_tokens_become_features_and_motion(model, tokenizer, launch_nod
         np.testing.assert_allclose(features_array(f, "deep"), r.deep, rtol=1e-5, atol=1e-6)
     assert [m.frames for m in motion2] == [30, 30, 0] and [m.seq for m in motion2] == [0, 1, 2]
     assert [m.end_of_utterance for m in motion2] == [False, False, True] and len(motion2[2].positions) == 0
-    clip2 = generate_clip(AlignerStage.from_dir(model["aligner"], num_threads=1), gen_off, held,
-                          utterance_seed=utterance_seed_of("speech-2"))  # fmt: skip
+    clip2 = generate_clip(
+        AlignerStage.from_dir(model["aligner"], num_threads=1),
+        gen_off,
+        held,
+        utterance_seed=utterance_seed_of("speech-2"),
+    )
     for m, c in zip(motion2[:2], clip2.chunks, strict=True):
         np.testing.assert_allclose(np.asarray(m.positions).reshape(30, 41), c.positions, rtol=1e-5, atol=1e-5)
     assert not probe.of("bad")[1]
@@ -283,9 +297,20 @@ def test_streamed_tokens_become_features_and_motion(model, tokenizer, launch_nod
 @pytest.mark.parametrize("node", ["aligner", "generator"])
 def test_missing_checkpoint_exits_2_with_one_clear_line(node, tmp_path):
     missing = tmp_path / "no_model"
-    proc = subprocess.run([str(BIN / node), "--ros-args", "--params-file", str(REPO / "config" / f"{node}.yaml"),
-                           "-p", f"checkpoint:={missing}"], capture_output=True, text=True, timeout=60,
-                          env=os.environ.copy())  # fmt: skip
+    proc = subprocess.run(
+        [
+            str(BIN / node),
+            "--ros-args",
+            "--params-file",
+            str(REPO / "config" / f"{node}.yaml"),
+            "-p",
+            f"checkpoint:={missing}",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        env=os.environ.copy(),
+    )
     assert proc.returncode == 2
     err = proc.stderr.strip()
     assert "Traceback" not in err and len(err.splitlines()) == 1
@@ -327,13 +352,27 @@ def test_known_words_steer_the_chunk_class_unknown_speech_keeps_the_head(model, 
     from robogesture_nodes import dialogue_topics as dt
 
     name, F, K = tokenizer.name, float(tokenizer.frame_rate), tokenizer.num_codebooks
-    names = model["names"]  # the tiny model's classes: none + the library's first 4 (after_you, air_quotes, angry, apart)
+    names = model[
+        "names"
+    ]  # the tiny model's classes: none + the library's first 4 (after_you, air_quotes, angry, apart)
     ids = {n: i for i, n in enumerate(names) if i}
-    aligner = launch_node("robogesture_nodes", "aligner", "-p", f"checkpoint:={model['aligner']}",
-                          "-p", "semantics:=fused", "-p", "text_weight:=0.8")  # fmt: skip
+    aligner = launch_node(
+        "robogesture_nodes",
+        "aligner",
+        "-p",
+        f"checkpoint:={model['aligner']}",
+        "-p",
+        "semantics:=fused",
+        "-p",
+        "text_weight:=0.8",
+    )
     speech_pub = probe.create_publisher(String, dt.SPEECH, dt.QOS_DIALOGUE)
-    probe.wait_for(lambda: probe.tokens_pub.get_subscription_count() >= 1 and speech_pub.get_subscription_count() >= 1,
-                   60, "the aligner", (aligner,))  # fmt: skip
+    probe.wait_for(
+        lambda: probe.tokens_pub.get_subscription_count() >= 1 and speech_pub.get_subscription_count() >= 1,
+        60,
+        "the aligner",
+        (aligner,),
+    )
     zeros = np.zeros((1, K), np.int64)
     for n in range(10):  # handshake: an utterance comes back as features
         t = probe.now()
@@ -347,14 +386,22 @@ def test_known_words_steer_the_chunk_class_unknown_speech_keeps_the_head(model, 
     text = "hmm hmm hmm hmm so angry hmm hmm hmm hmm hmm hmm"
     words = [[w, round(t0 + 0.3 * i, 4), round(t0 + 0.3 * i + 0.25, 4)] for i, w in enumerate(text.split())]
     event = {"reply_id": "reply#1", "audio_utterance_id": "reply#1", "event": "start", "sentence": 0, "words": words}
-    speech_pub.publish(dt.to_msg({"reply_id": "bad", "audio_utterance_id": "reply#0", "event": "start",
-                                  "words": [["angry", "soon", 1.0]]}))  # fmt: skip
+    speech_pub.publish(
+        dt.to_msg(
+            {"reply_id": "bad", "audio_utterance_id": "reply#0", "event": "start", "words": [["angry", "soon", 1.0]]}
+        )
+    )
     speech_pub.publish(dt.to_msg(event))
     probe.spin_until(lambda: False, 0.3, (aligner,))
-    stream(probe, [tokens_msg(codes[i : i + 1], i, t0 + i / F, "reply#1", name, F, eou=i == 199) for i in range(200)], F)
-    stream(probe, [tokens_msg(codes[i : i + 1], i, t0 + 5 + i / F, "mic-1", name, F, eou=i == 199) for i in range(200)], F)
-    probe.wait_for(lambda: len(probe.of("reply#1")[0]) == 4 and len(probe.of("mic-1")[0]) == 4, 20, "the features",
-                   (aligner,))  # fmt: skip
+    stream(
+        probe, [tokens_msg(codes[i : i + 1], i, t0 + i / F, "reply#1", name, F, eou=i == 199) for i in range(200)], F
+    )
+    stream(
+        probe, [tokens_msg(codes[i : i + 1], i, t0 + 5 + i / F, "mic-1", name, F, eou=i == 199) for i in range(200)], F
+    )
+    probe.wait_for(
+        lambda: len(probe.of("reply#1")[0]) == 4 and len(probe.of("mic-1")[0]) == 4, 20, "the features", (aligner,)
+    )
     ts = TextSemantics(load_library(), ids, 30.0, 30)
     assert [g.classes for g in ts.add_sentence("reply#1", [tuple(w) for w in words])] == [("angry",)]
     expected = [ids[c[0]] if (c := ts.chunk_classes("reply#1", t0 + k)) else 0 for k in range(4)]
@@ -369,9 +416,15 @@ def test_known_words_steer_the_chunk_class_unknown_speech_keeps_the_head(model, 
     offline = [f for i in range(200) for f in stage.push(codes[i : i + 1])] + stage.flush()
     mic = sorted(probe.of("mic-1")[0], key=lambda f: f.chunk_seq)
     assert [f.semantic_class for f in mic] == [f.class_id for f in offline]
-    np.testing.assert_allclose([f.semantic_confidence for f in mic], [f.confidence for f in offline], rtol=1e-4, atol=1e-5)
-    probe.wait_for(lambda: probe.diag["aligner"] and int(probe.diag["aligner"][-1]["text_chunks"]) == 4, 10,
-                   "the aligner's diagnostics", (aligner,))  # fmt: skip
+    np.testing.assert_allclose(
+        [f.semantic_confidence for f in mic], [f.confidence for f in offline], rtol=1e-4, atol=1e-5
+    )
+    probe.wait_for(
+        lambda: probe.diag["aligner"] and int(probe.diag["aligner"][-1]["text_chunks"]) == 4,
+        10,
+        "the aligner's diagnostics",
+        (aligner,),
+    )
     d = probe.diag["aligner"][-1]
     assert d["semantics"] == "fused" and int(d["words_rejected"]) == 1 and int(d["word_sentences"]) == 1
     assert int(d["text_gesture_chunks"]) == sum(1 for c in expected if c)

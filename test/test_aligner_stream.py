@@ -112,8 +112,11 @@ def test_an_utterance_ending_on_a_chunk_boundary_ends_with_an_empty_marker(align
     codes = codes_of(aligner, 100)  # 2.0 s: both chunks are complete before the end comes
     feed(stream, codes, "u", T0, eou_at=-1)
     stream.push("u", 100, T0 + 2.0, codes[:0], True)  # the tokenizer's empty end marker
-    assert [(o.chunk_seq, o.features is None, o.end_of_utterance) for o in out] == [(0, False, False), (1, False, False),
-                                                                                  (2, True, True)]  # fmt: skip
+    assert [(o.chunk_seq, o.features is None, o.end_of_utterance) for o in out] == [
+        (0, False, False),
+        (1, False, False),
+        (2, True, True),
+    ]
     assert out[2].stamp == pytest.approx(T0 + 2.0) and stream.stats["markers_published"] == 1
     stream.push("v", 0, T0 + 3.0, codes[:0], True)  # an utterance with nothing in it: no marker
     assert len(out) == 3 and stream.stats["markers_published"] == 1
@@ -166,14 +169,24 @@ def test_messages_without_a_stamp_are_timed_on_the_clock_and_an_abort_starts_afr
 
 def test_token_codes_check_the_tokenizer_geometry(aligner):
     c = aligner.cfg
-    good = dict(tokenizer="rvq", num_codebooks=c.num_codebooks, frame_rate=FR, frames=2,
-                codes=np.arange(2 * c.num_codebooks) % c.codebook_size)  # fmt: skip
+    good = dict(
+        tokenizer="rvq",
+        num_codebooks=c.num_codebooks,
+        frame_rate=FR,
+        frames=2,
+        codes=np.arange(2 * c.num_codebooks) % c.codebook_size,
+    )
     assert token_codes(c, "rvq", **good).shape == (2, c.num_codebooks)
     assert token_codes(c, "", **{**good, "tokenizer": "other"}).shape == (2, c.num_codebooks)  # not checked
-    for change, reason in (({"tokenizer": "mimi"}, "tokenizer"), ({"num_codebooks": 8}, "num_codebooks"),
-                           ({"frame_rate": 25.0}, "frame_rate"), ({"frame_rate": float("nan")}, "frame_rate"),
-                           ({"frames": 3}, "shape"), ({"codes": [c.codebook_size] * (2 * c.num_codebooks)}, "code_range"),
-                           ({"codes": [-1] * (2 * c.num_codebooks)}, "code_range")):  # fmt: skip
+    for change, reason in (
+        ({"tokenizer": "mimi"}, "tokenizer"),
+        ({"num_codebooks": 8}, "num_codebooks"),
+        ({"frame_rate": 25.0}, "frame_rate"),
+        ({"frame_rate": float("nan")}, "frame_rate"),
+        ({"frames": 3}, "shape"),
+        ({"codes": [c.codebook_size] * (2 * c.num_codebooks)}, "code_range"),
+        ({"codes": [-1] * (2 * c.num_codebooks)}, "code_range"),
+    ):
         with pytest.raises(InputRejected) as exc:
             token_codes(c, "rvq", **{**good, **change})
         assert exc.value.reason == reason
@@ -218,8 +231,11 @@ def test_known_words_steer_a_chunk_class_unknown_ones_keep_the_head(aligner):
     ids = {n: i for i, n in enumerate(names) if i}
     steer = TextSteering(TextSemantics(lib, ids, 30.0, 30), "fused", ids, 0.8, 5)
     assert steer.add_event({"event": "end", "audio_utterance_id": "r"}) is None  # not a sentence: ignored
-    for bad in ({"event": "start", "words": []}, {"event": "start", "audio_utterance_id": "r", "words": "so angry"},
-                {"event": "sentence", "audio_utterance_id": "r", "words": [["angry", "soon", 1.0]]}):  # fmt: skip
+    for bad in (
+        {"event": "start", "words": []},
+        {"event": "start", "audio_utterance_id": "r", "words": "so angry"},
+        {"event": "sentence", "audio_utterance_id": "r", "words": [["angry", "soon", 1.0]]},
+    ):
         with pytest.raises((ValueError, TypeError)):
             steer.add_event(bad)
     words = [[w, T0 + 0.3 * i, T0 + 0.3 * i + 0.25] for i, w in enumerate("hmm hmm so angry hmm hmm".split())]

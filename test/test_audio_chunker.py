@@ -67,7 +67,7 @@ def test_streaming_resampler_equals_offline():
 
 def test_int16_and_channels_first_input():
     ch = Chunker(ChunkerConfig(SR, N))
-    pcm = (np.ones(N, np.int16) * 16384)
+    pcm = np.ones(N, np.int16) * 16384
     (f,) = ch.push(pcm, SR)
     assert np.allclose(f.samples, 0.5)
     ch2 = Chunker(ChunkerConfig(SR, N))

@@ -68,11 +68,18 @@ def pulse():
     env = dict(os.environ, XDG_RUNTIME_DIR=str(run_dir), HOME=str(run_dir))
     env.pop("PULSE_SERVER", None)
     cmd = [
-        "pulseaudio", "-D", "-n", "--exit-idle-time=-1", "--log-target=stderr",
-        "-L", "module-native-protocol-unix",
-        "-L", f"module-null-sink sink_name=vspk rate={SR} channels=1",
-        "-L", "module-always-sink",
-    ]  # fmt: skip
+        "pulseaudio",
+        "-D",
+        "-n",
+        "--exit-idle-time=-1",
+        "--log-target=stderr",
+        "-L",
+        "module-native-protocol-unix",
+        "-L",
+        f"module-null-sink sink_name=vspk rate={SR} channels=1",
+        "-L",
+        "module-always-sink",
+    ]
     started = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=30)
     ready = False
     deadline = time.monotonic() + 10
@@ -146,9 +153,20 @@ def test_samples_from_a_virtual_microphone_arrive_intact(pulse, tmp_path):
     out = tmp_path / "rec.npz"
     child = _start_child(env, "record", str(out), "4.0")
     subprocess.run(
-        ["pacat", "--playback", "--device=vspk", "--format=float32le", f"--rate={SR}", "--channels=1", "--raw", str(raw)],
-        env=env, check=True, timeout=30,
-    )  # fmt: skip
+        [
+            "pacat",
+            "--playback",
+            "--device=vspk",
+            "--format=float32le",
+            f"--rate={SR}",
+            "--channels=1",
+            "--raw",
+            str(raw),
+        ],
+        env=env,
+        check=True,
+        timeout=30,
+    )
     rec = _finish_child(child, out)
     x = rec["samples"].astype(np.float32)
     lag = _lag(x, ref)

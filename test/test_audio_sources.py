@@ -19,7 +19,9 @@ def _stereo(sr: int, seconds: float) -> np.ndarray:
     return np.stack([0.4 * np.sin(2 * np.pi * 220 * t), 0.2 * np.sin(2 * np.pi * 660 * t)], axis=1).astype(np.float32)
 
 
-@pytest.mark.parametrize("suffix,subtype,tol", [(".wav", "FLOAT", 0.0), (".flac", "PCM_16", 1e-4), (".ogg", "VORBIS", None)])
+@pytest.mark.parametrize(
+    "suffix,subtype,tol", [(".wav", "FLOAT", 0.0), (".flac", "PCM_16", 1e-4), (".ogg", "VORBIS", None)]
+)
 def test_file_source_reads_every_sample(tmp_path, suffix, subtype, tol):
     data = _stereo(44100, 1.3)
     path = tmp_path / f"clip{suffix}"

@@ -19,7 +19,9 @@ MODEL_DIR = paths.models_dir() / "tokenizer_rvq"
 
 @pytest.fixture(scope="module")
 def tok() -> RvqMelTokenizer:
-    t = make_tokenizer({"backend": "rvq_mel"})  # the configured default (config/tokenizer.yaml); whisper_rvq uses it too
+    t = make_tokenizer(
+        {"backend": "rvq_mel"}
+    )  # the configured default (config/tokenizer.yaml); whisper_rvq uses it too
     assert isinstance(t, RvqMelTokenizer)
     return t
 

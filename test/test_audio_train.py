@@ -29,8 +29,23 @@ def test_train_from_a_folder_of_audio(tmp_path):
         sf.write(str(corpus / f"u{i}{suffix}"), utt.samples, utt.sample_rate)
     (corpus / "notes.txt").write_text("not audio")
     out = tmp_path / "tok"
-    rc = main(["train-tokenizer", "--corpus", str(tmp_path / "corpus"), "--out", str(out),
-               "--codebooks", "4", "--codebook-size", "16", "--iters", "3", "--seed", "2"])  # fmt: skip
+    rc = main(
+        [
+            "train-tokenizer",
+            "--corpus",
+            str(tmp_path / "corpus"),
+            "--out",
+            str(out),
+            "--codebooks",
+            "4",
+            "--codebook-size",
+            "16",
+            "--iters",
+            "3",
+            "--seed",
+            "2",
+        ]
+    )
     assert rc == 0
     tok = RvqMelTokenizer.load(out)
     assert (tok.num_codebooks, tok.codebook_size) == (4, 16)

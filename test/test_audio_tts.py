@@ -96,7 +96,9 @@ def test_save_and_cli(tmp_path):
     from robogesture.cli import main
 
     out = tmp_path / "hi.wav"
-    assert main(["tts", "--text", "Hi there, robot.", "--out", str(out), "--engine", "espeak", "--voice", "en-us+m3"]) == 0
+    assert (
+        main(["tts", "--text", "Hi there, robot.", "--out", str(out), "--engine", "espeak", "--voice", "en-us+m3"]) == 0
+    )
     data, sr = sf.read(str(out), dtype="float32")
     words = json.loads(out.with_suffix(".words.json").read_text())
     assert sr == words["sample_rate"] == 22050

@@ -197,7 +197,7 @@ def test_bridge_returns_to_rest_after_a_stream_only_when_asked_within_the_caps(c
         np.testing.assert_allclose(br.last.q, far, atol=1e-9)
         after = run_ticks(br, 4.0, 9.0, None)
         if not back:  # the default: hold where the stream ended (after the 0.2 s command timeout)
-            held = after[int(0.25 / DT):]
+            held = after[int(0.25 / DT) :]
             assert all(t.hold and t.state is State.HOLD for t in held) and np.abs(held[-1].q - far).max() < 1e-9
             continue
         ramp = [t for t in after if t.state is State.RAMP_TO_REST]
@@ -315,8 +315,10 @@ def test_caps_hold_for_a_2_rad_step_and_random_targets_on_what_leaves_the_bridge
     assert vr <= 1 + 1e-9 and ar <= 1 + 1e-6, (vr, ar)
     np.testing.assert_allclose(Q[-1], step, atol=1e-9)
     j = cfg.index("left_shoulder_pitch")
-    print(f"2 rad step: peak {np.abs(np.diff(Q[:, j])).max() / DT:.2f} rad/s (cap {cfg.cap_vel[j]}), "
-          f"done in {np.argmax(np.abs(Q[:, j] - step[j]) < 1e-3) * DT - 1.0:.2f} s")  # fmt: skip
+    print(
+        f"2 rad step: peak {np.abs(np.diff(Q[:, j])).max() / DT:.2f} rad/s (cap {cfg.cap_vel[j]}), "
+        f"done in {np.argmax(np.abs(Q[:, j] - step[j]) < 1e-3) * DT - 1.0:.2f} s"
+    )
     # random targets (outside the limits too) at random instants and rates, late ticks included
     rng = np.random.default_rng(7)
     br = G1Bridge(cfg, BridgeConfig(resume_duration=0.0, delay=0.0))
@@ -442,7 +444,7 @@ def test_watchdog_timeout_in_the_bridge(cfg):
     # catching up with the stream, so it brakes for up to 1/8 s; then nothing moves
     stop = br.limiter.stopping_point()
     qs = [br.tick(t, None).q for t in np.arange(last_cmd + 0.21, last_cmd + 0.2 + 0.3, DT)]
-    settled = qs[int(0.13 / DT):]
+    settled = qs[int(0.13 / DT) :]
     np.testing.assert_allclose(settled, np.broadcast_to(settled[0], (len(settled), cfg.dim)))
     assert np.all(np.abs(settled[0] - o.q) <= np.abs(stop - o.q) + 0.01)  # no further than braking takes it
     assert br.tick(last_cmd + 0.2 + 0.31, None).state is State.RAMP_TO_REST
@@ -468,7 +470,9 @@ def test_robot_yaml_caps_per_kind_and_couplings(cfg):
 
     assert cfg.cap_vel is not None and cfg.cap_acc is not None
     assert np.all(cfg.cap_vel <= cfg.vel_limit) and np.all(np.isfinite(cfg.cap_acc))
-    assert np.all(cfg.cap_vel[cfg.indices("left_arm", "right_arm")] < 0.25 * cfg.vel_limit[cfg.indices("left_arm", "right_arm")])
+    assert np.all(
+        cfg.cap_vel[cfg.indices("left_arm", "right_arm")] < 0.25 * cfg.vel_limit[cfg.indices("left_arm", "right_arm")]
+    )
     for c in cfg.couplings:  # a coupled joint may move ratio x its driver (it follows it on the hand)
         i, d = cfg.index(c.joint), cfg.index(c.of)
         assert cfg.cap_vel[i] == pytest.approx(min(cfg.vel_limit[i], c.ratio * cfg.cap_vel[d]))
@@ -543,9 +547,10 @@ def test_lowcmd_fields_and_crc_against_reference(cfg):
     assert msg.crc == ref_crc32_core(ref_lowcmd_words(msg))
     # the motor map, typed from the facts: waist 12-14, left arm 15-21, right arm 22-28
     order = ["waist_yaw", "waist_roll", "waist_pitch"] + [
-        f"{s}_{j}" for s in ("left", "right")
+        f"{s}_{j}"
+        for s in ("left", "right")
         for j in ("shoulder_pitch", "shoulder_roll", "shoulder_yaw", "elbow", "wrist_roll", "wrist_pitch", "wrist_yaw")
-    ]  # fmt: skip
+    ]
     for motor, name in enumerate(order, start=12):
         m, i = msg.motor_cmd[motor], cfg.index(name)
         assert m.mode == 1 and m.tau == 0.0

@@ -69,12 +69,18 @@ class Probe(Node):
         for topic in self.got:
             self.create_subscription(String, topic, lambda m, t=topic: self._on_dialogue(t, m), dt.QOS_DIALOGUE)
         self.create_subscription(AudioChunk, "/audio/input", self.audio.append, sub_qos("/audio/chunk"))
-        self.create_subscription(JointState, "/robot/joint_cmd",
-                                 lambda m: self.cmd.append((self.now(), to_sec(m.header.stamp), np.array(m.position))),
-                                 QOS_JOINT_CMD)  # fmt: skip
-        self.create_subscription(DiagnosticArray, "/diagnostics",
-                                 lambda m: self.diag.update({s.name: diagnostic_values(s) for s in m.status}),
-                                 QOS_DIAGNOSTICS)  # fmt: skip
+        self.create_subscription(
+            JointState,
+            "/robot/joint_cmd",
+            lambda m: self.cmd.append((self.now(), to_sec(m.header.stamp), np.array(m.position))),
+            QOS_JOINT_CMD,
+        )
+        self.create_subscription(
+            DiagnosticArray,
+            "/diagnostics",
+            lambda m: self.diag.update({s.name: diagnostic_values(s) for s in m.status}),
+            QOS_DIAGNOSTICS,
+        )
 
     def _on_dialogue(self, topic: str, msg: String) -> None:
         try:
@@ -128,14 +134,22 @@ def probe():
 
 
 def test_responder_node_replies_asks_again_and_then_stays_quiet(launch_node, probe):
-    proc = launch_node("robogesture_nodes", "responder", "-p", "max_repeat_prompts:=2", params=REPO / "config" / "responder.yaml")
-    probe.wait_for(lambda: probe.utt_pub.get_subscription_count() >= 1 and probe.count_publishers(dt.REPLY) >= 1,
-                   30, "the responder", proc)  # fmt: skip
+    proc = launch_node(
+        "robogesture_nodes", "responder", "-p", "max_repeat_prompts:=2", params=REPO / "config" / "responder.yaml"
+    )
+    probe.wait_for(
+        lambda: probe.utt_pub.get_subscription_count() >= 1 and probe.count_publishers(dt.REPLY) >= 1,
+        30,
+        "the responder",
+        proc,
+    )
 
     probe.handshake(probe.utt_pub, {"utterance_id": "warmup", "text": "hello", "status": "ok"}, dt.REPLY, proc)
 
     def say(uid: str, text: str, status: str = "ok") -> None:
-        probe.utt_pub.publish(dt.to_msg({"utterance_id": uid, "text": text, "status": status, "t_speech_end": probe.now()}))
+        probe.utt_pub.publish(
+            dt.to_msg({"utterance_id": uid, "text": text, "status": status, "t_speech_end": probe.now()})
+        )
 
     say("u1", "Hello robot, nice to meet you!")
     probe.wait_for(lambda: len(probe.got[dt.REPLY]) >= 1, 10, "the first reply", proc)
@@ -145,10 +159,20 @@ def test_responder_node_replies_asks_again_and_then_stays_quiet(launch_node, pro
         say(f"mumble{k}", "hm blr", "unintelligible")
         probe.spin_for(0.3)  # one at a time: the responder answers the newest of a pile-up
     say("u2", "Thank you so much")
-    probe.wait_for(lambda: any(r["utterance_id"] == "u2" for r in probe.payloads(dt.REPLY)), 10, "the reply to u2", proc)
-    probe.wait_for(lambda: len(probe.got[dt.STYLE]) >= len(probe.got[dt.REPLY]) and "responder" in probe.diag
-                   and int(probe.diag["responder"]["bad_input"]) >= 2 and int(probe.diag["responder"]["silent"]) >= 2,
-                   10, "styles and diagnostics", proc)  # fmt: skip
+    probe.wait_for(
+        lambda: any(r["utterance_id"] == "u2" for r in probe.payloads(dt.REPLY)), 10, "the reply to u2", proc
+    )
+    probe.wait_for(
+        lambda: (
+            len(probe.got[dt.STYLE]) >= len(probe.got[dt.REPLY])
+            and "responder" in probe.diag
+            and int(probe.diag["responder"]["bad_input"]) >= 2
+            and int(probe.diag["responder"]["silent"]) >= 2
+        ),
+        10,
+        "styles and diagnostics",
+        proc,
+    )
     replies = probe.payloads(dt.REPLY)
     assert [r["utterance_id"] for r in replies] == ["u1", "mumble0", "mumble1", "u2"]  # mumble2, 3: silence
     assert [r["intent"] for r in replies] == ["greeting", "unintelligible", "unintelligible", "thanks"]
@@ -163,15 +187,28 @@ def test_responder_node_replies_asks_again_and_then_stays_quiet(launch_node, pro
 
 
 def test_speaker_node_streams_a_reply_sentence_by_sentence(launch_node, probe):
-    proc = launch_node("robogesture_nodes", "speaker", "-p", "tts_engine:=espeak", "-p", f"playout_delay:={PLAYOUT}",
-                       params=REPO / "config" / "speaker.yaml")  # fmt: skip
-    probe.wait_for(lambda: probe.reply_pub.get_subscription_count() >= 1 and probe.count_publishers("/audio/input") >= 1,
-                   60, "the speaker", proc)  # fmt: skip
+    proc = launch_node(
+        "robogesture_nodes",
+        "speaker",
+        "-p",
+        "tts_engine:=espeak",
+        "-p",
+        f"playout_delay:={PLAYOUT}",
+        params=REPO / "config" / "speaker.yaml",
+    )
+    probe.wait_for(
+        lambda: probe.reply_pub.get_subscription_count() >= 1 and probe.count_publishers("/audio/input") >= 1,
+        60,
+        "the speaker",
+        proc,
+    )
     probe.handshake(probe.reply_pub, {"reply_id": "warmup", "tag": "chat", "text": "Hi."}, dt.SPEECH, proc, settle=3.0)
     text = "Let me check. Ah, yes! It is the third one from the left, right next to the blue binder."
     t_sent = probe.now()
     probe.reply_pub.publish(dt.to_msg({"reply_id": "reply#7", "tag": "chat", "text": text, "tempo": 1.0}))
-    probe.wait_for(lambda: any(p["event"] == "end" for p in probe.payloads(dt.SPEECH)), 30, "the end of the reply", proc)
+    probe.wait_for(
+        lambda: any(p["event"] == "end" for p in probe.payloads(dt.SPEECH)), 30, "the end of the reply", proc
+    )
     probe.wait_for(lambda: probe.audio and probe.audio[-1].end_of_utterance, 5, "the last block", proc)
     ev = probe.payloads(dt.SPEECH)
     assert [e["event"] for e in ev] == ["start", "sentence", "sentence", "end"]
@@ -209,14 +246,22 @@ def test_speaker_node_streams_a_reply_sentence_by_sentence(launch_node, probe):
     # its stamps contiguous but for the sentence gaps, the lost time filled with silence
     n, n_end = len(probe.audio), sum(p["event"] == "end" for p in probe.payloads(dt.SPEECH))
     fill0, late0 = float(probe.diag["speaker"]["silence_fill_s"]), int(probe.diag["speaker"]["late_sentences"])
-    probe.reply_pub.publish(dt.to_msg({"reply_id": "reply#10", "tag": "chat", "text": "Let me check that for you, in the drawer. Left."}))
-    probe.wait_for(lambda: any(p["event"] == "start" and p["reply_id"] == "reply#10" for p in probe.payloads(dt.SPEECH)),
-                   30, "reply#10 starts", proc)  # fmt: skip
+    probe.reply_pub.publish(
+        dt.to_msg({"reply_id": "reply#10", "tag": "chat", "text": "Let me check that for you, in the drawer. Left."})
+    )
+    probe.wait_for(
+        lambda: any(p["event"] == "start" and p["reply_id"] == "reply#10" for p in probe.payloads(dt.SPEECH)),
+        30,
+        "reply#10 starts",
+        proc,
+    )
     probe.spin_for(1.0)  # the second sentence is made meanwhile
     proc.send_signal(signal.SIGSTOP)
     probe.spin_for(2.5)
     proc.send_signal(signal.SIGCONT)
-    probe.wait_for(lambda: sum(p["event"] == "end" for p in probe.payloads(dt.SPEECH)) > n_end, 30, "reply#10 ends", proc)
+    probe.wait_for(
+        lambda: sum(p["event"] == "end" for p in probe.payloads(dt.SPEECH)) > n_end, 30, "reply#10 ends", proc
+    )
     probe.wait_for(lambda: probe.audio[-1].end_of_utterance, 5, "reply#10's last block", proc)
     chunks = probe.audio[n:]
     assert {c.utterance_id for c in chunks} == {"reply#10"} and [c.seq for c in chunks] == list(range(len(chunks)))
@@ -234,7 +279,10 @@ def test_speaker_node_streams_a_reply_sentence_by_sentence(launch_node, probe):
 @pytest.fixture(scope="module")
 def model(tiny_gesture_model):
     """The tiny aligner + generator of conftest (fast to load; the motion is not what this test checks)."""
-    return [f"aligner:checkpoint:={tiny_gesture_model['aligner']}", f"generator:checkpoint:={tiny_gesture_model['generator']}"]
+    return [
+        f"aligner:checkpoint:={tiny_gesture_model['aligner']}",
+        f"generator:checkpoint:={tiny_gesture_model['generator']}",
+    ]
 
 
 @pytest.fixture(scope="module")
@@ -244,7 +292,9 @@ def question_wav(tmp_path_factory) -> tuple[Path, float]:
     q = resample(u.samples, u.sample_rate, SR).astype(np.float32)
     rng = np.random.default_rng(0)
     noise = (0.05 * rng.standard_normal(SR)).astype(np.float32)
-    x = np.concatenate([np.zeros(SR // 2, np.float32), noise, np.zeros(SR, np.float32), q, np.zeros(int(1.5 * SR), np.float32)])
+    x = np.concatenate(
+        [np.zeros(SR // 2, np.float32), noise, np.zeros(SR, np.float32), q, np.zeros(int(1.5 * SR), np.float32)]
+    )
     x += (1e-4 * rng.standard_normal(x.size)).astype(np.float32)
     frame = 320
     e = 10 * np.log10(np.mean(q[: len(q) // frame * frame].reshape(-1, frame) ** 2, axis=1) + 1e-12)
@@ -256,11 +306,28 @@ def question_wav(tmp_path_factory) -> tuple[Path, float]:
 
 def test_listener_node_hears_a_question_in_a_file(launch_node, probe, question_wav):
     wav, speech_end_in_file = question_wav
-    proc = launch_node("robogesture_nodes", "listener", "-p", "source:=file", "-p", f"audio_path:={wav}",
-                       "-p", "wait_for_subscribers:=1", params=REPO / "config" / "listener.yaml")  # fmt: skip
-    probe.wait_for(lambda: probe.diag.get("listener", {}).get("state") == "done" and probe.got[dt.UTTERANCE]
-                   and probe.diag["listener"]["recognizing"] == "false" and probe.diag["listener"]["queued"] == "0",
-                   120, "the file heard and recognized", proc)  # fmt: skip
+    proc = launch_node(
+        "robogesture_nodes",
+        "listener",
+        "-p",
+        "source:=file",
+        "-p",
+        f"audio_path:={wav}",
+        "-p",
+        "wait_for_subscribers:=1",
+        params=REPO / "config" / "listener.yaml",
+    )
+    probe.wait_for(
+        lambda: (
+            probe.diag.get("listener", {}).get("state") == "done"
+            and probe.got[dt.UTTERANCE]
+            and probe.diag["listener"]["recognizing"] == "false"
+            and probe.diag["listener"]["queued"] == "0"
+        ),
+        120,
+        "the file heard and recognized",
+        proc,
+    )
     probe.spin_for(1.5)  # one more report, and anything else that would come (it must not)
     lst = probe.diag["listener"]
     assert len(probe.got[dt.UTTERANCE]) == 1, probe.got[dt.UTTERANCE]
@@ -281,20 +348,46 @@ def test_question_in_tagged_reply_and_gestures_out(tmp_path, model, question_wav
     wav, speech_end_in_file = question_wav
     run = tmp_path / "run"
     sets = [a for kv in model for a in ("--set", kv)]
-    cmd = ["bash", str(GRAPH), "up", "--profile", "converse", "--listen", str(wav), "--run-dir", str(run), *sets,
-           "--set", "listener:wait_for_subscribers:=2",  # the responder and this probe
-           "--set", "responder:backend:=chat_endpoint", "--set", "responder:endpoint_url:=http://127.0.0.1:9/v1",
-           "--set", f"recorder:output:={tmp_path / 'bag'}",
-           *[a for n in ("mpc_filter", "generator", "tokenizer", "speaker") for a in ("--set", f"{n}:playout_delay:={PLAYOUT}")]]  # fmt: skip
+    cmd = [
+        "bash",
+        str(GRAPH),
+        "up",
+        "--profile",
+        "converse",
+        "--listen",
+        str(wav),
+        "--run-dir",
+        str(run),
+        *sets,
+        "--set",
+        "listener:wait_for_subscribers:=2",  # the responder and this probe
+        "--set",
+        "responder:backend:=chat_endpoint",
+        "--set",
+        "responder:endpoint_url:=http://127.0.0.1:9/v1",
+        "--set",
+        f"recorder:output:={tmp_path / 'bag'}",
+        *[
+            a
+            for n in ("mpc_filter", "generator", "tokenizer", "speaker")
+            for a in ("--set", f"{n}:playout_delay:={PLAYOUT}")
+        ],
+    ]
     up = subprocess.run(cmd, capture_output=True, text=True, timeout=300, env=os.environ.copy())
     try:
         assert up.returncode == 0, up.stderr[-3000:] + (run / "supervisor.log").read_text()[-3000:]
         listener_log = run / "logs" / "listener.log"
-        probe.wait_for(lambda: probe.got[dt.SPEECH] and any(p["event"] == "end" for p in probe.payloads(dt.SPEECH)),
-                       90, "the spoken reply")  # fmt: skip
+        probe.wait_for(
+            lambda: probe.got[dt.SPEECH] and any(p["event"] == "end" for p in probe.payloads(dt.SPEECH)),
+            90,
+            "the spoken reply",
+        )
         end = next(p for p in probe.payloads(dt.SPEECH) if p["event"] == "end")
-        probe.wait_for(lambda: probe.cmd and probe.cmd[-1][1] >= end["t_audio_end"] + PLAYOUT - 1.5 / FPS, 30,
-                       "/robot/joint_cmd up to the end of the reply")  # fmt: skip
+        probe.wait_for(
+            lambda: probe.cmd and probe.cmd[-1][1] >= end["t_audio_end"] + PLAYOUT - 1.5 / FPS,
+            30,
+            "/robot/joint_cmd up to the end of the reply",
+        )
         probe.spin_for(2.0)  # anything else that would come (it must not)
         probe.wait_for(lambda: probe.diag.get("listener", {}).get("state") == "done", 10, "the listener's diagnostics")
         lst = probe.diag["listener"]
@@ -323,12 +416,18 @@ def test_question_in_tagged_reply_and_gestures_out(tmp_path, model, question_wav
         reply_cmd = [c for c in probe.cmd if c[1] >= start["t_audio_start"] + PLAYOUT - 0.5 / FPS]
         assert len(reply_cmd) == len(probe.cmd), "joint commands before the reply's speech"
         first = probe.cmd[0]
-        assert first[0] > start["t_published"] and first[1] == pytest.approx(start["t_audio_start"] + PLAYOUT, abs=1.5 / FPS)
+        assert first[0] > start["t_published"] and first[1] == pytest.approx(
+            start["t_audio_start"] + PLAYOUT, abs=1.5 / FPS
+        )
         stamps = np.array([c[1] for c in probe.cmd])
         assert np.all(np.diff(stamps) > 0)
         audio_s = end["t_audio_end"] - start["t_audio_start"]
         mpc = probe.diag.get("mpc_filter", {})
-        assert abs(len(probe.cmd) - FPS * audio_s) <= FPS, (len(probe.cmd), audio_s, {k: v for k, v in mpc.items() if "late" in k or "playout" in k})
+        assert abs(len(probe.cmd) - FPS * audio_s) <= FPS, (
+            len(probe.cmd),
+            audio_s,
+            {k: v for k, v in mpc.items() if "late" in k or "playout" in k},
+        )
         cfg = RobotConfig.load()
         q = np.stack([c[2] for c in probe.cmd])
         assert np.all(np.isfinite(q)) and np.all(q >= cfg.lower - 1e-6) and np.all(q <= cfg.upper + 1e-6)
@@ -337,7 +436,9 @@ def test_question_in_tagged_reply_and_gestures_out(tmp_path, model, question_wav
         # ... and the generator moved it in the reply tag's style
         g = probe.diag["generator"]
         assert g["utterance_id"] == r["reply_id"] and g["style_tag"] == r["tag"], g
-        assert float(g["style_amplitude"]) == pytest.approx(r["amplitude"]) and int(g["styled_utterances"]) == 1, repr((g, probe.diag.get("tokenizer"), probe.diag.get("aligner")))
+        assert float(g["style_amplitude"]) == pytest.approx(r["amplitude"]) and int(g["styled_utterances"]) == 1, repr(
+            (g, probe.diag.get("tokenizer"), probe.diag.get("aligner"))
+        )
 
         lat = {
             "speech_end_to_text_s": u["t_published"] - u["t_speech_end"],
@@ -353,15 +454,21 @@ def test_question_in_tagged_reply_and_gestures_out(tmp_path, model, question_wav
             "reply_audio_s": audio_s,
             "joint_cmd_frames": len(probe.cmd),
             "stream_start": t_stream_start,
-            "text": u["text"], "reply": r["tagged"],
-        }  # fmt: skip
+            "text": u["text"],
+            "reply": r["tagged"],
+        }
         print("converse latency:", json.dumps(lat, indent=1))
         if os.environ.get("ROBOGESTURE_LATENCY_JSON"):
             Path(os.environ["ROBOGESTURE_LATENCY_JSON"]).write_text(json.dumps(lat, indent=1) + "\n")
         assert lat["speech_end_to_first_joint_cmd_s"] >= 0.5 + PLAYOUT  # T_idle and the playout delay, causally
     finally:
-        down = subprocess.run(["bash", str(GRAPH), "down", "--run-dir", str(run)], capture_output=True, text=True,
-                              timeout=60, env=os.environ.copy())  # fmt: skip
+        down = subprocess.run(
+            ["bash", str(GRAPH), "down", "--run-dir", str(run)],
+            capture_output=True,
+            text=True,
+            timeout=60,
+            env=os.environ.copy(),
+        )
         assert down.returncode == 0, down.stderr
     assert not list(run.glob("*.pid"))
 
@@ -394,10 +501,25 @@ def violation_details(bag: Path) -> list[dict]:
         lv = limit_violations(Q[s], cfg, stamps=st[s])
         if lv.total:
             step = np.abs(np.diff(Q[s], axis=0))
-            k, j = np.unravel_index(int(np.argmax(step - cfg.vel_limit * np.diff(st[s])[:, None])), step.shape) if len(step) else (0, 0)
-            out.append({"frames": [s.start, s.stop], "position": lv.position, "velocity": lv.velocity,
-                        "max_position_excess": lv.max_position_excess, "max_velocity_excess": lv.max_velocity_excess,
-                        "worst_step": [cfg.joint_names[j], int(s.start + k), float(st[s][k + 1] - st[s][k]) if len(step) else 0.0]})  # fmt: skip
+            k, j = (
+                np.unravel_index(int(np.argmax(step - cfg.vel_limit * np.diff(st[s])[:, None])), step.shape)
+                if len(step)
+                else (0, 0)
+            )
+            out.append(
+                {
+                    "frames": [s.start, s.stop],
+                    "position": lv.position,
+                    "velocity": lv.velocity,
+                    "max_position_excess": lv.max_position_excess,
+                    "max_velocity_excess": lv.max_velocity_excess,
+                    "worst_step": [
+                        cfg.joint_names[j],
+                        int(s.start + k),
+                        float(st[s][k + 1] - st[s][k]) if len(step) else 0.0,
+                    ],
+                }
+            )
     return out
 
 
@@ -410,18 +532,37 @@ def test_converse_command_writes_turns_video_and_bag(tmp_path, model, two_turns_
 
     out = tmp_path / "conv"
     sets = [a for kv in model for a in ("--set", kv)]
-    delay = [a for n in ("mpc_filter", "generator", "tokenizer", "speaker") for a in ("--set", f"{n}:playout_delay:={PLAYOUT}")]
+    delay = [
+        a
+        for n in ("mpc_filter", "generator", "tokenizer", "speaker")
+        for a in ("--set", f"{n}:playout_delay:={PLAYOUT}")
+    ]
     delay += ["--set", "mpc_filter:adaptive_playout:=false"]  # the second reply keeps the headroom too
-    res = subprocess.run(["bash", str(GRAPH), "converse", "--listen", str(two_turns_wav), "--out", str(out), *sets, *delay],
-                         capture_output=True, text=True, timeout=400, env=os.environ.copy())  # fmt: skip
+    res = subprocess.run(
+        ["bash", str(GRAPH), "converse", "--listen", str(two_turns_wav), "--out", str(out), *sets, *delay],
+        capture_output=True,
+        text=True,
+        timeout=400,
+        env=os.environ.copy(),
+    )
     assert res.returncode == 0, res.stderr[-3000:]
     summary = json.loads((out / "summary.json").read_text())
-    assert set(summary) == {"turns", "latency_s", "joint_cmd_rate_hz", "limit_violations", "collision_frames", "late_chunks"}
+    assert set(summary) == {
+        "turns",
+        "latency_s",
+        "joint_cmd_rate_hz",
+        "limit_violations",
+        "collision_frames",
+        "late_chunks",
+    }
     turns = summary["turns"]
     with AnyReader([out / "bag"]) as reader:
         conns = {c.topic: c for c in reader.connections}
-        payloads = {t: [json.loads(reader.deserialize(raw, c.msgtype).data) for c, _, raw in reader.messages([c])]
-                    for t, c in conns.items() if t in (dt.UTTERANCE, dt.REPLY)}  # fmt: skip
+        payloads = {
+            t: [json.loads(reader.deserialize(raw, c.msgtype).data) for c, _, raw in reader.messages([c])]
+            for t, c in conns.items()
+            if t in (dt.UTTERANCE, dt.REPLY)
+        }
         n_cmd = conns["/robot/joint_cmd"].msgcount
     utts, replies = payloads[dt.UTTERANCE], payloads[dt.REPLY]
     assert len(turns) == len(utts) == 2 and len(replies) == 2, (turns, utts)
@@ -439,15 +580,20 @@ def test_converse_command_writes_turns_video_and_bag(tmp_path, model, two_turns_
         assert all(t["class"] in names and np.isfinite(t["t"]) for t in turn["triggers"])
         assert set(turn["gesture_hits"]) <= {t["class"] for t in turn["triggers"]}
     lat = [t["t_first_motion"] - t["t_user_end"] for t in turns]
-    assert summary["latency_s"]["median"] == pytest.approx(np.median(lat)) and summary["latency_s"]["max"] == pytest.approx(max(lat))
+    assert summary["latency_s"]["median"] == pytest.approx(np.median(lat)) and summary["latency_s"][
+        "max"
+    ] == pytest.approx(max(lat))
     assert abs(summary["joint_cmd_rate_hz"] - FPS) <= 1.5 and n_cmd > 0  # mean arrival rate; headroom
     if summary["limit_violations"]:
         print("violations:", json.dumps(violation_details(out / "bag")))  # in full (an assertion message is cut)
     assert summary["limit_violations"] == 0 and summary["collision_frames"] == 0
     import imageio_ffmpeg
 
-    probe = subprocess.run([imageio_ffmpeg.get_ffmpeg_exe(), "-hide_banner", "-i", str(out / "converse.mp4")],
-                           capture_output=True, text=True)  # fmt: skip
+    probe = subprocess.run(
+        [imageio_ffmpeg.get_ffmpeg_exe(), "-hide_banner", "-i", str(out / "converse.mp4")],
+        capture_output=True,
+        text=True,
+    )
     assert "Video: h264" in probe.stderr and "Audio: aac" in probe.stderr, probe.stderr
     n_frames, _ = imageio_ffmpeg.count_frames_and_secs(str(out / "converse.mp4"))
     assert n_frames >= FPS * sf.info(two_turns_wav).duration  # the recording, then the last reply

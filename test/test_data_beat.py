@@ -18,8 +18,11 @@ SR = 16000
 def speech():
     utt = synthesize(
         "Well, I went to the market this morning, and the bakery had fresh bread again. "
-        "Then we walked to the old harbour and talked for hours.", engine="espeak", voice="en-us", seed=0,
-    )  # fmt: skip
+        "Then we walked to the old harbour and talked for hours.",
+        engine="espeak",
+        voice="en-us",
+        seed=0,
+    )
     x = resample(utt.samples, utt.sample_rate, SR)
     pad = np.zeros(int(0.7 * SR), np.float32)
     return np.concatenate([pad, x, pad])

@@ -114,7 +114,9 @@ def test_bad_input_is_reported_per_sample(pipe, cfg, monkeypatch):
     from robogesture.data.splits import Setting
 
     p2 = SamplePipeline("semantic", seed=11, config=cfg, generator=pipe.gen)
-    monkeypatch.setattr(p2.grid, "draw", lambda split, rng: (Setting("espeak", "xx-nonexistent"), {"voice": "xx-nonexistent"}))
+    monkeypatch.setattr(
+        p2.grid, "draw", lambda split, rng: (Setting("espeak", "xx-nonexistent"), {"voice": "xx-nonexistent"})
+    )
     with pytest.raises(SampleError) as err:
         p2.make(0)
     assert err.value.stage == "tts"
@@ -126,13 +128,28 @@ def test_corpus_format_and_loader(corpus_dir):
     assert meta["kind"] == "semantic" and meta["fps"] == 30 and meta["sample_rate"] == 16000
     assert len(meta["joint_names"]) == 41 and meta["classes"]["names"][0] == "none"
     assert (corpus_dir / "shards" / "shard_00000.safetensors").is_file()
-    for key in ("id", "split", "shard", "text", "words", "emotion", "voice", "seed", "semantic", "chunk_labels",
-                "collision_frames_before", "collision_frames_after", "augment"):  # fmt: skip
+    for key in (
+        "id",
+        "split",
+        "shard",
+        "text",
+        "words",
+        "emotion",
+        "voice",
+        "seed",
+        "semantic",
+        "chunk_labels",
+        "collision_frames_before",
+        "collision_frames_after",
+        "augment",
+    ):
         assert key in c.entries[0]
     for e in c.entries:
         assert meta["settings_split"][e["voice"]["setting"]] == e["split"]
         s = c.load(e["id"])
-        assert s.audio.dtype == np.float32 and len(s.audio) == e["num_samples"] and s.motion.shape == (e["num_frames"], 41)
+        assert (
+            s.audio.dtype == np.float32 and len(s.audio) == e["num_samples"] and s.motion.shape == (e["num_frames"], 41)
+        )
     ds = WindowDataset(c, split=None)
     assert len(ds) == sum(e["num_frames"] // 30 for e in c.entries)
     for i in (0, 1, 2, len(ds) - 1):
@@ -192,8 +209,17 @@ def test_eval_subset_equals_the_full_corpus_test_and_val(tmp_path, cfg):
     full = Corpus(full_dir)
     held = [e for e in full.entries if e["split"] in ("test", "val")]
     assert held and len(held) < len(full.entries), "the tiny corpus needs both held-out and training utterances"
-    sub_stats = synthesize_corpus("semantic", None, sub_dir, seed=5, workers=1, config=c, progress=False,
-                                  indices=stats["indices"], only_splits=("test", "val"))  # fmt: skip
+    sub_stats = synthesize_corpus(
+        "semantic",
+        None,
+        sub_dir,
+        seed=5,
+        workers=1,
+        config=c,
+        progress=False,
+        indices=stats["indices"],
+        only_splits=("test", "val"),
+    )
     sub = Corpus(sub_dir)
     assert [e["id"] for e in sub.entries] == [e["id"] for e in held]
     assert sub_stats["skipped_other_splits"] == stats["indices"] - len(held) - sum(stats["failures"].values())
@@ -221,11 +247,18 @@ def test_eval_corpus_choice_full_then_cached_subset(tmp_path):
         (d / "index.jsonl").write_text("")
         (d / "meta.json").write_text(json.dumps({"kind": "semantic", **meta}))
 
-    fake("semantic_eval", seed=spec["seed"], target_hours=None, target_indices=spec["indices"],
-         only_splits=["test", "val"])  # fmt: skip
+    fake(
+        "semantic_eval",
+        seed=spec["seed"],
+        target_hours=None,
+        target_indices=spec["indices"],
+        only_splits=["test", "val"],
+    )
     fake("semantic", seed=7, target_hours=10.0)  # another seed: not the standard corpus
     logs = []
     assert ensure_eval_corpus(data_root=root, log=logs.append) == root / "corpus" / "semantic_eval"
     assert "cached test + val" in logs[-1]
-    (root / "corpus" / "semantic" / "meta.json").write_text(json.dumps({"kind": "semantic", "seed": 1, "target_hours": 10.0}))
+    (root / "corpus" / "semantic" / "meta.json").write_text(
+        json.dumps({"kind": "semantic", "seed": 1, "target_hours": 10.0})
+    )
     assert ensure_eval_corpus(data_root=root, log=logs.append) == root / "corpus" / "semantic"

@@ -119,8 +119,10 @@ def test_sentences_for_the_tokenizers_are_seeded_and_from_the_train_split(lib):
 
 
 def test_llm_answer_parsing_offline(lib):
-    answer = 'Sure!\n```json\n{"text": "Hello there! The cake was huge.", "emotion": "happy", ' \
-             '"gestures": [{"class": "wave_hello", "keyword": "Hello"}, {"class": "big", "keyword": "huge"}]}\n```'
+    answer = (
+        'Sure!\n```json\n{"text": "Hello there! The cake was huge.", "emotion": "happy", '
+        '"gestures": [{"class": "wave_hello", "keyword": "Hello"}, {"class": "big", "keyword": "huge"}]}\n```'
+    )
     s = parse_response(answer, "cafe")
     assert s.source == "llm" and [t.cls for t in s.tags] == ["wave_hello", "big"] and s.tags[1].word_index == 5
     assert resolve_tags(s, lib, np.random.default_rng(0))  # valid tags pass tagging

@@ -31,8 +31,16 @@ pytestmark = pytest.mark.timeout(300)
 SR, FPS, CHUNK = 16000, 30, 30
 CLASS_NAMES = ["none", "wave", "point", "thumbs_up", "shrug", "clap"]
 # train seconds are equal for both corpora (24 windows each) so the mixture counts are exactly 1:3
-SEM_UTTERANCES = [(3, "train"), (4, "train"), (5, "train"), (4, "train"), (3, "train"), (5, "train"),
-                  (4, "val"), (3, "val")]  # fmt: skip
+SEM_UTTERANCES = [
+    (3, "train"),
+    (4, "train"),
+    (5, "train"),
+    (4, "train"),
+    (3, "train"),
+    (5, "train"),
+    (4, "val"),
+    (3, "val"),
+]
 BEAT_UTTERANCES = [(4, "train")] * 6 + [(3, "val")]
 
 
@@ -60,8 +68,16 @@ def _utterance(rng: np.random.Generator, robot: RobotConfig, seconds: int, seman
         cid = int(rng.integers(1, len(CLASS_NAMES)))
         labels[start : start + length] = cid
         kw = (start + 12) / FPS  # the trigger word 0.4 s after the gesture onset, 0.3 s long
-        intervals.append({"class": CLASS_NAMES[cid], "class_id": cid, "start_frame": start, "end_frame": start + length,
-                          "keyword_start": kw, "keyword_end": kw + 0.3})  # fmt: skip
+        intervals.append(
+            {
+                "class": CLASS_NAMES[cid],
+                "class_id": cid,
+                "start_frame": start,
+                "end_frame": start + length,
+                "keyword_start": kw,
+                "keyword_end": kw + 0.3,
+            }
+        )
     return audio_to_int16(audio), motion, labels, intervals, clicks
 
 
@@ -71,20 +87,39 @@ def write_corpus(root: Path, kind: str, layout, seed: int, robot: RobotConfig, j
     ``joint_perm``: store the joints in this order (``joint_names`` says so) instead of config order.
     """
     perm = np.arange(robot.dim) if joint_perm is None else np.asarray(joint_perm)
-    meta = {"kind": kind, "seed": seed, "fps": FPS, "chunk": CHUNK, "sample_rate": SR,
-            "joint_names": [robot.joint_names[i] for i in perm],
-            "classes": {"names": CLASS_NAMES, "num_classes": len(CLASS_NAMES) - 1}}  # fmt: skip
+    meta = {
+        "kind": kind,
+        "seed": seed,
+        "fps": FPS,
+        "chunk": CHUNK,
+        "sample_rate": SR,
+        "joint_names": [robot.joint_names[i] for i in perm],
+        "classes": {"names": CLASS_NAMES, "num_classes": len(CLASS_NAMES) - 1},
+    }
     writer = CorpusWriter(root, meta, shard_size=5)
     rng = np.random.default_rng(seed)
     truth = {}
     for i, (seconds, split) in enumerate(layout):
         audio, motion, labels, intervals, clicks = _utterance(rng, robot, seconds, kind == "semantic")
         uid = f"{kind[:3]}{seed:03d}-{i:07d}"
-        entry = {"index": i, "kind": kind, "split": split, "duration": float(seconds), "semantic": intervals,
-                 "chunk_labels": chunk_labels(labels, CHUNK), "beat_events": clicks.tolist()}  # fmt: skip
+        entry = {
+            "index": i,
+            "kind": kind,
+            "split": split,
+            "duration": float(seconds),
+            "semantic": intervals,
+            "chunk_labels": chunk_labels(labels, CHUNK),
+            "beat_events": clicks.tolist(),
+        }
         writer.add(Sample(uid, audio, np.ascontiguousarray(motion[:, perm]), labels, entry))
-        truth[uid] = {"motion": motion, "labels": labels.astype(np.int64), "clicks": clicks,
-                      "audio": audio.astype(np.float32) / 32767.0, "split": split, "intervals": intervals}  # fmt: skip
+        truth[uid] = {
+            "motion": motion,
+            "labels": labels.astype(np.int64),
+            "clicks": clicks,
+            "audio": audio.astype(np.float32) / 32767.0,
+            "split": split,
+            "intervals": intervals,
+        }
     writer.close()
     return truth
 
@@ -108,8 +143,11 @@ def corpora(tmp_path_factory, robot):
 
 
 def _options(made, **kw) -> dict:
-    opts = {"corpora": {"semantic": str(made["root"] / "semantic"), "beat": str(made["root"] / "beat")},
-            "cache_dir": str(made["cache"]), "progress": False}  # fmt: skip
+    opts = {
+        "corpora": {"semantic": str(made["root"] / "semantic"), "beat": str(made["root"] / "beat")},
+        "cache_dir": str(made["cache"]),
+        "progress": False,
+    }
     opts.update(kw)
     return opts
 
@@ -153,7 +191,9 @@ class _Recorder(AlignerStage):
     """The streaming stage's windows, not its features."""
 
     def process_window(self, codes, code_pad=None, chunk_index=0, resample=None):
-        return types.SimpleNamespace(chunk_index=chunk_index, codes=codes.copy(), pad=code_pad.copy(), resample=resample)
+        return types.SimpleNamespace(
+            chunk_index=chunk_index, codes=codes.copy(), pad=code_pad.copy(), resample=resample
+        )
 
 
 def _streamed_windows(stage: AlignerStage, corpora):
@@ -187,7 +227,9 @@ def test_code_windows_equal_the_streaming_stage(bundle1, model_cfg, corpora):
             assert int(a["code_pad"][0].sum()) == expected_pad and not a["code_pad"][0][expected_pad:].any()
             # the motion window: history padded with the first frame, then the chunk
             m = truth["motion"]
-            want = np.concatenate([np.repeat(m[:1], max(0, H - k * CHUNK), 0), m[max(0, k * CHUNK - H) : (k + 1) * CHUNK]])
+            want = np.concatenate(
+                [np.repeat(m[:1], max(0, H - k * CHUNK), 0), m[max(0, k * CHUNK - H) : (k + 1) * CHUNK]]
+            )
             assert np.array_equal(a["motion"][0], want)
             checked += 1
     assert checked == 24
@@ -311,7 +353,9 @@ def test_stage2_mixture_upsamples_beat_3x(bundle2, model_cfg, corpora):
     # beat windows carry no semantic label; the normalisation weights the beat corpus 3x
     assert all(int(b.label.max()) == 0 for b in bundle2.train(0) if int(b.source[0]) == 1)
     mean, std, rest = bundle2.normalization
-    sem = np.concatenate([t["motion"] for t in corpora["semantic"].values() if t["split"] == "train"]).astype(np.float64)
+    sem = np.concatenate([t["motion"] for t in corpora["semantic"].values() if t["split"] == "train"]).astype(
+        np.float64
+    )
     beat = np.concatenate([t["motion"] for t in corpora["beat"].values() if t["split"] == "train"]).astype(np.float64)
     both = np.concatenate([sem, beat, beat, beat])
     np.testing.assert_allclose(mean, both.mean(0), atol=1e-5)
@@ -324,8 +368,12 @@ def test_stage2_mixture_upsamples_beat_3x(bundle2, model_cfg, corpora):
 
 def test_stale_cache_is_rebuilt(tmp_path, model_cfg, robot):
     write_corpus(tmp_path / "semantic", "semantic", SEM_UTTERANCES[:3], 21, robot)
-    opts = {"corpora": {"semantic": str(tmp_path / "semantic")}, "cache_dir": str(tmp_path / "cache"),
-            "progress": False, "split_val": None}  # fmt: skip
+    opts = {
+        "corpora": {"semantic": str(tmp_path / "semantic")},
+        "cache_dir": str(tmp_path / "cache"),
+        "progress": False,
+        "split_val": None,
+    }
     a = gesture_data(opts, model_cfg, _tcfg(1))
     assert a.info["sources"]["semantic"]["cache_status"] == "built" and a.val is None
     assert gesture_data(opts, model_cfg, _tcfg(1)).info["sources"]["semantic"]["cache_status"] == "cached"
@@ -348,13 +396,21 @@ def test_an_interrupted_cache_build_resumes_where_it_stopped(tmp_path, model_cfg
 
     write_corpus(tmp_path / "semantic", "semantic", SEM_UTTERANCES, 23, robot)
     corpus = Corpus(tmp_path / "semantic")
-    tok_cfg, beat_cfg = {"backend": "rvq_mel", "rvq_mel": {"model_dir": "models/tokenizer_rvq"}}, {"speed_floor": 0.1, "onset_floor": 0.05, "percentile": 95.0}
+    tok_cfg, beat_cfg = (
+        {"backend": "rvq_mel", "rvq_mel": {"model_dir": "models/tokenizer_rvq"}},
+        {"speed_floor": 0.1, "onset_floor": 0.05, "percentile": 95.0},
+    )
     clean, _, _ = tr.load_targets(corpus, tok_cfg, tmp_path / "clean", beat_cfg, progress=False)
     monkeypatch.setattr(tr, "PARTIAL_EVERY", 3)
     real, calls = make_tokenizer(), []
 
     class Dies:  # the build is killed while encoding the 6th utterance
-        name, sample_rate, num_codebooks, codebook_size = real.name, real.sample_rate, real.num_codebooks, real.codebook_size
+        name, sample_rate, num_codebooks, codebook_size = (
+            real.name,
+            real.sample_rate,
+            real.num_codebooks,
+            real.codebook_size,
+        )
 
         def encode(self, x, pad_end=True):
             calls.append(1)
@@ -378,8 +434,12 @@ def test_an_interrupted_cache_build_resumes_where_it_stopped(tmp_path, model_cfg
 def test_corpus_joint_order_is_mapped_to_the_config_order(tmp_path, model_cfg, robot):
     perm = np.random.default_rng(0).permutation(robot.dim)
     truth = write_corpus(tmp_path / "semantic", "semantic", SEM_UTTERANCES[:2], 31, robot, joint_perm=perm)
-    opts = {"corpora": {"semantic": str(tmp_path / "semantic")}, "cache_dir": str(tmp_path / "cache"),
-            "progress": False, "split_val": None}  # fmt: skip
+    opts = {
+        "corpora": {"semantic": str(tmp_path / "semantic")},
+        "cache_dir": str(tmp_path / "cache"),
+        "progress": False,
+        "split_val": None,
+    }
     src = gesture_data(opts, model_cfg, _tcfg(1)).train.sources["semantic"]
     H = model_cfg.aligner.history_frames
     for uid, t in truth.items():

@@ -93,8 +93,9 @@ def test_two_utterances_are_cut_after_the_idle_time(question):
 
 def test_idle_time_is_the_parameter():
     a = speech("One two three.")
-    x = np.concatenate([np.zeros(SR // 4, np.float32), a, np.zeros(int(0.4 * SR), np.float32), a,
-                        np.zeros(SR, np.float32)])  # fmt: skip
+    x = np.concatenate(
+        [np.zeros(SR // 4, np.float32), a, np.zeros(int(0.4 * SR), np.float32), a, np.zeros(SR, np.float32)]
+    )
     assert len(run_endpointer(Endpointer(EndpointConfig(idle_s=0.3)), x)) == 2  # a 0.4 s pause ends it
     long = run_endpointer(Endpointer(EndpointConfig(idle_s=0.6)), x)
     assert len(long) == 1 and long[0].voiced_s > 2 * 0.5  # one utterance with both halves
@@ -120,7 +121,7 @@ def test_clicks_nan_and_steady_noise_do_not_become_utterances():
     assert ep2.noise_dbfs > -35  # the floor followed the fan (-26 dBFS)
     # speech over the fan is still heard
     s = speech("Hello there, how are you?") * 2.0
-    mixed = np.concatenate([noise[: SR], noise[SR : SR + s.size] + s, noise[: 2 * SR]])
+    mixed = np.concatenate([noise[:SR], noise[SR : SR + s.size] + s, noise[: 2 * SR]])
     segs = run_endpointer(ep2, mixed, t0=200.0)
     lo, hi = voiced_bounds(s)
     assert len(segs) == 1 and segs[0].voiced_s > 0.4
@@ -187,8 +188,10 @@ def test_reduced_audio_context_hears_the_same_words(recognizer, short_context):
     """The 6 s audio context hears the reference words at least as well as the full 30 s one. (Exact
     equality of the two transcripts held on one machine and not on another: 'Hello robot' came out as
     'The LoroBot' from the full context on a different CPU, the same int8 model and audio.)"""
-    texts = ["Hello robot. What is the weather like today?",
-             "I'm trying to find the small, red book on the top shelf. Do you see it among the others?"]  # fmt: skip
+    texts = [
+        "Hello robot. What is the weather like today?",
+        "I'm trying to find the small, red book on the top shelf. Do you see it among the others?",
+    ]
     for text in texts:
         x = speech(text)
         full, short = recognizer.transcribe(x), short_context.transcribe(x)
@@ -208,8 +211,13 @@ def test_short_clear_words_are_understood_at_16_and_8_khz(short_context):
 
     rng = np.random.default_rng(0)
     pad = np.zeros(SR * 3 // 10, np.float32)
-    for text, voice in [("hello", "en-us"), ("hello", "en-gb+f3"), ("help me", "en-us+m3"), ("stop", "en-gb+f3"),
-                        ("thank you", "en-us")]:  # fmt: skip
+    for text, voice in [
+        ("hello", "en-us"),
+        ("hello", "en-gb+f3"),
+        ("help me", "en-us+m3"),
+        ("stop", "en-gb+f3"),
+        ("thank you", "en-us"),
+    ]:
         u = tts.synthesize(text, engine="espeak", voice=voice)
         x = np.concatenate([pad, resample(u.samples, u.sample_rate, SR).astype(np.float32), pad])
         for audio, rate in ((x, SR), (telephone(x, SR, rng), 8000)):
@@ -260,7 +268,9 @@ def test_classify_judges_short_utterances_by_their_words():
     # 'Hello?' as the decoder gave it: ' Hello' -0.13, '?' -1.01, end -0.24 -> average -0.69; 'Stop' -1.49
     assert asr_mod.classify("Hello?", -1.2, 0.1, cfg, [("Hello", -0.13)]) == "ok"
     assert asr_mod.classify("Stop!", -1.49, 0.16, cfg, [("Stop", -0.43)]) == "ok"
-    assert asr_mod.classify("Wain to me", -1.0, 0.2, cfg, [("Wain", -4.8), ("to", -0.8), ("me", -0.3)]) == "unintelligible"
+    assert (
+        asr_mod.classify("Wain to me", -1.0, 0.2, cfg, [("Wain", -4.8), ("to", -0.8), ("me", -0.3)]) == "unintelligible"
+    )
     assert asr_mod.classify("Help me", -0.9, 0.4, cfg, [("Help", -1.1), ("me", -0.1)]) == "unintelligible"
     # longer: the mean over the words, so one unsure name does not reject the sentence
     words = [("Where", -0.1), ("is", -0.05), ("my", -0.1), ("book", -0.2), ("Zorblat", -3.0)]
@@ -286,15 +296,29 @@ def test_parse_tagged():
     assert parse_tagged("") == ("chat", "")
 
 
-@pytest.mark.parametrize("text,intent", [
-    ("Hello there!", "greeting"), ("Good morning robot", "greeting"), ("Okay bye, see you", "farewell"),
-    ("Thanks a lot", "thanks"), ("Who are you?", "about_robot"), ("How are you today?", "wellbeing"),
-    ("Is it going to rain tomorrow?", "weather"), ("Where is the red book on the top shelf?", "find"),
-    ("Can you help me with this?", "help"), ("You're so cool", "compliment"), ("I feel sad today", "negative"),
-    ("I got the job!", "positive"), ("Tell me a joke", "joke"), ("Why is the sky blue?", "question"),
-    ("I went to the market.", "statement"), ("", "unintelligible"), ("...", "unintelligible"),
-    ("This is a history lesson", "statement"),  # 'hi' and 'is' inside words do not count
-])  # fmt: skip
+@pytest.mark.parametrize(
+    "text,intent",
+    [
+        ("Hello there!", "greeting"),
+        ("Good morning robot", "greeting"),
+        ("Okay bye, see you", "farewell"),
+        ("Thanks a lot", "thanks"),
+        ("Who are you?", "about_robot"),
+        ("How are you today?", "wellbeing"),
+        ("Is it going to rain tomorrow?", "weather"),
+        ("Where is the red book on the top shelf?", "find"),
+        ("Can you help me with this?", "help"),
+        ("You're so cool", "compliment"),
+        ("I feel sad today", "negative"),
+        ("I got the job!", "positive"),
+        ("Tell me a joke", "joke"),
+        ("Why is the sky blue?", "question"),
+        ("I went to the market.", "statement"),
+        ("", "unintelligible"),
+        ("...", "unintelligible"),
+        ("This is a history lesson", "statement"),  # 'hi' and 'is' inside words do not count
+    ],
+)
 def test_intents(text, intent):
     assert detect_intent(text) == intent
 
@@ -343,10 +367,17 @@ class _ChatServer:
                     self.send_response(500)
                     self.end_headers()
                     return
-                content = {"ok": "[excited] Wow, let me help you with that!", "untagged": "Sure thing.",
-                           "slow": "[chat] too late", "garbage": None}[outer.mode]  # fmt: skip
-                data = (json.dumps({"choices": [{"message": {"role": "assistant", "content": content}}]})
-                        if content is not None else "not json").encode()  # fmt: skip
+                content = {
+                    "ok": "[excited] Wow, let me help you with that!",
+                    "untagged": "Sure thing.",
+                    "slow": "[chat] too late",
+                    "garbage": None,
+                }[outer.mode]
+                data = (
+                    json.dumps({"choices": [{"message": {"role": "assistant", "content": content}}]})
+                    if content is not None
+                    else "not json"
+                ).encode()
                 self.send_response(200)
                 self.send_header("Content-Type", "application/json")
                 self.send_header("Content-Length", str(len(data)))
@@ -375,17 +406,28 @@ def test_chat_endpoint_and_its_fallbacks(monkeypatch):
         cfg = ChatEndpointConfig(url=srv.url, model="tiny", timeout_s=0.5, api_key_env="RG_TEST_KEY")
         r = make_responder("chat_endpoint", 0, cfg)
         got = r.reply("Can you help me?")
-        assert (got.tag, got.text, got.backend, got.fallback) == ("excited", "Wow, let me help you with that!",
-                                                                   "chat_endpoint", "")  # fmt: skip
+        assert (got.tag, got.text, got.backend, got.fallback) == (
+            "excited",
+            "Wow, let me help you with that!",
+            "chat_endpoint",
+            "",
+        )
         req = srv.requests[-1]
         assert req["path"] == "/v1/chat/completions" and req["auth"] == "Bearer sekret"
-        assert req["body"]["model"] == "tiny" and req["body"]["messages"][0] == {"role": "system", "content": SYSTEM_PROMPT}
+        assert req["body"]["model"] == "tiny" and req["body"]["messages"][0] == {
+            "role": "system",
+            "content": SYSTEM_PROMPT,
+        }
         assert req["body"]["messages"][-1] == {"role": "user", "content": "Can you help me?"}
         r.reply("Thanks!")
         assert len(srv.requests[-1]["body"]["messages"]) == 4  # system, the first turn, the new question
         srv.mode = "untagged"
         assert r.reply("Hi").tag == "chat"
-        for mode, why in (("slow", "timed out|TimeoutError"), ("error", "HTTPError|500"), ("garbage", "JSONDecodeError|Expecting")):
+        for mode, why in (
+            ("slow", "timed out|TimeoutError"),
+            ("error", "HTTPError|500"),
+            ("garbage", "JSONDecodeError|Expecting"),
+        ):
             srv.mode = mode
             got = r.reply("Where is my book?")
             assert got.backend == "embedded" and got.tag in TAGS and got.text, mode
@@ -399,7 +441,9 @@ def test_chat_endpoint_and_its_fallbacks(monkeypatch):
 
 
 def test_style_table():
-    t = style_table(list(DEFAULT_STYLES), [a for a, _ in DEFAULT_STYLES.values()], [v for _, v in DEFAULT_STYLES.values()])
+    t = style_table(
+        list(DEFAULT_STYLES), [a for a, _ in DEFAULT_STYLES.values()], [v for _, v in DEFAULT_STYLES.values()]
+    )
     assert set(t) == set(TAGS) and t["excited"][0] > t["chat"][0] > t["sad"][0]
     with pytest.raises(ValueError, match="one length"):
         style_table(["chat"], [1.0, 2.0], [1.0])
@@ -412,14 +456,18 @@ def test_style_table():
 
 def test_split_sentences():
     assert split_sentences("Hello! How are you? I'm fine.") == ["Hello!", "How are you?", "I'm fine."]
-    long = "I looked everywhere, on the left, on the right, up high and down low, behind the door, and under the bed too."
+    long = (
+        "I looked everywhere, on the left, on the right, up high and down low, behind the door, and under the bed too."
+    )
     parts = split_sentences(long, max_words=8)
     assert len(parts) >= 2 and " ".join(parts) == long
     assert split_sentences("  ...  ") == [] and split_sentences("") == []
 
 
 def test_sentences_are_spoken_in_order_and_the_first_is_ready_early():
-    text = "Let me check. Ah, yes! If you look closely, it's the third one from the left, right next to the blue binder."
+    text = (
+        "Let me check. Ah, yes! If you look closely, it's the third one from the left, right next to the blue binder."
+    )
     st = SentenceStreamer(text, engine="espeak", **prosody_for("espeak", 1.2))
     out = list(st)
     st.close()

@@ -47,9 +47,13 @@ def _utterance(i: int, split: str, seconds: float, cfg: RobotConfig) -> Sample:
     labels = np.zeros(n, np.int16)
     labels[30:75] = cls
     chunk_labels = [int(np.bincount(labels[k : k + CHUNK]).argmax()) for k in range(0, n, CHUNK)]
-    meta = {"split": split, "kind": "semantic", "text": f"utterance {i}", "chunk_labels": chunk_labels,
-            "semantic": [{"class": NAMES[cls], "class_id": cls, "keyword_start": 1.4, "start": 1.0,
-                          "end": 2.5}]}  # fmt: skip
+    meta = {
+        "split": split,
+        "kind": "semantic",
+        "text": f"utterance {i}",
+        "chunk_labels": chunk_labels,
+        "semantic": [{"class": NAMES[cls], "class_id": cls, "keyword_start": 1.4, "start": 1.0, "end": 2.5}],
+    }
     return Sample(f"u{i}", audio_to_int16(audio), Q.astype(np.float32), labels, meta)
 
 
@@ -63,11 +67,19 @@ def setup(tmp_path_factory):
 
     root = tmp_path_factory.mktemp("eval")
     cfg = RobotConfig.load()
-    w = CorpusWriter(root / "corpus", {
-        "kind": "semantic", "fps": FPS, "chunk": CHUNK, "sample_rate": SR, "joint_names": list(cfg.joint_names),
-        "classes": {"names": NAMES, "family_ids": FAMILIES, "num_classes": len(NAMES) - 1},
-        "command": "written by test_eval_harness",
-    }, shard_size=4)  # fmt: skip
+    w = CorpusWriter(
+        root / "corpus",
+        {
+            "kind": "semantic",
+            "fps": FPS,
+            "chunk": CHUNK,
+            "sample_rate": SR,
+            "joint_names": list(cfg.joint_names),
+            "classes": {"names": NAMES, "family_ids": FAMILIES, "num_classes": len(NAMES) - 1},
+            "command": "written by test_eval_harness",
+        },
+        shard_size=4,
+    )
     for i in range(3):
         w.add(_utterance(i, "test", 4.0, cfg))
     for i in range(3, 7):
@@ -77,8 +89,13 @@ def setup(tmp_path_factory):
     w.close()
 
     tok = make_tokenizer()
-    mc = tiny_model_config(num_joints=cfg.dim, frame_rate=tok.frame_rate, codebook_size=tok.codebook_size,
-                           num_codebooks=tok.num_codebooks, num_classes=len(NAMES) - 1)  # fmt: skip
+    mc = tiny_model_config(
+        num_joints=cfg.dim,
+        frame_rate=tok.frame_rate,
+        codebook_size=tok.codebook_size,
+        num_codebooks=tok.num_codebooks,
+        num_classes=len(NAMES) - 1,
+    )
     torch.manual_seed(0)
     model = GestureModel(mc.aligner, mc.generator, JointSpace.from_robot(cfg))
     with torch.no_grad():  # random but non-zero weights, motion statistics around the rest pose
@@ -91,8 +108,9 @@ def setup(tmp_path_factory):
     enc = MotionAutoencoder(MotionEncoderConfig(clip_frames=60, channels=(8, 16), latent_dim=6))
     enc.set_statistics(cfg.rest, np.full(cfg.dim, 0.1))
     save_motion_encoder(root / "fgd", enc)
-    clf = MotionClassifier(ClassifierConfig(num_outputs=len(NAMES), channels=(8, 8, 8), hidden=8, names=NAMES,
-                                            family_ids=FAMILIES))  # fmt: skip
+    clf = MotionClassifier(
+        ClassifierConfig(num_outputs=len(NAMES), channels=(8, 8, 8), hidden=8, names=NAMES, family_ids=FAMILIES)
+    )
     clf.set_statistics(cfg.rest, np.full(cfg.dim, 0.1), np.full(cfg.dim, 0.01))
     save_classifier(root / "clf", clf)
     return root
@@ -109,8 +127,15 @@ def _numbers_everywhere(report: dict) -> list[str]:
 def test_full_evaluation_fills_every_key(setup, tmp_path):
     root = setup
     cfg = EvalConfig(eclipse_samples=4, shuffle_samples=9, div_samples=10, grad_batch_size=2, num_threads=1)
-    report = evaluate(root / "corpus", root / "models", root / "fgd", root / "clf", cfg, progress=False,
-                      command="robogesture eval (test)")  # fmt: skip
+    report = evaluate(
+        root / "corpus",
+        root / "models",
+        root / "fgd",
+        root / "clf",
+        cfg,
+        progress=False,
+        command="robogesture eval (test)",
+    )
     assert set(report) == set(METRIC_KEYS) | {"details", "meta"}
     assert set(report["semantic"]) == set(SEMANTIC_KEYS)
     assert set(report["eclipse"]) == set(ECLIPSE_KEYS)
@@ -120,7 +145,8 @@ def test_full_evaluation_fills_every_key(setup, tmp_path):
     assert 0.0 <= report["bc"] <= 1.0 and 0.0 <= report["semantic_hit_rate"] <= 1.0
     assert report["eclipse"]["audio_swap_mse"] > 0 and report["eclipse"]["history_swap_mse"] > 0
     assert report["eclipse"]["ratio"] == pytest.approx(
-        report["eclipse"]["history_swap_mse"] / report["eclipse"]["audio_swap_mse"])
+        report["eclipse"]["history_swap_mse"] / report["eclipse"]["audio_swap_mse"]
+    )
     d = report["details"]
     assert d["utterances"] == 3 and d["frames"] == 360
     assert d["eclipse"]["samples"] == 4 and d["eclipse"]["shuffle_samples"] == 9
@@ -136,8 +162,14 @@ def test_full_evaluation_fills_every_key(setup, tmp_path):
     assert d["energy_ratio"] == pytest.approx(e["arms_mean"]["generated"] / e["arms_mean"]["gt"], rel=1e-3)
     assert d["div_within"] > 0 and d["div_within_utterances"] == 3  # different seeds, the same audio
     assert d["limit_violations"]["raw_beyond_tolerance"] <= d["limit_violations"]["raw"]
-    fixed = evaluate(root / "corpus", root / "models", root / "fgd", root / "clf",
-                     dataclasses.replace(cfg, seed_per_utterance=False, oracle=False), progress=False)  # fmt: skip
+    fixed = evaluate(
+        root / "corpus",
+        root / "models",
+        root / "fgd",
+        root / "clf",
+        dataclasses.replace(cfg, seed_per_utterance=False, oracle=False),
+        progress=False,
+    )
     assert fixed["semantic_hit_rate_oracle"].startswith("unavailable: switched off")
     assert fixed["details"]["div_within"].startswith("unavailable: seed_per_utterance is off")
     json.dumps(report, allow_nan=False)
@@ -170,15 +202,49 @@ def test_cli_eval_and_encoder_training(setup, tmp_path):
 
     root = setup
     out = tmp_path / "r" / "eval.json"
-    assert main(["eval", "--corpus", str(root / "corpus"), "--models", str(tmp_path / "none"), "--out", str(out),
-                 "--no-progress", "--threads", "1"]) == 0  # fmt: skip
+    assert (
+        main(
+            [
+                "eval",
+                "--corpus",
+                str(root / "corpus"),
+                "--models",
+                str(tmp_path / "none"),
+                "--out",
+                str(out),
+                "--no-progress",
+                "--threads",
+                "1",
+            ]
+        )
+        == 0
+    )
     rep = json.loads(out.read_text())
     assert isinstance(rep["bc_gt"], float) and rep["fgd"].startswith("unavailable")
     assert out.with_suffix(".md").is_file()
     enc_dir = tmp_path / "enc"
-    assert main(["eval", "--train-fgd-encoder", "--corpus", str(root / "corpus"), "--out", str(enc_dir),
-                 "--steps", "3", "--clip-frames", "40", "--batch-size", "8", "--no-progress",
-                 "--threads", "1"]) == 0  # fmt: skip
+    assert (
+        main(
+            [
+                "eval",
+                "--train-fgd-encoder",
+                "--corpus",
+                str(root / "corpus"),
+                "--out",
+                str(enc_dir),
+                "--steps",
+                "3",
+                "--clip-frames",
+                "40",
+                "--batch-size",
+                "8",
+                "--no-progress",
+                "--threads",
+                "1",
+            ]
+        )
+        == 0
+    )
     card = (enc_dir / "MODEL_CARD.md").read_text()
     assert "Reproduce" in card and "--train-fgd-encoder" in card
     cfg = json.loads((enc_dir / "config.json").read_text())

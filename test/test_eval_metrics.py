@@ -454,14 +454,19 @@ def test_fgd_autoencoder_round_trip_and_loss_decrease(tmp_path):
     rng = np.random.default_rng(0)
     t = np.arange(40) / FPS
     dirs = rng.normal(size=(3, D))  # clips: sums of three joint-space oscillation modes
-    clips = np.stack([
-        sum(rng.uniform(0.1, 0.4) * np.sin(2 * np.pi * rng.uniform(0.5, 1.5) * t + rng.uniform(0, 6.3))[:, None] * d
-            for d in dirs)
-        for _ in range(64)
-    ]).astype(np.float32)  # fmt: skip
+    clips = np.stack(
+        [
+            sum(
+                rng.uniform(0.1, 0.4) * np.sin(2 * np.pi * rng.uniform(0.5, 1.5) * t + rng.uniform(0, 6.3))[:, None] * d
+                for d in dirs
+            )
+            for _ in range(64)
+        ]
+    ).astype(np.float32)
     cfg = MotionEncoderConfig(clip_frames=40, channels=(16, 32), latent_dim=24)
-    run = train_autoencoder(clips, cfg, FitConfig(steps=40, batch_size=16, lr=3e-3, warmup=5), val_windows=clips[:8],
-                            progress=False)  # fmt: skip
+    run = train_autoencoder(
+        clips, cfg, FitConfig(steps=40, batch_size=16, lr=3e-3, warmup=5), val_windows=clips[:8], progress=False
+    )
     model = run.model
     assert model.reconstruct(clips[:5]).shape == (5, 40, D)
     feats = model.features(clips)

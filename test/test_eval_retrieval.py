@@ -38,15 +38,22 @@ def _utterance(i: int, split: str, seconds: float, cfg: RobotConfig) -> Sample:
     step = rng.uniform(0.25, 0.7)
     for onset in np.arange(rng.uniform(0.05, 0.3), seconds - 0.1, step):
         k = int(onset * SR)
-        audio[k : k + 400] += rng.uniform(0.2, 0.8) * rng.standard_normal(400)[: len(audio) - k] * np.exp(
-            -np.arange(min(400, len(audio) - k)) / 90)
+        audio[k : k + 400] += (
+            rng.uniform(0.2, 0.8)
+            * rng.standard_normal(400)[: len(audio) - k]
+            * np.exp(-np.arange(min(400, len(audio) - k)) / 90)
+        )
     cls = 1 + i % 3
     labels = np.zeros(n, np.int16)
     labels[30:75] = cls
     chunk_labels = [int(np.bincount(labels[k : k + CHUNK]).argmax()) for k in range(0, n, CHUNK)]
-    meta = {"split": split, "kind": "semantic", "text": f"utterance {i}", "chunk_labels": chunk_labels,
-            "semantic": [{"class": NAMES[cls], "class_id": cls, "keyword_start": 1.4, "start": 1.0,
-                          "end": 2.5}]}  # fmt: skip
+    meta = {
+        "split": split,
+        "kind": "semantic",
+        "text": f"utterance {i}",
+        "chunk_labels": chunk_labels,
+        "semantic": [{"class": NAMES[cls], "class_id": cls, "keyword_start": 1.4, "start": 1.0, "end": 2.5}],
+    }
     return Sample(f"u{i}", audio_to_int16(audio), Q.astype(np.float32), labels, meta)
 
 
@@ -57,11 +64,19 @@ def corpus_dir(tmp_path_factory):
 
     root = tmp_path_factory.mktemp("retrieval")
     cfg = RobotConfig.load()
-    w = CorpusWriter(root / "corpus", {
-        "kind": "semantic", "fps": FPS, "chunk": CHUNK, "sample_rate": SR, "joint_names": list(cfg.joint_names),
-        "classes": {"names": NAMES, "family_ids": FAMILIES, "num_classes": len(NAMES) - 1},
-        "command": "written by test_eval_retrieval",
-    }, shard_size=4)  # fmt: skip
+    w = CorpusWriter(
+        root / "corpus",
+        {
+            "kind": "semantic",
+            "fps": FPS,
+            "chunk": CHUNK,
+            "sample_rate": SR,
+            "joint_names": list(cfg.joint_names),
+            "classes": {"names": NAMES, "family_ids": FAMILIES, "num_classes": len(NAMES) - 1},
+            "command": "written by test_eval_retrieval",
+        },
+        shard_size=4,
+    )
     for i in range(2):
         w.add(_utterance(i, "test", 5.0, cfg))
     for i in range(2, 5):
@@ -72,8 +87,9 @@ def corpus_dir(tmp_path_factory):
     enc = MotionAutoencoder(MotionEncoderConfig(clip_frames=60, channels=(8, 16), latent_dim=6))
     enc.set_statistics(cfg.rest, np.full(cfg.dim, 0.1))
     save_motion_encoder(root / "fgd", enc)
-    clf = MotionClassifier(ClassifierConfig(num_outputs=len(NAMES), channels=(8, 8, 8), hidden=8, names=NAMES,
-                                            family_ids=FAMILIES))  # fmt: skip
+    clf = MotionClassifier(
+        ClassifierConfig(num_outputs=len(NAMES), channels=(8, 8, 8), hidden=8, names=NAMES, family_ids=FAMILIES)
+    )
     clf.set_statistics(cfg.rest, np.full(cfg.dim, 0.1), np.full(cfg.dim, 0.01))
     save_classifier(root / "clf", clf)
     return root
@@ -176,10 +192,30 @@ def test_config_validation():
 def _cli_eval(corpus_dir, out, *extra):
     from robogesture.cli import main
 
-    return main(["eval", "--baseline", "retrieval", "--corpus", str(corpus_dir / "corpus"),
-                 "--fgd-encoder", str(corpus_dir / "fgd"), "--classifier", str(corpus_dir / "clf"),
-                 "--out", str(out), "--eclipse-samples", "4", "--shuffle-samples", "9", "--no-plots",
-                 "--no-progress", "--threads", "1", *extra])  # fmt: skip
+    return main(
+        [
+            "eval",
+            "--baseline",
+            "retrieval",
+            "--corpus",
+            str(corpus_dir / "corpus"),
+            "--fgd-encoder",
+            str(corpus_dir / "fgd"),
+            "--classifier",
+            str(corpus_dir / "clf"),
+            "--out",
+            str(out),
+            "--eclipse-samples",
+            "4",
+            "--shuffle-samples",
+            "9",
+            "--no-plots",
+            "--no-progress",
+            "--threads",
+            "1",
+            *extra,
+        ]
+    )
 
 
 def test_cli_retrieval_baseline_and_compare(corpus_dir, tmp_path):
@@ -200,8 +236,13 @@ def test_cli_retrieval_baseline_and_compare(corpus_dir, tmp_path):
     assert "--baseline retrieval" in rep["meta"]["command"]
 
     # a second report with a semantic head, and one that is broken: the table still comes out
-    other = dict(rep, bc=rep["bc"] + 0.1, fgd=rep["fgd"] * 2,
-                 semantic={"top1": 0.5, "top5": 0.75}, meta={**rep["meta"], "command": "robogesture eval (full)"})
+    other = dict(
+        rep,
+        bc=rep["bc"] + 0.1,
+        fgd=rep["fgd"] * 2,
+        semantic={"top1": 0.5, "top5": 0.75},
+        meta={**rep["meta"], "command": "robogesture eval (full)"},
+    )
     del other["eclipse"]
     (tmp_path / "ablations" / "full.json").write_text(json.dumps(other))
     (tmp_path / "ablations" / "broken.json").write_text("{not json")
@@ -209,8 +250,11 @@ def test_cli_retrieval_baseline_and_compare(corpus_dir, tmp_path):
     reports = [tmp_path / "ablations" / n for n in ("full.json", "retrieval.json", "broken.json", "missing.json")]
     assert main(["eval", "--compare", *map(str, reports), "--out", str(md)]) == 0
     text = md.read_text()
-    table = {line.split("|")[1].strip(): [c.strip() for c in line.split("|")[2:-1]]
-             for line in text.splitlines() if line.startswith("| ") and not line.startswith("| run")}
+    table = {
+        line.split("|")[1].strip(): [c.strip() for c in line.split("|")[2:-1]]
+        for line in text.splitlines()
+        if line.startswith("| ") and not line.startswith("| run")
+    }
     assert set(table) == {"full", "retrieval", "broken", "missing", "paper: Full (BEAT)"}
     cols = [h for h in text.splitlines() if h.startswith("| run")][0].split("|")[2:-1]
     cols = [c.strip() for c in cols]
@@ -233,8 +277,12 @@ def test_cli_retrieval_baseline_and_compare(corpus_dir, tmp_path):
 def test_eval_md_states_beats_or_trails_the_paper():
     from robogesture.evaluation.report import markdown, paper_summary
 
-    report = {"fgd": 0.5, "col_filtered": 0.0005, "semantic": {"top1": 0.5},
-              "eclipse": {"ratio": 3.0, "normal_fgd": 1.0, "shuffle_fgd": 12.0}}
+    report = {
+        "fgd": 0.5,
+        "col_filtered": 0.0005,
+        "semantic": {"top1": 0.5},
+        "eclipse": {"ratio": 3.0, "normal_fgd": 1.0, "shuffle_fgd": 12.0},
+    }
     lines = paper_summary(report)
     text = "\n".join(lines)
     assert "Col 0.13 % after the filter (SemanticBEAT; 0.88 % on BEAT): ours 0.05 %: beats" in text

@@ -26,17 +26,32 @@ def test_faults_are_detected_and_recovered_within_the_caps(tmp_path, tiny_gestur
     wav = tmp_path / "speech.wav"
     sf.write(wav, resample(u.samples, u.sample_rate, SR).astype(np.float32), SR)
     out = tmp_path / "faults"
-    args = ["bash", str(REPO / "scripts" / "graph.sh"), "faults", "--audio", str(wav), "--out", str(out),
-            "--only", "tokenizer:hang,generator:kill,mpc_filter:hang,estop",
-            "--set", f"aligner:checkpoint:={tiny_gesture_model['aligner']}",
-            "--set", f"generator:checkpoint:={tiny_gesture_model['generator']}"]  # fmt: skip
+    args = [
+        "bash",
+        str(REPO / "scripts" / "graph.sh"),
+        "faults",
+        "--audio",
+        str(wav),
+        "--out",
+        str(out),
+        "--only",
+        "tokenizer:hang,generator:kill,mpc_filter:hang,estop",
+        "--set",
+        f"aligner:checkpoint:={tiny_gesture_model['aligner']}",
+        "--set",
+        f"generator:checkpoint:={tiny_gesture_model['generator']}",
+    ]
     env = {**os.environ, "ROBOGESTURE_STATE_DIR": str(tmp_path / "state")}
     res = subprocess.run(args, capture_output=True, text=True, timeout=600, env=env)
     report = json.loads((out / "faults.json").read_text())
     for f in report["faults"]:
         print("fault:", f)
     assert [(f["node"], f["fault"]) for f in report["faults"]] == [
-        ("tokenizer", "hang"), ("generator", "kill"), ("mpc_filter", "hang"), ("g1_bridge", "estop")]
+        ("tokenizer", "hang"),
+        ("generator", "kill"),
+        ("mpc_filter", "hang"),
+        ("g1_bridge", "estop"),
+    ]
     speech_s = sf.info(wav).duration
     for f in report["faults"]:
         assert f["detected_s"] is not None and f["detected_s"] >= 0, f

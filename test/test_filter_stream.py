@@ -51,8 +51,7 @@ def make(cfg, clock, **params) -> tuple[FilterStream, PlayoutThread, list]:
     p = MpcFilterParams(**{"playout_delay": 0.5, "adaptive_playout": False, **params})
     stream = FilterStream(p, cfg, clock, wall=lambda: 0.0)
     sent: list[PlayoutFrame] = []
-    playout = PlayoutThread(stream.sched, stream.lock, clock, lambda f: f, sent.append, max_sleep=0.5,
-                            monotonic=clock)  # fmt: skip
+    playout = PlayoutThread(stream.sched, stream.lock, clock, lambda f: f, sent.append, max_sleep=0.5, monotonic=clock)
     return stream, playout, sent
 
 
@@ -94,13 +93,15 @@ def test_chunks_are_checked(cfg):
     np.testing.assert_array_equal(got, Q)
     nan = Q.copy()
     nan[2, 3] = np.nan
-    for args, reason in (((25.0, names, Q.ravel(), 5, False, T0), "fps"),
-                         ((FPS, names[:-1] + ["elbow"], Q.ravel(), 5, False, T0), "joint_names"),
-                         ((FPS, names, Q.ravel()[:-1], 5, False, T0), "shape"),
-                         ((FPS, names, [], 0, False, T0), "shape"),  # empty, not an end marker
-                         ((FPS, names, nan.ravel(), 5, False, T0), "nonfinite"),
-                         ((FPS, names, Q.ravel(), 5, False, 0.0), "stamp"),
-                         ((FPS, names, Q.ravel(), 5, False, T0 + 60.0), "future")):  # fmt: skip
+    for args, reason in (
+        ((25.0, names, Q.ravel(), 5, False, T0), "fps"),
+        ((FPS, names[:-1] + ["elbow"], Q.ravel(), 5, False, T0), "joint_names"),
+        ((FPS, names, Q.ravel()[:-1], 5, False, T0), "shape"),
+        ((FPS, names, [], 0, False, T0), "shape"),  # empty, not an end marker
+        ((FPS, names, nan.ravel(), 5, False, T0), "nonfinite"),
+        ((FPS, names, Q.ravel(), 5, False, 0.0), "stamp"),
+        ((FPS, names, Q.ravel(), 5, False, T0 + 60.0), "future"),
+    ):
         with pytest.raises(InputRejected) as exc:
             stream.frames_of(*args, T0)
         assert exc.value.reason == reason, args[:1]
@@ -194,8 +195,16 @@ def test_frames_overlapping_the_last_played_one_are_skipped_before_the_filter(cf
 
 def test_adaptive_playout_sets_the_delay_of_the_next_utterance(cfg):
     clock = SimClock(T0 - 0.5)
-    stream, _, _ = make(cfg, clock, adaptive_playout=True, playout_delay=1.5, adapt_after=2, playout_min=0.5,
-                        playout_margin=0.2, playout_release=0)  # release 0: a lower delay at once
+    stream, _, _ = make(
+        cfg,
+        clock,
+        adaptive_playout=True,
+        playout_delay=1.5,
+        adapt_after=2,
+        playout_min=0.5,
+        playout_margin=0.2,
+        playout_release=0,
+    )  # release 0: a lower delay at once
     assert stream.adapter.release == 0 and make(cfg, clock)[0].adapter.release == MpcFilterParams().playout_release
     told: list[tuple[float, float]] = []
     stream.on_delay = lambda d, t: told.append((d, t))
@@ -228,8 +237,15 @@ def test_the_playout_thread_publishes_each_frame_when_due_and_sleeps_until_then(
     clock = SimClock(T0)
     sched = PlayoutScheduler(FPS, 0.2)
     msgs: list[tuple[float, float]] = []  # (publish time, stamp)
-    playout = PlayoutThread(sched, threading.Lock(), clock, lambda f: f.stamp, lambda s: msgs.append((clock.t, s)),
-                            max_sleep=0.5, monotonic=clock)  # fmt: skip
+    playout = PlayoutThread(
+        sched,
+        threading.Lock(),
+        clock,
+        lambda f: f.stamp,
+        lambda s: msgs.append((clock.t, s)),
+        max_sleep=0.5,
+        monotonic=clock,
+    )
     assert playout.poll() == 0.5  # nothing queued: the longest sleep
     sched.push(T0 + 0.5, np.zeros((3, 2)), clock.t, "u", 0)
     assert playout.poll() == 0.5  # frame 0 is 0.7 s away: sleep at most max_sleep

@@ -85,8 +85,12 @@ def assert_matches_mujoco(cfg: RobotConfig, q_config: np.ndarray, poses: dict) -
 def sdk_decode(msg) -> object:
     """Encode a foxglove SDK message and decode it the way a viewer does, from its advertised schema."""
     schema = type(msg).get_schema()
-    channel = {"topic": "t", "encoding": "protobuf", "schemaName": schema.name,
-               "schema": base64.b64encode(schema.data).decode()}  # fmt: skip
+    channel = {
+        "topic": "t",
+        "encoding": "protobuf",
+        "schemaName": schema.name,
+        "schema": base64.b64encode(schema.data).decode(),
+    }
     return make_decoder(channel)(msg.encode())
 
 
@@ -133,8 +137,10 @@ def test_prismatic_and_continuous_joints():
     with pytest.raises(ValueError, match="one root link"):
         lv.UrdfKinematics('<robot name="r"><link name="a"/><link name="b"/></robot>')
     with pytest.raises(ValueError, match="not supported"):
-        lv.UrdfKinematics('<robot name="r"><link name="a"/><link name="b"/><joint name="j" type="floating">'
-                          '<parent link="a"/><child link="b"/></joint></robot>')  # fmt: skip
+        lv.UrdfKinematics(
+            '<robot name="r"><link name="a"/><link name="b"/><joint name="j" type="floating">'
+            '<parent link="a"/><child link="b"/></joint></robot>'
+        )
 
 
 def test_quaternions_round_trip_on_every_branch():
@@ -147,9 +153,12 @@ def test_quaternions_round_trip_on_every_branch():
             q = lv.matrix_to_quaternion(R)
             assert q[3] >= 0 and math.isclose(sum(c * c for c in q), 1.0, rel_tol=1e-12)
             assert np.allclose(lv.quaternion_to_matrix(q), R, atol=1e-9)
-    assert np.allclose(lv.rpy_to_matrix([0.3, -0.2, 1.1]),
-                       lv.axis_angle_matrix(np.eye(3)[2], 1.1) @ lv.axis_angle_matrix(np.eye(3)[1], -0.2)
-                       @ lv.axis_angle_matrix(np.eye(3)[0], 0.3))  # fmt: skip
+    assert np.allclose(
+        lv.rpy_to_matrix([0.3, -0.2, 1.1]),
+        lv.axis_angle_matrix(np.eye(3)[2], 1.1)
+        @ lv.axis_angle_matrix(np.eye(3)[1], -0.2)
+        @ lv.axis_angle_matrix(np.eye(3)[0], 0.3),
+    )
 
 
 # ---------------------------------------------------------------------------------------------- conversions
@@ -181,8 +190,16 @@ def test_joint_state_to_foxglove_joint_states():
 def test_features_to_class_and_beat_frames():
     from robogesture_msgs.msg import AlignerFeatures
 
-    msg = AlignerFeatures(chunk_seq=3, utterance_id="u1", frames=30, semantic_class=7, semantic_label="wave",
-                          semantic_confidence=0.625, topk_ids=[7, 0], topk_probs=[0.625, 0.25])  # fmt: skip
+    msg = AlignerFeatures(
+        chunk_seq=3,
+        utterance_id="u1",
+        frames=30,
+        semantic_class=7,
+        semantic_label="wave",
+        semantic_confidence=0.625,
+        topk_ids=[7, 0],
+        topk_probs=[0.625, 0.25],
+    )
     msg.header.stamp.sec, msg.header.stamp.nanosec = 100, 0
     beat = np.stack([np.linspace(0, 1, 30), np.linspace(1, 0, 30)], axis=1).astype(np.float32)
     msg.beat = beat.ravel().tolist()
@@ -217,11 +234,17 @@ def test_audio_chunk_to_raw_audio_and_level():
 def test_diagnostics_to_json_with_integer_levels():
     from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 
-    st = DiagnosticStatus(level=DiagnosticStatus.ERROR, name="aligner", message="bad", hardware_id="h",
-                          values=[KeyValue(key="k", value="v")])  # fmt: skip
+    st = DiagnosticStatus(
+        level=DiagnosticStatus.ERROR,
+        name="aligner",
+        message="bad",
+        hardware_id="h",
+        values=[KeyValue(key="k", value="v")],
+    )
     out = lv.diagnostic_array(DiagnosticArray(status=[st]))
-    assert out["status"] == [{"level": 2, "name": "aligner", "message": "bad", "hardware_id": "h",
-                              "values": [{"key": "k", "value": "v"}]}]  # fmt: skip
+    assert out["status"] == [
+        {"level": 2, "name": "aligner", "message": "bad", "hardware_id": "h", "values": [{"key": "k", "value": "v"}]}
+    ]
     json.dumps(out)
 
 
@@ -232,7 +255,8 @@ def _tree_ids(node) -> list[str]:
 
 def test_layout_file_is_the_generated_one_and_names_what_exists(cfg, urdf):
     assert foxglove_layout.layout_path().read_text() == foxglove_layout.layout_text(cfg), (
-        "config/foxglove_layout.json is stale: python -m robogesture.foxglove_layout --write")
+        "config/foxglove_layout.json is stale: python -m robogesture.foxglove_layout --write"
+    )
     layout = json.loads(foxglove_layout.layout_path().read_text())
     panels = layout["configById"]
     shown = _tree_ids(layout["layout"])
@@ -241,8 +265,11 @@ def test_layout_file_is_the_generated_one_and_names_what_exists(cfg, urdf):
     assert sorted(shown) == sorted(panels), "every panel is placed once, and only those"
     assert {p.split("!")[0] for p in panels} >= {"3D", "Plot", "DiagnosticSummary", "StateTransitions"}
     urdf_layer = panels["3D!robot"]["layers"]["urdf"]
-    assert (urdf_layer["layerId"], urdf_layer["sourceType"], urdf_layer["topic"]) == ("foxglove.Urdf", "topic",
-                                                                                      lv.ROBOT_DESCRIPTION)
+    assert (urdf_layer["layerId"], urdf_layer["sourceType"], urdf_layer["topic"]) == (
+        "foxglove.Urdf",
+        "topic",
+        lv.ROBOT_DESCRIPTION,
+    )
     moving = set(kinematics(cfg, urdf).moving)
     plotted = set()
     for pid, config in panels.items():
@@ -297,8 +324,17 @@ def test_foxglove_node_serves_what_the_graph_publishes(launch_node, repo_root, c
         assert listening_addresses(port) == {"127.0.0.1"}, "the server must listen on localhost only"
 
         client = FoxgloveClient("127.0.0.1", port)
-        topics = [lv.TF, lv.JOINT_CMD, lv.JOINT_STATES, lv.ROBOT_DESCRIPTION, lv.GESTURE_CLASS, lv.BEAT,
-                  lv.AUDIO_LEVEL, lv.AUDIO, lv.DIAGNOSTICS]  # fmt: skip
+        topics = [
+            lv.TF,
+            lv.JOINT_CMD,
+            lv.JOINT_STATES,
+            lv.ROBOT_DESCRIPTION,
+            lv.GESTURE_CLASS,
+            lv.BEAT,
+            lv.AUDIO_LEVEL,
+            lv.AUDIO,
+            lv.DIAGNOSTICS,
+        ]
         client.wait_channels(topics, 20)
         assert client.subprotocol in ("foxglove.sdk.v1", "foxglove.websocket.v1")
         # read-only: no clientPublish, parameters, services or connectionGraph; assets: the URDF and nothing else
@@ -322,29 +358,53 @@ def test_foxglove_node_serves_what_the_graph_publishes(launch_node, repo_root, c
         meas.header.stamp = to_stamp(1000.5)
         cmd = JointState(name=list(cfg.joint_names), position=q_cmd.tolist())  # config names: renamed
         cmd.header.stamp = to_stamp(2000.25)
-        feats = AlignerFeatures(chunk_seq=2, utterance_id="utt", frames=30, semantic_class=5, semantic_label="point",
-                                semantic_confidence=0.75, topk_ids=[5, 1], topk_probs=[0.75, 0.125],
-                                beat=rng.uniform(0, 1, 60).astype(np.float32).tolist())  # fmt: skip
+        feats = AlignerFeatures(
+            chunk_seq=2,
+            utterance_id="utt",
+            frames=30,
+            semantic_class=5,
+            semantic_label="point",
+            semantic_confidence=0.75,
+            topk_ids=[5, 1],
+            topk_probs=[0.75, 0.125],
+            beat=rng.uniform(0, 1, 60).astype(np.float32).tolist(),
+        )
         feats.header.stamp = to_stamp(3000.0)
-        audio = AudioChunk(seq=0, utterance_id="utt", sample_rate=16000,
-                           samples=(0.5 * np.sin(np.arange(320) / 5)).astype(np.float32).tolist())  # fmt: skip
+        audio = AudioChunk(
+            seq=0,
+            utterance_id="utt",
+            sample_rate=16000,
+            samples=(0.5 * np.sin(np.arange(320) / 5)).astype(np.float32).tolist(),
+        )
         audio.header.stamp = to_stamp(3000.0)
 
         def tf_at_pose() -> bool:
-            return any(m.decoded.transforms and m.decoded.transforms[0].timestamp.seconds == 1000
-                       for m in client.messages.get(lv.TF, []))  # fmt: skip
+            return any(
+                m.decoded.transforms and m.decoded.transforms[0].timestamp.seconds == 1000
+                for m in client.messages.get(lv.TF, [])
+            )
 
         def whole_beat_chunk() -> bool:  # the subscription may have begun within a chunk's frames
             frames = [m.decoded["frame"] for m in client.messages.get(lv.BEAT, [])]
             return 0 in frames and len(frames) - frames.index(0) >= 30
 
-        done = {lv.JOINT_CMD, lv.JOINT_STATES, lv.ROBOT_DESCRIPTION, lv.GESTURE_CLASS, lv.BEAT, lv.AUDIO_LEVEL,
-                lv.AUDIO, lv.DIAGNOSTICS}  # fmt: skip
+        done = {
+            lv.JOINT_CMD,
+            lv.JOINT_STATES,
+            lv.ROBOT_DESCRIPTION,
+            lv.GESTURE_CLASS,
+            lv.BEAT,
+            lv.AUDIO_LEVEL,
+            lv.AUDIO,
+            lv.DIAGNOSTICS,
+        }
         deadline = time.monotonic() + 30
         while not (done <= set(client.messages) and tf_at_pose() and whole_beat_chunk()):
             assert proc.poll() is None, f"foxglove exited ({proc.returncode})"
-            assert time.monotonic() < deadline, (f"no messages on {sorted(done - set(client.messages))} "
-                                                 f"(tf at the pose: {tf_at_pose()}); node status {status}")
+            assert time.monotonic() < deadline, (
+                f"no messages on {sorted(done - set(client.messages))} "
+                f"(tf at the pose: {tf_at_pose()}); node status {status}"
+            )
             pubs["state"].publish(meas)
             pubs["cmd"].publish(cmd)
             pubs["features"].publish(feats)
@@ -361,9 +421,18 @@ def test_foxglove_node_serves_what_the_graph_publishes(launch_node, repo_root, c
         assert [j.position for j in measured.joints] == q_meas.tolist()
 
         # transforms: stamped with the measured pose, composing to MuJoCo's forward kinematics at it
-        tf = next(m.decoded for m in reversed(client.messages[lv.TF]) if m.decoded.transforms[0].timestamp.seconds == 1000)
-        edges = [(t.parent_frame_id, t.child_frame_id, (t.translation.x, t.translation.y, t.translation.z),
-                  (t.rotation.x, t.rotation.y, t.rotation.z, t.rotation.w)) for t in tf.transforms]  # fmt: skip
+        tf = next(
+            m.decoded for m in reversed(client.messages[lv.TF]) if m.decoded.transforms[0].timestamp.seconds == 1000
+        )
+        edges = [
+            (
+                t.parent_frame_id,
+                t.child_frame_id,
+                (t.translation.x, t.translation.y, t.translation.z),
+                (t.rotation.x, t.rotation.y, t.rotation.z, t.rotation.w),
+            )
+            for t in tf.transforms
+        ]
         assert len(edges) == 44 and edges[0][:2] == ("world", "pelvis")
         assert_matches_mujoco(cfg, q_meas, compose(edges))
         expected = kinematics(cfg, urdf)
@@ -378,7 +447,7 @@ def test_foxglove_node_serves_what_the_graph_publishes(launch_node, repo_root, c
         assert (c["class_id"], c["label"], c["confidence"], c["chunk_seq"]) == (5, "point", 0.75, 2)
         beat = [m.decoded for m in client.messages[lv.BEAT]]
         first = [b["frame"] for b in beat].index(0)
-        beat = beat[first:first + 30]
+        beat = beat[first : first + 30]
         assert [b["frame"] for b in beat] == list(range(30))
         assert [b["onset"] for b in beat] == pytest.approx(list(feats.beat[1::2]))
         assert beat[3]["header"]["stamp"] == {"sec": 3000, "nsec": 100_000_000}
@@ -446,8 +515,13 @@ def test_graph_up_foxglove_serves_the_sims_robot(repo_root, urdf, tmp_path):
     run = tmp_path / "graph"
 
     def graph(*args):
-        return subprocess.run(["bash", str(repo_root / "scripts/graph.sh"), *args], capture_output=True, text=True,
-                              timeout=180, env=os.environ.copy())  # fmt: skip
+        return subprocess.run(
+            ["bash", str(repo_root / "scripts/graph.sh"), *args],
+            capture_output=True,
+            text=True,
+            timeout=180,
+            env=os.environ.copy(),
+        )
 
     up = graph("up", "--profile", "bridge", "--foxglove", "--run-dir", str(run), "--set", "foxglove:port:=0")
     assert up.returncode == 0, up.stderr

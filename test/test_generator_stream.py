@@ -43,8 +43,9 @@ def model():
     tiny = tiny_model_config(41, 50.0, 64, 4)
     torch.manual_seed(0)
     aligner = Aligner(tiny.aligner).eval()
-    gen = Generator(dataclasses.replace(tiny.generator, audio_dim=tiny.aligner.d_model,
-                                        semantic_dim=tiny.aligner.semantic_dim))  # fmt: skip
+    gen = Generator(
+        dataclasses.replace(tiny.generator, audio_dim=tiny.aligner.d_model, semantic_dim=tiny.aligner.semantic_dim)
+    )
     g = torch.Generator().manual_seed(0)
     with torch.no_grad():
         for p in gen.parameters():
@@ -63,8 +64,15 @@ def stage_of(model) -> GeneratorStage:
 def make(model, clock=None, delays=None, **kw) -> GeneratorStream:
     stage = stage_of(model)
     playout_delay = kw.pop("playout_delay", 0.0)
-    return GeneratorStream(stage, model["robot"], Degrader(degrade_levels(stage, "steps,passes", 2, playout_delay)),
-                           clock or SimClock(T0), delays or (lambda stamp: playout_delay), playout_delay, **kw)  # fmt: skip
+    return GeneratorStream(
+        stage,
+        model["robot"],
+        Degrader(degrade_levels(stage, "steps,passes", 2, playout_delay)),
+        clock or SimClock(T0),
+        delays or (lambda stamp: playout_delay),
+        playout_delay,
+        **kw,
+    )
 
 
 def feature(model, k: int, end: bool = False):
@@ -88,17 +96,31 @@ def test_features_messages_are_checked(model):
     f = model["feats"][0]
     T = len(f.beat)
     arrays = {n: (getattr(f, n).ravel(), getattr(f, n).shape) for n in FEATURE_ARRAYS}
-    args = dict(T=T, chunk_seq=3, frames=T, arrays=arrays, beat=f.beat.ravel(), global_semantic=f.global_semantic,
-                class_id=2, confidence=0.5, topk_ids=[2, 0], topk_probs=[0.5, 0.2], end_of_utterance=True)  # fmt: skip
+    args = dict(
+        T=T,
+        chunk_seq=3,
+        frames=T,
+        arrays=arrays,
+        beat=f.beat.ravel(),
+        global_semantic=f.global_semantic,
+        class_id=2,
+        confidence=0.5,
+        topk_ids=[2, 0],
+        topk_probs=[0.5, 0.2],
+        end_of_utterance=True,
+    )
     out = stage_features(**args)
     assert out.chunk_index == 3 and out.end_of_utterance and out.class_id == 2
     np.testing.assert_array_equal(out.deep, f.deep)
     nan_beat = f.beat.ravel().copy()
     nan_beat[3] = np.nan
-    for change, reason in (({"frames": T - 1}, "frames"),
-                           ({"arrays": {**arrays, "deep": (f.deep.ravel()[:-1], f.deep.shape)}}, "shape"),
-                           ({"beat": f.beat.ravel()[:-2]}, "shape"), ({"beat": nan_beat}, "nonfinite"),
-                           ({"global_semantic": np.full_like(f.global_semantic, np.inf)}, "nonfinite")):  # fmt: skip
+    for change, reason in (
+        ({"frames": T - 1}, "frames"),
+        ({"arrays": {**arrays, "deep": (f.deep.ravel()[:-1], f.deep.shape)}}, "shape"),
+        ({"beat": f.beat.ravel()[:-2]}, "shape"),
+        ({"beat": nan_beat}, "nonfinite"),
+        ({"global_semantic": np.full_like(f.global_semantic, np.inf)}, "nonfinite"),
+    ):
         with pytest.raises(InputRejected) as exc:
             stage_features(**{**args, **change})
         assert exc.value.reason == reason

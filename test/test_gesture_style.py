@@ -39,10 +39,12 @@ def test_style_values_are_validated():
             GestureStyle("x", amplitude, tempo)
     rid, style = GestureStyle.from_payload({"reply_id": "reply#1", "tag": "sad", "amplitude": 0.7, "tempo": 0.8})
     assert rid == "reply#1" and style == GestureStyle("sad", 0.7, 0.8)
-    for bad, why in (({"tag": "sad", "amplitude": 1, "tempo": 1}, "reply_id"),
-                     ({"reply_id": "r", "tempo": 1}, "amplitude missing"),
-                     ({"reply_id": "r", "amplitude": "big", "tempo": 1}, "must be numbers"),
-                     ({"reply_id": "r", "amplitude": 9, "tempo": 1}, "amplitude must be")):  # fmt: skip
+    for bad, why in (
+        ({"tag": "sad", "amplitude": 1, "tempo": 1}, "reply_id"),
+        ({"reply_id": "r", "tempo": 1}, "amplitude missing"),
+        ({"reply_id": "r", "amplitude": "big", "tempo": 1}, "must be numbers"),
+        ({"reply_id": "r", "amplitude": 9, "tempo": 1}, "amplitude must be"),
+    ):
         with pytest.raises(ValueError, match=why):
             GestureStyle.from_payload(bad)
     with pytest.raises(ValueError, match="out of range"):  # the responder's table uses the same ranges
@@ -70,11 +72,14 @@ def test_scale_motion_scales_the_upper_body_about_rest(cfg):
     np.testing.assert_array_equal(half[:, hands], q[:, hands])
     big = scale_motion(q, cfg.rest, cfg.lower, cfg.upper, body, 3.0)
     assert np.all(big >= cfg.lower - 1e-6) and np.all(big <= cfg.upper + 1e-6)
-    clipped = np.isclose(big[:, body], cfg.lower[body], atol=1e-6) | np.isclose(big[:, body], cfg.upper[body], atol=1e-6)
+    clipped = np.isclose(big[:, body], cfg.lower[body], atol=1e-6) | np.isclose(
+        big[:, body], cfg.upper[body], atol=1e-6
+    )
     assert clipped.any()  # 3 x 20 % of a range leaves it somewhere: those frames sit at the limit
     free = ~clipped
-    np.testing.assert_allclose((big[:, body] - cfg.rest[body])[free], 3.0 * (q[:, body] - cfg.rest[body])[free],
-                               atol=1e-5)  # fmt: skip
+    np.testing.assert_allclose(
+        (big[:, body] - cfg.rest[body])[free], 3.0 * (q[:, body] - cfg.rest[body])[free], atol=1e-5
+    )
 
 
 # ------------------------------------------------------------------ the generator node
@@ -107,17 +112,22 @@ def test_generator_scales_an_announced_reply(tiny_gesture_model, launch_node, cf
     names = tiny_gesture_model["names"]
 
     # noise: fixed -- the plain and the styled utterance must draw the same noise to compare their motion
-    generator = launch_node("robogesture_nodes", "generator", "-p", f"checkpoint:={tiny_gesture_model['generator']}",
-                            "-p", "noise:=fixed")  # fmt: skip
+    generator = launch_node(
+        "robogesture_nodes", "generator", "-p", f"checkpoint:={tiny_gesture_model['generator']}", "-p", "noise:=fixed"
+    )
     rclpy.init()
     node = Node("style_probe")
     motion: dict[str, list[MotionChunk]] = {}
     diag: list[dict] = []
-    node.create_subscription(MotionChunk, "/gesture/motion_raw",
-                             lambda m: motion.setdefault(m.utterance_id, []).append(m), QOS_CHUNKS)  # fmt: skip
-    node.create_subscription(DiagnosticArray, "/diagnostics",
-                             lambda m: diag.extend(diagnostic_values(s) for s in m.status if s.name == "generator"),
-                             QOS_DIAGNOSTICS)  # fmt: skip
+    node.create_subscription(
+        MotionChunk, "/gesture/motion_raw", lambda m: motion.setdefault(m.utterance_id, []).append(m), QOS_CHUNKS
+    )
+    node.create_subscription(
+        DiagnosticArray,
+        "/diagnostics",
+        lambda m: diag.extend(diagnostic_values(s) for s in m.status if s.name == "generator"),
+        QOS_DIAGNOSTICS,
+    )
     features_pub = node.create_publisher(AlignerFeatures, "/gesture/features", QOS_CHUNKS)
     style_pub = node.create_publisher(String, dt.STYLE, dt.QOS_DIALOGUE)
 
@@ -133,14 +143,23 @@ def test_generator_scales_an_announced_reply(tiny_gesture_model, launch_node, cf
         wait_for(lambda: len(motion.get(utt, [])) == len(feats), 30, f"the motion of {utt}")
 
     try:
-        wait_for(lambda: features_pub.get_subscription_count() >= 1 and style_pub.get_subscription_count() >= 1, 60,
-                 "the generator's subscriptions")  # fmt: skip
-        for bad in ("not json", json.dumps({"reply_id": "reply#7", "amplitude": 0.0, "tempo": 1.0}),
-                    json.dumps({"reply_id": "reply#7", "tempo": 1.0})):  # fmt: skip
+        wait_for(
+            lambda: features_pub.get_subscription_count() >= 1 and style_pub.get_subscription_count() >= 1,
+            60,
+            "the generator's subscriptions",
+        )
+        for bad in (
+            "not json",
+            json.dumps({"reply_id": "reply#7", "amplitude": 0.0, "tempo": 1.0}),
+            json.dumps({"reply_id": "reply#7", "tempo": 1.0}),
+        ):
             style_pub.publish(String(data=bad))
         style_pub.publish(dt.to_msg({"reply_id": "reply#7", "tag": "calm", "amplitude": 0.5, "tempo": 0.85}))
-        wait_for(lambda: diag and int(diag[-1]["styles_received"]) == 1 and int(diag[-1]["styles_rejected"]) == 3,
-                 10, "the styles counted")  # fmt: skip
+        wait_for(
+            lambda: diag and int(diag[-1]["styles_received"]) == 1 and int(diag[-1]["styles_rejected"]) == 3,
+            10,
+            "the styles counted",
+        )
         speak("mic-1")  # no reply announced it: amplitude 1
         wait_for(lambda: diag[-1]["utterance_id"] == "mic-1", 10, "mic-1 on /diagnostics")
         assert diag[-1]["style_tag"] == "" and float(diag[-1]["style_amplitude"]) == 1.0

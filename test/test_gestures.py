@@ -34,10 +34,40 @@ def test_library_covers_the_taxonomy(lib):
     cats = lib.by_category()
     assert set(cats) == set(CATEGORIES)
     assert all(len(v) >= 7 for v in cats.values()), {k: len(v) for k, v in cats.items()}
-    for name in ("wave_hello", "point_self", "point_listener", "ok_sign", "thumbs_up", "thumbs_down", "victory",
-                 "stop_palm", "come_here", "call_me", "hush", "count_one", "count_five", "heart", "crossed_fingers",
-                 "big", "small", "tall", "round", "idea", "thinking", "on_one_hand", "on_other_hand", "weighing",
-                 "shrug", "sincere_chest_pat", "welcome_arms", "clap", "thank_you", "please_pray", "bow", "salute"):  # fmt: skip
+    for name in (
+        "wave_hello",
+        "point_self",
+        "point_listener",
+        "ok_sign",
+        "thumbs_up",
+        "thumbs_down",
+        "victory",
+        "stop_palm",
+        "come_here",
+        "call_me",
+        "hush",
+        "count_one",
+        "count_five",
+        "heart",
+        "crossed_fingers",
+        "big",
+        "small",
+        "tall",
+        "round",
+        "idea",
+        "thinking",
+        "on_one_hand",
+        "on_other_hand",
+        "weighing",
+        "shrug",
+        "sincere_chest_pat",
+        "welcome_arms",
+        "clap",
+        "thank_you",
+        "please_pray",
+        "bow",
+        "salute",
+    ):
         assert name in lib
     for c in lib:
         assert c.description and c.meanings and len(c.triggers) >= 3 and c.family
@@ -152,7 +182,10 @@ def test_every_class_instance_is_valid(gen, lib):
             assert np.all(Q >= cfg.lower - 1e-9) and np.all(Q <= cfg.upper + 1e-9), where
             assert np.allclose(cfg.apply_coupling(Q), Q, atol=1e-9), where
             vel = np.abs(np.diff(Q, axis=0)) * cfg.fps
-            assert np.all(vel <= cfg.vel_limit + 1e-9), (where, cfg.joint_names[int(np.argmax((vel / cfg.vel_limit).max(0)))])
+            assert np.all(vel <= cfg.vel_limit + 1e-9), (
+                where,
+                cfg.joint_names[int(np.argmax((vel / cfg.vel_limit).max(0)))],
+            )
             assert min_distances(Q, gen.collision).min() >= 0.0, where
             assert inst.weight[0] == 0.0 and inst.weight[-1] == 0.0 and inst.weight.max() == 1.0, where
             assert 0 < inst.stroke_start <= inst.hold_end < len(inst), where
@@ -182,7 +215,9 @@ def test_contact_sheet_and_render(gen, tmp_path, monkeypatch):
     from robogesture.cli import main
     from robogesture.gestures.sheet import render_sheet
 
-    path, errors = render_sheet(gen, tmp_path / "sheet.png", names=["wave_hello", "thumbs_up", "big"], tile=96, columns=2)
+    path, errors = render_sheet(
+        gen, tmp_path / "sheet.png", names=["wave_hello", "thumbs_up", "big"], tile=96, columns=2
+    )
     img = iio.imread(path)
     assert errors == {} and img.shape == (192, 192, 3) and img.std() > 5
     monkeypatch.setenv("ROBOGESTURE_OUT", str(tmp_path / "out"))

@@ -46,8 +46,14 @@ from robogesture.demo_summary import arrival_rate_hz  # noqa: E402
 from robogesture.robot import RobotConfig  # noqa: E402
 from robogesture_msgs.msg import AudioChunk, MotorCommand  # noqa: E402
 from robogesture_nodes.common import (  # noqa: E402
-    QOS_DIAGNOSTICS, QOS_ESTOP, QOS_JOINT_CMD, QOS_STATE_SUB, diagnostic_values, pub_qos, to_sec,
-)  # fmt: skip
+    QOS_DIAGNOSTICS,
+    QOS_ESTOP,
+    QOS_JOINT_CMD,
+    QOS_STATE_SUB,
+    diagnostic_values,
+    pub_qos,
+    to_sec,
+)
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 REPO = Path(__file__).resolve().parents[1]
@@ -66,7 +72,10 @@ def cfg() -> RobotConfig:
 
 @pytest.fixture(scope="module")
 def model(tiny_gesture_model):
-    return [f"aligner:checkpoint:={tiny_gesture_model['aligner']}", f"generator:checkpoint:={tiny_gesture_model['generator']}"]
+    return [
+        f"aligner:checkpoint:={tiny_gesture_model['aligner']}",
+        f"generator:checkpoint:={tiny_gesture_model['generator']}",
+    ]
 
 
 @pytest.fixture(scope="module")
@@ -84,8 +93,13 @@ STATE = Path(tempfile.mkdtemp(prefix="graph_e2e_state_"))  # this module's e-sto
 
 
 def graph(*args: str, timeout: float = 180) -> subprocess.CompletedProcess:
-    return subprocess.run(["bash", str(GRAPH), *args], capture_output=True, text=True, timeout=timeout,
-                          env={**os.environ, "ROBOGESTURE_STATE_DIR": str(STATE)})  # fmt: skip
+    return subprocess.run(
+        ["bash", str(GRAPH), *args],
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        env={**os.environ, "ROBOGESTURE_STATE_DIR": str(STATE)},
+    )
 
 
 def alive(pid: int) -> bool:
@@ -117,8 +131,15 @@ class Probe(Node):
         self.cmd.append((time.monotonic(), to_sec(m.header.stamp), list(m.name), np.array(m.position)))
 
     def _on_mc(self, m: MotorCommand, info) -> None:  # info: the sample's DDS timestamps (ns)
-        self.mc.append((time.monotonic(), to_sec(m.header.stamp), bool(m.hold), np.array(m.q, np.float64),
-                        int(info["source_timestamp"])))  # fmt: skip
+        self.mc.append(
+            (
+                time.monotonic(),
+                to_sec(m.header.stamp),
+                bool(m.hold),
+                np.array(m.q, np.float64),
+                int(info["source_timestamp"]),
+            )
+        )
 
     def _on_js(self, m: JointState) -> None:
         self.js.append((time.monotonic(), np.array(m.position)))
@@ -154,6 +175,7 @@ class Probe(Node):
 
     def quiet_for(self, seconds: float, timeout: float) -> None:
         """Wait until no /robot/joint_cmd frame arrived for ``seconds`` (the stream has ended)."""
+
         def quiet() -> bool:
             return bool(self.cmd) and time.monotonic() - self.cmd[-1][0] > seconds
 
@@ -177,8 +199,16 @@ def test_demo_writes_video_bag_and_summary(tmp_path, model, wav):
     seconds = sf.info(wav).duration
 
     summary = json.loads((out / "summary.json").read_text())
-    assert set(summary) == {"joint_cmd_msgs", "joint_cmd_rate_hz", "chunks", "late_chunks", "processing_latency_ms",
-                            "collision_frames", "limit_violations", "playout_delay"}  # fmt: skip
+    assert set(summary) == {
+        "joint_cmd_msgs",
+        "joint_cmd_rate_hz",
+        "chunks",
+        "late_chunks",
+        "processing_latency_ms",
+        "collision_frames",
+        "limit_violations",
+        "playout_delay",
+    }
     assert set(summary["processing_latency_ms"]) == {"median", "p99"}
     pd = summary["playout_delay"]  # adaptive (the default): measured, and what the next utterance gets
     assert pd["adaptive"] is True and pd["initial_s"] == pd["used_s"] == DEMO_DELAY, pd
@@ -201,15 +231,25 @@ def test_demo_writes_video_bag_and_summary(tmp_path, model, wav):
     with AnyReader([out / "bag"]) as reader:
         counts = {c.topic: c.msgcount for c in reader.connections}
     assert (out / "bag" / "metadata.yaml").is_file() and list((out / "bag").glob("*.mcap"))
-    for topic in ("/audio/chunk", "/audio/tokens", "/gesture/features", "/gesture/motion_raw", "/robot/joint_cmd",
-                  "/robot/motor_cmd", "/joint_states", "/diagnostics", "/pipeline/timing"):  # fmt: skip
+    for topic in (
+        "/audio/chunk",
+        "/audio/tokens",
+        "/gesture/features",
+        "/gesture/motion_raw",
+        "/robot/joint_cmd",
+        "/robot/motor_cmd",
+        "/joint_states",
+        "/diagnostics",
+        "/pipeline/timing",
+    ):
         assert counts.get(topic, 0) > 0, f"{topic} missing from the bag"
     assert counts["/robot/joint_cmd"] == summary["joint_cmd_msgs"]
 
     import imageio_ffmpeg
 
-    probe = subprocess.run([imageio_ffmpeg.get_ffmpeg_exe(), "-hide_banner", "-i", str(out / "demo.mp4")],
-                           capture_output=True, text=True)  # fmt: skip
+    probe = subprocess.run(
+        [imageio_ffmpeg.get_ffmpeg_exe(), "-hide_banner", "-i", str(out / "demo.mp4")], capture_output=True, text=True
+    )
     assert "Video: h264" in probe.stderr and "Audio: aac" in probe.stderr, probe.stderr
     n_frames, _ = imageio_ffmpeg.count_frames_and_secs(str(out / "demo.mp4"))
     assert n_frames >= FPS * seconds  # the speech plus the playout delay
@@ -225,15 +265,25 @@ def running(tmp_path_factory, model, cfg):
     """The `sim` profile up under graph.sh, and the probe with every link of the pipeline matched."""
     run = tmp_path_factory.mktemp("graph") / "run"
     sets = [a for kv in model for a in ("--set", kv)]
-    up = graph("up", "--profile", "sim", "--run-dir", str(run), *sets, "--set", f"recorder:output:={run.parent / 'bag'}")
+    up = graph(
+        "up", "--profile", "sim", "--run-dir", str(run), *sets, "--set", f"recorder:output:={run.parent / 'bag'}"
+    )
     assert up.returncode == 0, up.stderr + (run / "supervisor.log").read_text()
     rclpy.init()
     probe = Probe(cfg)
     try:
-        subs = {"/audio/input": 1, "/audio/tokens": 2, "/gesture/features": 2, "/gesture/motion_raw": 2,
-                "/robot/joint_cmd": 3}  # fmt: skip
-        probe.wait_for(lambda: all(probe.count_subscribers(t) >= n for t, n in subs.items())
-                       and bool(probe.js), 30, "the graph's subscriptions and /joint_states")  # fmt: skip
+        subs = {
+            "/audio/input": 1,
+            "/audio/tokens": 2,
+            "/gesture/features": 2,
+            "/gesture/motion_raw": 2,
+            "/robot/joint_cmd": 3,
+        }
+        probe.wait_for(
+            lambda: all(probe.count_subscribers(t) >= n for t, n in subs.items()) and bool(probe.js),
+            30,
+            "the graph's subscriptions and /joint_states",
+        )
         yield run, probe
     finally:
         pids = [int(f.read_text()) for f in run.glob("*.pid")]  # the nodes now, and the supervisor
@@ -283,8 +333,11 @@ def test_speech_through_the_graph_then_a_killed_generator(running, wav, cfg):
     probe.quiet_for(0.5, 15)
     last_cmd = probe.cmd[-1][0]
     rest = np.asarray(cfg.rest, np.float64)
-    probe.wait_for(lambda: probe.mc and probe.mc[-1][0] > last_cmd + 1.5 and np.abs(probe.mc[-1][3] - rest).max() < 1e-3,
-                   15, "the bridge at rest")  # fmt: skip
+    probe.wait_for(
+        lambda: probe.mc and probe.mc[-1][0] > last_cmd + 1.5 and np.abs(probe.mc[-1][3] - rest).max() < 1e-3,
+        15,
+        "the bridge at rest",
+    )
     after = [m for m in probe.mc[n_mc:] if m[0] > last_cmd + 0.3]  # past the 0.2 s command timeout
     assert after and all(m[2] for m in after), "the bridge did not hold after the commands stopped"
     # the hold is where the motion stops within the caps: braking takes at most 1/8 s (the waist's
@@ -298,25 +351,41 @@ def test_speech_through_the_graph_then_a_killed_generator(running, wav, cfg):
     # towards rest all the way: a late bridge tick can make the limiter's tracking of the ramp lag and
     # catch up by a few 1e-4 rad (within the caps), never more than 2 mrad back
     up = np.nonzero(np.diff(dist) > 2e-3)[0]
-    assert up.size == 0, ("the ramp to rest does not approach rest monotonically", [
-        (round(settled[k + 1][1] - settled[0][1], 3), float(dist[k + 1] - dist[k]), int(np.argmax(np.abs(settled[k + 1][3] - rest))))
-        for k in up[:5]], len([c for c in probe.cmd if c[0] > last_cmd]))  # (s into the hold, step, joint), later joint_cmd frames
+    assert up.size == 0, (
+        "the ramp to rest does not approach rest monotonically",
+        [
+            (
+                round(settled[k + 1][1] - settled[0][1], 3),
+                float(dist[k + 1] - dist[k]),
+                int(np.argmax(np.abs(settled[k + 1][3] - rest))),
+            )
+            for k in up[:5]
+        ],
+        len([c for c in probe.cmd if c[0] > last_cmd]),
+    )  # (s into the hold, step, joint), later joint_cmd frames
     js_end = np.stack([q for t, q in probe.js if t > probe.mc[-1][0] - 0.3])
     print(f"ramp: hold {dist[0]:.3f} rad from rest, measured at the end {np.abs(js_end - rest).max():.3f} rad")
     assert np.abs(js_end - rest).max() < 0.1
 
     def restarted() -> bool:
         pid_file, ready = run / "generator.pid", run / "ready" / "generator.ready"
-        return ((run / "generator.restarts").read_text().strip() == "1" and ready.is_file()
-                and pid_file.is_file() and int(pid_file.read_text()) != gen_pid and alive(int(pid_file.read_text())))  # fmt: skip
+        return (
+            (run / "generator.restarts").read_text().strip() == "1"
+            and ready.is_file()
+            and pid_file.is_file()
+            and int(pid_file.read_text()) != gen_pid
+            and alive(int(pid_file.read_text()))
+        )
 
     probe.wait_for(restarted, 60, "the supervisor to restart the generator")
     assert "generator died" in (run / "supervisor.log").read_text()
     n_diag = len(probe.diag.get("generator", []))
 
     def wired() -> bool:  # the new process's own view: DDS has matched both of its topics
-        return any(int(d["features_publishers"]) >= 1 and int(d["motion_subscribers"]) >= 1
-                   for d in probe.diag.get("generator", [])[n_diag:])  # fmt: skip
+        return any(
+            int(d["features_publishers"]) >= 1 and int(d["motion_subscribers"]) >= 1
+            for d in probe.diag.get("generator", [])[n_diag:]
+        )
 
     probe.wait_for(wired, 30, "the new generator matched to the aligner and the filter")
     probe.spin_for(0.5)  # the aligner's side of the match settles with the generator's
@@ -328,8 +397,10 @@ def test_speech_through_the_graph_then_a_killed_generator(running, wav, cfg):
     probe.quiet_for(1.0, 20)
     assert abs(len(probe.cmd) - n_cmd - FPS * seconds) <= FPS, "frames of the next utterance were lost"
     gen = probe.diag["generator"][-1]
-    print(f"utterance 3 after the restart: {len(probe.cmd) - n_cmd} frames, "
-          f"generator missing_chunks {gen['missing_chunks']}")  # fmt: skip
+    print(
+        f"utterance 3 after the restart: {len(probe.cmd) - n_cmd} frames, "
+        f"generator missing_chunks {gen['missing_chunks']}"
+    )
 
 
 def test_estop_stops_motor_commands_within_one_tick(running, wav):
@@ -349,8 +420,10 @@ def test_estop_stops_motor_commands_within_one_tick(running, wav):
     following = [m for m in probe.mc[n_mc:] if not m[2] and m[4] > t_pub_ns]
     assert all(m[2] for m in after), "a motor_cmd after the e-stop follows the commands"
     assert max(np.abs(m[3] - after[0][3]).max() for m in after) < 1e-6
-    print(f"e-stop: {len(following)} following motor_cmd sent after the e-stop was published, the first holding "
-          f"one {(after[0][4] - t_pub_ns) * 1e-6:.1f} ms after it (DDS source times)")  # fmt: skip
+    print(
+        f"e-stop: {len(following)} following motor_cmd sent after the e-stop was published, the first holding "
+        f"one {(after[0][4] - t_pub_ns) * 1e-6:.1f} ms after it (DDS source times)"
+    )
     assert len(following) <= 4  # two control ticks, doubled: headroom for a machine twice as slow
     probe.estop_pub.publish(Bool(data=False))
     probe.quiet_for(0.5, 20)

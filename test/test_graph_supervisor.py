@@ -16,8 +16,9 @@ GRAPH = REPO / "scripts" / "graph.sh"
 
 
 def graph(*args: str, timeout: float = 120) -> subprocess.CompletedProcess:
-    return subprocess.run(["bash", str(GRAPH), *args], capture_output=True, text=True, timeout=timeout,
-                          env=os.environ.copy())
+    return subprocess.run(
+        ["bash", str(GRAPH), *args], capture_output=True, text=True, timeout=timeout, env=os.environ.copy()
+    )
 
 
 def alive(pid: int) -> bool:
@@ -60,8 +61,14 @@ def test_up_status_restart_down_leaves_nothing_behind(tmp_path):
 
         # a node that dies is restarted (with backoff) and counted
         os.kill(pids["g1_bridge"], signal.SIGKILL)
-        wait_for(lambda: (run / "g1_bridge.restarts").read_text().strip() == "1"
-                 and alive(int((run / "g1_bridge.pid").read_text())), 20, "g1_bridge restart")
+        wait_for(
+            lambda: (
+                (run / "g1_bridge.restarts").read_text().strip() == "1"
+                and alive(int((run / "g1_bridge.pid").read_text()))
+            ),
+            20,
+            "g1_bridge restart",
+        )
         new_pid = int((run / "g1_bridge.pid").read_text())
         assert new_pid != pids["g1_bridge"]
         wait_for(lambda: (run / "ready" / "g1_bridge.ready").is_file(), 30, "restarted g1_bridge ready")
@@ -78,8 +85,13 @@ def test_a_hung_node_is_killed_and_restarted_and_a_no_restart_node_waits_for_res
     with --no-restart (as the robot profile lists g1_bridge) stays down until `graph.sh restart`."""
     run = tmp_path / "graph"
     env = {**os.environ, "ROBOGESTURE_HEARTBEAT_TIMEOUT": "4"}
-    up = subprocess.run(["bash", str(GRAPH), "up", "--profile", "bridge", "--run-dir", str(run),
-                         "--no-restart", "g1_bridge"], capture_output=True, text=True, timeout=120, env=env)  # fmt: skip
+    up = subprocess.run(
+        ["bash", str(GRAPH), "up", "--profile", "bridge", "--run-dir", str(run), "--no-restart", "g1_bridge"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        env=env,
+    )
     assert up.returncode == 0, up.stderr
     all_pids: list[int] = []
     try:
@@ -92,8 +104,11 @@ def test_a_hung_node_is_killed_and_restarted_and_a_no_restart_node_waits_for_res
         wait_for(lambda: (run / "sim.hung").is_file(), 20, "the supervisor to notice the hung sim")
         detected = time.monotonic() - t0
         wait_for(lambda: not alive(pids["sim"]), 10, "the hung sim to be killed")
-        wait_for(lambda: (run / "sim.restarts").read_text().strip() == "1"
-                 and (run / "ready" / "sim.ready").is_file(), 60, "the sim restarted and ready")  # fmt: skip
+        wait_for(
+            lambda: (run / "sim.restarts").read_text().strip() == "1" and (run / "ready" / "sim.ready").is_file(),
+            60,
+            "the sim restarted and ready",
+        )
         all_pids.append(int((run / "sim.pid").read_text()))
         log = (run / "supervisor.log").read_text()
         assert "sim silent for" in log and "hung, killing it" in log
@@ -105,7 +120,9 @@ def test_a_hung_node_is_killed_and_restarted_and_a_no_restart_node_waits_for_res
         os.kill(pids["g1_bridge"], signal.SIGKILL)
         wait_for(lambda: (run / "g1_bridge.state").read_text().strip() == "down", 20, "g1_bridge down")
         time.sleep(3.0)  # longer than the first backoff (0.5 s): nothing restarts it
-        assert (run / "g1_bridge.state").read_text().strip() == "down" and not (run / "ready" / "g1_bridge.ready").exists()
+        assert (run / "g1_bridge.state").read_text().strip() == "down" and not (
+            run / "ready" / "g1_bridge.ready"
+        ).exists()
         assert "does not restart it" in (run / "supervisor.log").read_text()
         assert graph("restart", "sim", "--run-dir", str(run)).returncode != 0  # a running node: refused
         # ---- ... until asked
@@ -128,9 +145,23 @@ def test_a_node_that_cannot_hear_the_graph_leaves_and_is_restarted(tmp_path):
     the bridge is not their fault (nobody hears it)."""
     run = tmp_path / "graph"
     env = {**os.environ, "ROBOGESTURE_HEARING_TIMEOUT": "3"}
-    up = subprocess.run(["bash", str(GRAPH), "up", "--profile", "safety", "--run-dir", str(run),
-                         "--remap", "g1_bridge:/diagnostics:=/diagnostics_nowhere"],
-                        capture_output=True, text=True, timeout=120, env=env)  # fmt: skip
+    up = subprocess.run(
+        [
+            "bash",
+            str(GRAPH),
+            "up",
+            "--profile",
+            "safety",
+            "--run-dir",
+            str(run),
+            "--remap",
+            "g1_bridge:/diagnostics:=/diagnostics_nowhere",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        env=env,
+    )
     assert up.returncode == 0, up.stderr
     all_pids = list(node_pids(run).values())
     try:
@@ -158,8 +189,13 @@ def test_a_node_that_cannot_hear_the_graph_leaves_and_is_restarted(tmp_path):
 
 def test_sigint_to_foreground_supervisor_stops_every_node(tmp_path):
     run = tmp_path / "graph"
-    sup = subprocess.Popen(["bash", str(GRAPH), "up", "--profile", "bridge", "--run-dir", str(run), "--foreground"],
-                           stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=os.environ.copy())
+    sup = subprocess.Popen(
+        ["bash", str(GRAPH), "up", "--profile", "bridge", "--run-dir", str(run), "--foreground"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+        env=os.environ.copy(),
+    )
     try:
         wait_for(lambda: (run / "graph.ready").is_file() or sup.poll() is not None, 120, "graph ready")
         assert sup.poll() is None, sup.stdout.read()
@@ -186,8 +222,15 @@ def test_profile_overrides_are_validated_and_listed(tmp_path):
     specs, overrides = load_profile("sim")
     assert [s.name for s in specs][-1] == "tokenizer"
     # start waves: every stage loads at once; the audio source starts once they all listen
-    assert {s.name: s.wave for s in specs} == {"recorder": 0, "sim": 0, "g1_bridge": 0, "mpc_filter": 0,
-                                               "generator": 0, "aligner": 0, "tokenizer": 1}  # fmt: skip
+    assert {s.name: s.wave for s in specs} == {
+        "recorder": 0,
+        "sim": 0,
+        "g1_bridge": 0,
+        "mpc_filter": 0,
+        "generator": 0,
+        "aligner": 0,
+        "tokenizer": 1,
+    }
     assert [s.wave for s in load_profile("bridge")[0]] == [0, 1]  # a flat list: one node per wave
     assert "tokenizer:wait_for_subscribers:=2" in overrides  # the aligner and the recorder both listen
     specs, overrides = load_profile("robot")

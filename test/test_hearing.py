@@ -42,7 +42,10 @@ def test_a_node_that_hears_nobody_leaves_after_the_timeout_and_a_second_check():
     assert verdicts, "a deaf node was not noticed"
     t, reason = verdicts[0]
     assert 7.0 <= t <= 8.0, t  # 6 s of running peers, then two checks in a row
-    assert reason.startswith("deaf: no /diagnostics from any of the 2 running nodes") and "while generator hears this one" in reason
+    assert (
+        reason.startswith("deaf: no /diagnostics from any of the 2 running nodes")
+        and "while generator hears this one" in reason
+    )
 
 
 def test_a_node_cut_off_both_ways_is_mute_and_two_strangers_both_stay():
@@ -156,7 +159,9 @@ def test_an_idle_input_topic_or_one_that_arrives_is_fine():
     # one utterance (5 chunks at t=3) and then nothing; then one chunk after a long silence
     check = HearingCheck("mpc_filter", timeout=6.0)
     view = lambda t: {**peers(ALL, HEARS_ALL), "generator": generator(t, (5 if t > 3.2 else 0) + (t > 30.2))}  # noqa: E731
-    inputs = lambda t: {"/gesture/motion_raw": Topic(("generator",), last=30.05 if t > 30.05 else 3.05 if t > 3.05 else 0.0)}  # noqa: E731
+    inputs = lambda t: {
+        "/gesture/motion_raw": Topic(("generator",), last=30.05 if t > 30.05 else 3.05 if t > 3.05 else 0.0)
+    }  # noqa: E731
     assert traffic_run(check, 0, 45, view, inputs=inputs) == []
 
 
@@ -164,7 +169,9 @@ def test_an_output_nobody_receives_is_mute_after_three_timeouts():
     """The generator publishes every second; the mpc_filter's heartbeat says it received the last
     chunk at t=10 (its own transport is fine: it hears the graph's /diagnostics)."""
     check = HearingCheck("generator", timeout=6.0)
-    mpc = lambda t: Peer(True, frozenset({"sim", "generator"}), {}, {"/gesture/motion_raw": min(t - 0.5, 10.0)}, t - 0.1)  # noqa: E731
+    mpc = lambda t: Peer(
+        True, frozenset({"sim", "generator"}), {}, {"/gesture/motion_raw": min(t - 0.5, 10.0)}, t - 0.1
+    )  # noqa: E731
     view = lambda t: {**peers(ALL, HEARS_ALL), "mpc_filter": mpc(t)}  # noqa: E731
     outputs = lambda t: {"/gesture/motion_raw": Topic(("mpc_filter",), count=int(t))}  # noqa: E731
     verdicts = traffic_run(check, 0, 60, view, outputs=outputs)
@@ -183,7 +190,13 @@ def test_what_was_published_while_no_subscriber_ran_is_not_mute():
 
     def view(t):
         running = {**ALL, "mpc_filter": not 5 <= t < 15}
-        mpc = Peer(running["mpc_filter"], frozenset({"sim", "generator"}), {}, {"/gesture/motion_raw": 4.5 if t < 15 else 0.0}, t - 0.1)
+        mpc = Peer(
+            running["mpc_filter"],
+            frozenset({"sim", "generator"}),
+            {},
+            {"/gesture/motion_raw": 4.5 if t < 15 else 0.0},
+            t - 0.1,
+        )
         return {**peers(running, HEARS_ALL), "mpc_filter": mpc}
 
     outputs = lambda t: {"/gesture/motion_raw": Topic(("mpc_filter",), count=int(min(t, 14)))}  # noqa: E731

@@ -85,8 +85,13 @@ def test_every_message_type_round_trips_between_processes(spawn, tmp_path):
     rclpy.init()
     node = Node("msg_sender")
     try:
-        types = {"/t/audio_chunk": AudioChunk, "/t/audio_tokens": AudioTokens, "/t/features": AlignerFeatures,
-                 "/t/motion": MotionChunk, "/t/motor": MotorCommand}
+        types = {
+            "/t/audio_chunk": AudioChunk,
+            "/t/audio_tokens": AudioTokens,
+            "/t/features": AlignerFeatures,
+            "/t/motion": MotionChunk,
+            "/t/motor": MotorCommand,
+        }
         pubs = {topic: node.create_publisher(typ, topic, 10) for topic, typ in types.items()}
         deadline = time.monotonic() + 20
         while any(p.get_subscription_count() == 0 for p in pubs.values()):
@@ -128,8 +133,9 @@ def test_every_message_type_round_trips_between_processes(spawn, tmp_path):
         shallow = np.asarray(f["shallow"], np.float32).reshape(f["shallow_shape"])
         assert shallow.shape == (30, 8)
         np.testing.assert_array_equal(shallow.ravel(), np.asarray(sf.shallow))
-        np.testing.assert_array_equal(np.asarray(f["deep"], np.float32).reshape(f["deep_shape"]).ravel(),
-                                      np.asarray(sf.deep))
+        np.testing.assert_array_equal(
+            np.asarray(f["deep"], np.float32).reshape(f["deep_shape"]).ravel(), np.asarray(sf.deep)
+        )
         np.testing.assert_array_equal(np.asarray(f["beat"], np.float32).reshape(30, 2).ravel(), np.asarray(sf.beat))
         assert f["semantic_class"] == 7 and f["semantic_label"] == "thumbs_up"
         assert f["topk_ids"] == [7, 3, 0]

@@ -46,8 +46,13 @@ def test_generators_are_timed_side_by_side(tmp_path, monkeypatch):
     cfg = load_model_config(paths.config_path("model.yaml"))
     dirs = {}
     for name, class_input in (("plain", False), ("classes", True)):
-        gcfg = cfg.generator.__class__(**{**cfg.generator.__dict__, "class_input": class_input,
-                                          "num_class_outputs": cfg.aligner.num_outputs if class_input else 0})
+        gcfg = cfg.generator.__class__(
+            **{
+                **cfg.generator.__dict__,
+                "class_input": class_input,
+                "num_class_outputs": cfg.aligner.num_outputs if class_input else 0,
+            }
+        )
         dirs[name] = save_generator(tmp_path / name, Generator(gcfg), JointSpace.from_robot_config(), cfg.inference)
     monkeypatch.setenv("ROBOGESTURE_BENCH_GENERATORS", ",".join(f"{n}={d}" for n, d in dirs.items()))
     result = bench.bench_generator(quick=True)["by_model"]

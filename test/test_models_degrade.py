@@ -19,8 +19,11 @@ torch.set_num_threads(1)
 
 def test_ladder_cuts_steps_then_passes_or_the_other_way():
     assert ladder(4, "history", 2) == [Level(4, "history", 2), Level(2, "history", 2), Level(2, "none", 1)]
-    assert ladder(4, "history", 2, order="passes,steps") == [Level(4, "history", 2), Level(4, "none", 1),
-                                                             Level(2, "none", 1)]  # fmt: skip
+    assert ladder(4, "history", 2, order="passes,steps") == [
+        Level(4, "history", 2),
+        Level(4, "none", 1),
+        Level(2, "none", 1),
+    ]
     assert ladder(2, "none", 1) == [Level(2, "none", 1)]  # nothing to cut
     with pytest.raises(ValueError, match="order"):
         ladder(4, "history", 2, order="random")
@@ -71,23 +74,33 @@ def test_on_a_simulated_clock_degradation_keeps_every_chunk_in_time():
 
 def test_a_stage_step_with_fewer_steps_and_one_pass_equals_a_stage_configured_so():
     tiny = tiny_model_config()
-    cfg = dataclasses.replace(tiny.generator, num_blocks=4, audio_dim=tiny.aligner.d_model,
-                              semantic_dim=tiny.aligner.semantic_dim)  # fmt: skip
+    cfg = dataclasses.replace(
+        tiny.generator, num_blocks=4, audio_dim=tiny.aligner.d_model, semantic_dim=tiny.aligner.semantic_dim
+    )
     gen = Generator(cfg)
     g = torch.Generator().manual_seed(0)
     with torch.no_grad():
         for p in gen.parameters():
             p.copy_(torch.randn(p.shape, generator=g) * 0.06)
     gen.eval()
-    joints = JointSpace.from_dict({"names": [f"j{i}" for i in range(cfg.num_joints)], "lower": [-3.0] * cfg.num_joints,
-                                   "upper": [3.0] * cfg.num_joints, "hand": [False] * cfg.num_joints})  # fmt: skip
+    joints = JointSpace.from_dict(
+        {
+            "names": [f"j{i}" for i in range(cfg.num_joints)],
+            "lower": [-3.0] * cfg.num_joints,
+            "upper": [3.0] * cfg.num_joints,
+            "hand": [False] * cfg.num_joints,
+        }
+    )
     from robogesture.models.aligner import Aligner
 
     aligner = Aligner(tiny.aligner).eval()
     codes = np.random.default_rng(0).integers(0, tiny.aligner.codebook_size, size=(100, tiny.aligner.num_codebooks))
     feats = AlignerStage(aligner, 1, runtime="torch").push(codes)
     full = InferenceConfig(steps=4, num_threads=1, guidance="history", runtime="torch")
-    a, b = GeneratorStage(gen, joints, full), GeneratorStage(gen, joints, dataclasses.replace(full, steps=2, guidance="none"))
+    a, b = (
+        GeneratorStage(gen, joints, full),
+        GeneratorStage(gen, joints, dataclasses.replace(full, steps=2, guidance="none")),
+    )
     a.reset(utterance_seed=3)
     b.reset(utterance_seed=3)
     for f in feats:

@@ -26,14 +26,26 @@ def _randomize(module: torch.nn.Module, seed: int = 0, std: float = 0.2) -> None
             p.copy_(torch.randn(p.shape, generator=g) * std)
 
 
-def _pair(tmp_path, ab: Ablations | None = None, class_input: bool = False, template_input: bool = False,
-          beat_input: bool = False):  # fmt: skip
+def _pair(
+    tmp_path,
+    ab: Ablations | None = None,
+    class_input: bool = False,
+    template_input: bool = False,
+    beat_input: bool = False,
+):
     tiny = tiny_model_config()
-    cfg = dataclasses.replace(tiny.generator, num_blocks=4, audio_dim=tiny.aligner.d_model,
-                              semantic_dim=tiny.aligner.semantic_dim, class_input=class_input,
-                              num_class_outputs=tiny.aligner.num_outputs if class_input else 0,
-                              template_input=template_input, template_classes=tiny.aligner.num_outputs if template_input else 0,
-                              template_frames=12 if template_input else 0, beat_input=beat_input)  # fmt: skip
+    cfg = dataclasses.replace(
+        tiny.generator,
+        num_blocks=4,
+        audio_dim=tiny.aligner.d_model,
+        semantic_dim=tiny.aligner.semantic_dim,
+        class_input=class_input,
+        num_class_outputs=tiny.aligner.num_outputs if class_input else 0,
+        template_input=template_input,
+        template_classes=tiny.aligner.num_outputs if template_input else 0,
+        template_frames=12 if template_input else 0,
+        beat_input=beat_input,
+    )
     gen = Generator(cfg.with_ablations(ab or Ablations()))
     _randomize(gen, std=0.06)  # a tame random network: not chaotic over the chunks' feedback
     if template_input:  # a bank with a 12-frame gesture for every class, both sides
@@ -42,9 +54,14 @@ def _pair(tmp_path, ab: Ablations | None = None, class_input: bool = False, temp
             gen.template_pose.copy_(torch.randn(gen.template_pose.shape, generator=g) * 0.3)
             gen.template_weight.copy_(torch.rand(gen.template_weight.shape, generator=g))
             gen.template_mask.fill_(1.0)
-    joints = JointSpace.from_dict({"names": [f"j{i}" for i in range(cfg.num_joints)],
-                                   "lower": [-3.0] * cfg.num_joints, "upper": [3.0] * cfg.num_joints,
-                                   "hand": [False] * cfg.num_joints})  # fmt: skip
+    joints = JointSpace.from_dict(
+        {
+            "names": [f"j{i}" for i in range(cfg.num_joints)],
+            "lower": [-3.0] * cfg.num_joints,
+            "upper": [3.0] * cfg.num_joints,
+            "hand": [False] * cfg.num_joints,
+        }
+    )
     aligner = Aligner(tiny.aligner)
     _randomize(aligner, seed=1, std=0.1)
     return tiny, gen.eval(), joints, aligner.eval()
@@ -70,7 +87,10 @@ def test_generator_stage_gives_the_same_chunks_on_both_runtimes(tmp_path, monkey
     inf = InferenceConfig(steps=3, num_threads=1, guidance=guidance, history_scale=0.7, audio_scale=1.3)
     if variant == "only_dit":
         feats = [None] * len(feats)
-    out = {rt: _chunks(GeneratorStage(gen, joints, dataclasses.replace(inf, runtime=rt)), feats) for rt in ("torch", "onnx")}
+    out = {
+        rt: _chunks(GeneratorStage(gen, joints, dataclasses.replace(inf, runtime=rt)), feats)
+        for rt in ("torch", "onnx")
+    }
     assert np.all(np.isfinite(out["torch"]))
     assert float(np.abs(out["torch"]).max()) > 0.05  # a random network moves: the comparison is not of zeros
     np.testing.assert_allclose(out["onnx"], out["torch"], atol=ATOL, rtol=0)
@@ -84,9 +104,11 @@ def test_shared_prefix_of_the_guidance_passes_is_exact():
     M = cfg.history_frames + cfg.chunk_frames
     from robogesture.models.dit import GeneratorInputs
 
-    inp = GeneratorInputs(torch.randn(1, cfg.history_frames, cfg.num_joints, generator=g),
-                          *(torch.randn(1, M, cfg.audio_dim, generator=g) for _ in range(3)),
-                          torch.randn(1, cfg.semantic_dim, generator=g)).repeat(3)  # fmt: skip
+    inp = GeneratorInputs(
+        torch.randn(1, cfg.history_frames, cfg.num_joints, generator=g),
+        *(torch.randn(1, M, cfg.audio_dim, generator=g) for _ in range(3)),
+        torch.randn(1, cfg.semantic_dim, generator=g),
+    ).repeat(3)
     hist_drop, audio_drop = torch.tensor([False, True, True]), torch.tensor([False, False, True])
     groups = gen.pass_groups(audio_drop, 3)
     assert groups[0].tolist() == [0, 2] and groups[1].tolist() == [0, 0, 1]
@@ -149,6 +171,7 @@ def test_fastest_threads_keeps_the_faster_count(monkeypatch):
     def timed(ms_one: float, ms_two: float):
         def run():
             clock["t"] += (ms_two if current["n"] == 2 else ms_one) / 1e3
+
         return run
 
     best, medians = fastest_threads(timed(1.0, 4.0), lambda n: current.update(n=n), (1, 2), rounds=3)

@@ -177,11 +177,13 @@ def test_each_utterance_draws_its_own_noise(trained, utterance):
     again = generate_clip(*_stages(cfg, model, seed=5), utterance.codes, utterance_seed=g.utterance_seed - 1)
     np.testing.assert_array_equal(again.positions, first.positions)
     a, g = _stages(cfg, model, seed=5, seed_mode="fixed")
-    np.testing.assert_array_equal(generate_clip(a, g, utterance.codes).positions,
-                                  generate_clip(a, g, utterance.codes).positions)  # fmt: skip
+    np.testing.assert_array_equal(
+        generate_clip(a, g, utterance.codes).positions, generate_clip(a, g, utterance.codes).positions
+    )
     a, g = _stages(cfg, model, seed=5, seed_mode="entropy")
-    assert not np.array_equal(generate_clip(a, g, utterance.codes).positions,
-                              generate_clip(a, g, utterance.codes).positions)  # fmt: skip
+    assert not np.array_equal(
+        generate_clip(a, g, utterance.codes).positions, generate_clip(a, g, utterance.codes).positions
+    )
 
 
 def test_checkpoints_round_trip(trained, utterance, tmp_path):
@@ -305,8 +307,9 @@ def test_smoothing_removes_frame_jitter_and_keeps_the_motion(trained, utterance)
     cfg, model = trained
     T, fps = cfg.aligner.chunk_frames, cfg.aligner.fps
     plain = generate_clip(*_stages(cfg, model), utterance.codes, initial_pose=utterance.motion[:H]).positions
-    smooth = generate_clip(*_stages(cfg, model, smooth_hz=3.0, smooth_hz_hands=3.0), utterance.codes,
-                           initial_pose=utterance.motion[:H]).positions  # fmt: skip
+    smooth = generate_clip(
+        *_stages(cfg, model, smooth_hz=3.0, smooth_hz_hands=3.0), utterance.codes, initial_pose=utterance.motion[:H]
+    ).positions
 
     def band(q: np.ndarray, lo: float, hi: float) -> float:
         spec = np.abs(np.fft.rfft(q - q.mean(0), axis=0)) ** 2

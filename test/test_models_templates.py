@@ -25,7 +25,10 @@ def _classes() -> list[str]:
     """A few classes of each handedness kind (solving the whole library's IK takes minutes)."""
     lib = load_library()
     kinds = [["right", "left"], ["both"], ["right"], ["left"]]
-    return [next(c.name for c in lib if list(c.handedness) == k) for k in kinds] + [lib.classes[0].name, lib.classes[-1].name]
+    return [next(c.name for c in lib if list(c.handedness) == k) for k in kinds] + [
+        lib.classes[0].name,
+        lib.classes[-1].name,
+    ]
 
 
 @pytest.fixture(scope="module")
@@ -57,7 +60,9 @@ def test_the_bank_holds_one_canonical_instance_per_class_and_variant(bank, ik_ca
     # outside the joints a class owns the template is the rest pose; inside it moves away from it
     for c in (wave, 1, C - 1):  # (the library's first and last classes are among _classes)
         m = bank.mask[c, 0]
-        np.testing.assert_allclose(bank.pose[c, 0][:, ~m], np.broadcast_to(robot.rest[~m], (L, int((~m).sum()))), atol=1e-6)
+        np.testing.assert_allclose(
+            bank.pose[c, 0][:, ~m], np.broadcast_to(robot.rest[~m], (L, int((~m).sum()))), atol=1e-6
+        )
         n = lengths[c, 0]
         assert np.abs(bank.pose[c, 0, :n][:, m] - robot.rest[m]).max() > 0.1
         assert bank.weight[c, 0, :n].max() == pytest.approx(1.0) and bank.weight[c, 0, 0] < 0.05
@@ -73,8 +78,10 @@ def test_the_bank_holds_one_canonical_instance_per_class_and_variant(bank, ik_ca
 def test_utterance_track_follows_the_latest_gesture(bank):
     lib = load_library()
     two, one = (lib.id_of(n) for n in _classes()[:2])  # [right, left] and [both]
-    semantic = [{"class_id": two, "start_frame": 40, "variant": "left"},
-                {"class_id": one, "start_frame": 10, "params": {"variant": "both"}}]  # fmt: skip
+    semantic = [
+        {"class_id": two, "start_frame": 40, "variant": "left"},
+        {"class_id": one, "start_frame": 10, "params": {"variant": "both"}},
+    ]
     t = utterance_track(semantic, 90, bank)
     assert t.shape == (90, 3) and t.dtype == np.int32
     assert np.all(t[:10] == 0)
@@ -112,8 +119,11 @@ def test_tracker_starts_once_per_gesture_and_lets_it_finish():
 
 
 def _template_generator(tiny: ModelConfig, seed: int = 0) -> tuple[Generator, TemplateBank]:
-    cfg = ModelConfig(aligner=tiny.aligner, generator=dataclasses.replace(tiny.generator, template_input=True),
-                      inference=tiny.inference)  # fmt: skip
+    cfg = ModelConfig(
+        aligner=tiny.aligner,
+        generator=dataclasses.replace(tiny.generator, template_input=True),
+        inference=tiny.inference,
+    )
     C, D, L = tiny.aligner.num_outputs, cfg.generator.num_joints, 40
     assert cfg.generator.template_classes == C  # synced from the aligner
     with pytest.raises(ValueError, match="template_frames"):
@@ -138,8 +148,14 @@ def _inputs(cfg, B: int, template=None) -> GeneratorInputs:
     g = torch.Generator().manual_seed(1)
     M = cfg.history_frames + cfg.chunk_frames
     r = lambda *s: torch.randn(*s, generator=g)  # noqa: E731
-    return GeneratorInputs(r(B, cfg.history_frames, cfg.num_joints), r(B, M, cfg.audio_dim), r(B, M, cfg.audio_dim),
-                           r(B, M, cfg.audio_dim), r(B, cfg.semantic_dim), template=template)  # fmt: skip
+    return GeneratorInputs(
+        r(B, cfg.history_frames, cfg.num_joints),
+        r(B, M, cfg.audio_dim),
+        r(B, M, cfg.audio_dim),
+        r(B, M, cfg.audio_dim),
+        r(B, cfg.semantic_dim),
+        template=template,
+    )
 
 
 def test_template_input_changes_the_output_and_no_template_means_none():
@@ -151,7 +167,7 @@ def test_template_input_changes_the_output_and_no_template_means_none():
     feats = gen.template_features(track(2, 5))
     assert feats.shape == (2, T, 2 * cfg.num_joints)
     assert float(feats[:, :5].abs().sum()) == 0.0 and float(feats[:, 6:].abs().sum()) > 0  # before the onset: nothing
-    w = torch.as_tensor(bank.weight[2, 0, :T - 5])
+    w = torch.as_tensor(bank.weight[2, 0, : T - 5])
     torch.testing.assert_close(feats[0, 5:, cfg.num_joints], w)  # the weight of the first (owned) joint
     assert float(feats[..., cfg.num_joints + cfg.num_joints // 2 :].abs().sum()) == 0.0  # joints it does not own
     x, tau = torch.randn(2, T, cfg.num_joints), torch.tensor([0.3, 0.7])
@@ -162,8 +178,9 @@ def test_template_input_changes_the_output_and_no_template_means_none():
         a, b = gen(x, tau, _inputs(cfg, 2, track(1, 0))), gen(x, tau, _inputs(cfg, 2, track(2, 0)))
         assert not torch.allclose(a, b) and not torch.allclose(a, none)
         drop = torch.tensor([True, True])
-        torch.testing.assert_close(gen(x, tau, _inputs(cfg, 2, track(1, 0)), audio_drop=drop),
-                                   gen(x, tau, _inputs(cfg, 2), audio_drop=drop))  # fmt: skip
+        torch.testing.assert_close(
+            gen(x, tau, _inputs(cfg, 2, track(1, 0)), audio_drop=drop), gen(x, tau, _inputs(cfg, 2), audio_drop=drop)
+        )
     assert not cfg.with_ablations(Ablations(only_dit=True)).template_input
     with pytest.raises(ValueError, match="shape"):
         gen.set_templates(TemplateBank(bank.pose[:, :, :10], bank.weight[:, :, :10], bank.mask, []))
@@ -184,8 +201,17 @@ def test_the_stage_tracks_templates_and_the_checkpoint_keeps_the_bank(tmp_path):
 
     def feats(k: int, cls: int) -> AlignerFeatures:
         a = lambda *s: rng.normal(size=s).astype(np.float32)  # noqa: E731
-        return AlignerFeatures(k, a(M, cfg.audio_dim), a(M, cfg.audio_dim), a(M, cfg.audio_dim), a(cfg.chunk_frames, 2),
-                               np.zeros(0, np.float32), a(cfg.semantic_dim), class_id=cls, confidence=0.9)  # fmt: skip
+        return AlignerFeatures(
+            k,
+            a(M, cfg.audio_dim),
+            a(M, cfg.audio_dim),
+            a(M, cfg.audio_dim),
+            a(cfg.chunk_frames, 2),
+            np.zeros(0, np.float32),
+            a(cfg.semantic_dim),
+            class_id=cls,
+            confidence=0.9,
+        )
 
     stage.reset(utterance_seed=5)
     chunks = [stage.step(feats(k, c)) for k, c in enumerate([0, 2, 2, 0])]

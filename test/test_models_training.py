@@ -82,8 +82,14 @@ def test_limit_loss_pulls_the_prediction_inside_the_joint_limits(tiny, data, tmp
     batch = next(data.train(0))
     narrow = JointSpace.placeholder(4, 2, limit=0.05)  # the synthetic motion leaves these limits
     off = _cfg(2, p_history_drop=0.0)
-    on = _cfg(2, max_steps=40, lr=3e-3, warmup_steps=0, p_history_drop=0.0,
-              losses=LossConfig(lambda_limit=20.0, limit_tau_min=0.0))  # fmt: skip
+    on = _cfg(
+        2,
+        max_steps=40,
+        lr=3e-3,
+        warmup_steps=0,
+        p_history_drop=0.0,
+        losses=LossConfig(lambda_limit=20.0, limit_tau_min=0.0),
+    )
     bundle = DataBundle([batch], narrow, None, data.normalization)
     quiet = dict(progress=False, log=lambda m: None)
     assert "limit" not in Trainer(tiny, off, bundle, tmp_path / "off", **quiet)._loss(batch, torch.Generator())[1]
@@ -178,13 +184,23 @@ def test_best_metric_exports_the_best_validation_step_across_a_resume(tiny, data
     assert [int(r["step"]) for r in rows] == [2, 4, 6, 8, 10]
     ce = {int(r["step"]): float(r["ce"]) for r in rows}
     best = json.loads((tmp_path / "best" / "best.json").read_text())
-    assert best["metric"] == "ce" and best["step"] == min(ce, key=ce.get) and best["value"] == pytest.approx(min(ce.values()))
+    assert (
+        best["metric"] == "ce"
+        and best["step"] == min(ce, key=ce.get)
+        and best["value"] == pytest.approx(min(ce.values()))
+    )
     exported = sum("best val ce so far" in m for m in logs)
     assert 1 <= exported <= 5  # once per new best (the first validation always is one)
     load_aligner(tmp_path / "best" / "aligner")
     with pytest.raises(ValueError, match="no 'nope'"):
-        train(tiny, _cfg(1, max_steps=2, val_every=2, best_metric="nope"), data, tmp_path / "bad", progress=False,
-              log=lambda m: None)  # fmt: skip
+        train(
+            tiny,
+            _cfg(1, max_steps=2, val_every=2, best_metric="nope"),
+            data,
+            tmp_path / "bad",
+            progress=False,
+            log=lambda m: None,
+        )
 
 
 def test_lr_schedule_warmup_then_cosine():
@@ -334,7 +350,17 @@ def test_cli_trains_both_stages_and_resumes(tiny, tmp_path, repo_root, capsys):
     report = {"bc": 0.50, "bc_gt": 0.48, "col_filtered": 0.0, "details": {"limit_violations": {"raw": 3}}}
     (tmp_path / "eval.json").write_text(json.dumps(report))
     gated = tmp_path / "gated"
-    ship = ["ship", "--stage1", str(s1), "--stage2", str(s2), "--out", str(gated), "--eval", str(tmp_path / "eval.json")]
+    ship = [
+        "ship",
+        "--stage1",
+        str(s1),
+        "--stage2",
+        str(s2),
+        "--out",
+        str(gated),
+        "--eval",
+        str(tmp_path / "eval.json"),
+    ]
     assert cli_main(ship) == 2
     assert "joint-limit violations before the filter: 3" in capsys.readouterr().err and not gated.exists()
     assert cli_main([*ship, "--force"]) == 0 and (gated / "generator" / "model.safetensors").is_file()

@@ -92,8 +92,12 @@ def test_model_yaml_overrides_merge_into_nested_sections(repo_root):
     plain = load_model_config(path, root=repo_root)
     over = load_model_config(path, root=repo_root, overrides={"aligner": {"lookahead_s": 0.5, "semantic_bag": 0}})
     assert (over.aligner.lookahead_s, over.aligner.semantic_bag) == (0.5, 0)
-    assert dataclasses.replace(over.aligner, lookahead_s=plain.aligner.lookahead_s,
-                               semantic_bag=plain.aligner.semantic_bag) == plain.aligner  # fmt: skip
+    assert (
+        dataclasses.replace(
+            over.aligner, lookahead_s=plain.aligner.lookahead_s, semantic_bag=plain.aligner.semantic_bag
+        )
+        == plain.aligner
+    )
     assert over.generator == plain.generator
 
 
@@ -451,8 +455,9 @@ def test_train_config_effective_ablations():
 
 # ----- v3: class input, per-DoF weights, couplings, history noise, schedule ------------------
 def _class_model(tiny: ModelConfig) -> GestureModel:
-    cfg = ModelConfig(aligner=tiny.aligner, generator=dataclasses.replace(tiny.generator, class_input=True),
-                      inference=tiny.inference)  # fmt: skip
+    cfg = ModelConfig(
+        aligner=tiny.aligner, generator=dataclasses.replace(tiny.generator, class_input=True), inference=tiny.inference
+    )
     assert cfg.generator.num_class_outputs == tiny.aligner.num_outputs  # synced from the aligner
     torch.manual_seed(0)
     model = GestureModel(cfg.aligner, cfg.generator, JointSpace.placeholder(4, 2))
@@ -491,8 +496,9 @@ def test_class_teacher_and_topk_probabilities(tiny):
     labels = torch.tensor([1, 2, 3])
     onehot = torch.nn.functional.one_hot(labels, tiny.aligner.num_outputs).float()
     torch.testing.assert_close(model.class_input(out, labels, 1.0, None), onehot)
-    np.testing.assert_allclose(model.class_input(out, labels, 0.0, None).numpy(),
-                               topk_probs(out.logits, model.CLASS_TOPK).numpy())  # fmt: skip
+    np.testing.assert_allclose(
+        model.class_input(out, labels, 0.0, None).numpy(), topk_probs(out.logits, model.CLASS_TOPK).numpy()
+    )
     g = torch.Generator().manual_seed(0)
     many = model.aligner(torch.zeros(300, tiny.aligner.window_frames, tiny.aligner.num_codebooks, dtype=torch.long))
     mixed = model.class_input(many, labels.repeat(100), 0.5, g).numpy()
@@ -546,8 +552,13 @@ def test_wsd_schedule_is_unchanged_by_a_longer_run_until_its_decay():
 
 
 def test_beat_input_reaches_the_output_and_audio_dropout_removes_it(tiny):
-    cfg = dataclasses.replace(tiny.generator, num_blocks=2, audio_dim=tiny.aligner.d_model,
-                              semantic_dim=tiny.aligner.semantic_dim, beat_input=True)  # fmt: skip
+    cfg = dataclasses.replace(
+        tiny.generator,
+        num_blocks=2,
+        audio_dim=tiny.aligner.d_model,
+        semantic_dim=tiny.aligner.semantic_dim,
+        beat_input=True,
+    )
     g = Generator(cfg)
     _randomize(g)
     g.eval()

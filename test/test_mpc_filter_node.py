@@ -77,14 +77,16 @@ class Generator(Node):
         return self.get_clock().now().nanoseconds * 1e-9
 
     def _on_cmd(self, msg: JointState) -> None:
-        self.cmds.append((self.now(), to_sec(msg.header.stamp), list(msg.name), np.array(msg.position),
-                          np.array(msg.velocity)))  # fmt: skip
+        self.cmds.append(
+            (self.now(), to_sec(msg.header.stamp), list(msg.name), np.array(msg.position), np.array(msg.velocity))
+        )
 
     def _on_diag(self, msg: DiagnosticArray) -> None:
         for st in msg.status:
             if st.name == "mpc_filter":
-                self.diag.append({"level": int.from_bytes(st.level, "little"), "message": st.message,
-                                  **diagnostic_values(st)})  # fmt: skip
+                self.diag.append(
+                    {"level": int.from_bytes(st.level, "little"), "message": st.message, **diagnostic_values(st)}
+                )
 
     def audio_arrived(self, audio_end: float) -> None:
         """What the tokenizer publishes: the audio up to ``audio_end`` reached it now (wall clock)."""
@@ -120,9 +122,16 @@ def test_mpc_filter_node_plays_safe_frames_on_the_audio_timeline(launch_node, co
     gen = Generator()
     try:
         pubs = (gen.motion_pub, gen.timing_pub)
-        gen.wait_for(lambda: all(p.get_subscription_count() >= 1 for p in pubs)
-                     and gen.count_publishers("/robot/joint_cmd") >= 1 and gen.diag,
-                     60, "the mpc_filter node to come up", proc)  # fmt: skip
+        gen.wait_for(
+            lambda: (
+                all(p.get_subscription_count() >= 1 for p in pubs)
+                and gen.count_publishers("/robot/joint_cmd") >= 1
+                and gen.diag
+            ),
+            60,
+            "the mpc_filter node to come up",
+            proc,
+        )
 
         sweep = sweep_through_torso(cfg, 3 * T).astype(np.float32).astype(np.float64)  # as sent (float32)
         assert collision_frames(sweep, collision).mean() > 0.5  # the raw motion collides
@@ -144,8 +153,9 @@ def test_mpc_filter_node_plays_safe_frames_on_the_audio_timeline(launch_node, co
         gen.wait_for(lambda: gen.now() >= t0 + 5 + DELAY + LATE_BY, 30, "the late chunk's time", proc)
         sent_late_at = gen.now()
         gen.send(5, t0 + 5, late_chunk, names, eou=True)
-        gen.wait_for(lambda: gen.cmds and gen.cmds[-1][1] >= t0 + 5 + (T - 1) / FPS + DELAY - 1e-6, 30,
-                     "the last frame", proc)  # fmt: skip
+        gen.wait_for(
+            lambda: gen.cmds and gen.cmds[-1][1] >= t0 + 5 + (T - 1) / FPS + DELAY - 1e-6, 30, "the last frame", proc
+        )
         n_diag = len(gen.diag)
         gen.wait_for(lambda: len(gen.diag) > n_diag + 1, 10, "diagnostics after the run", proc)
     finally:
@@ -203,10 +213,12 @@ def test_mpc_filter_node_plays_safe_frames_on_the_audio_timeline(launch_node, co
     assert int(d["processing_latency_n"]) >= 1 and float(d["processing_latency_ms_median"]) > 0
     assert any(x["level"] == 1 and "late" in x["message"] for x in gen.diag)  # WARN on the late chunk
     lag = (recv - stamps) * 1e3
-    print(f"\njoint_cmd: {rate:.2f} Hz; receipt - stamp median {np.median(lag):.2f} ms, p99 "
-          f"{np.percentile(lag, 99):.2f} ms; node publish lag median {d['publish_lag_ms_median']} ms, p99 "
-          f"{d['publish_lag_ms_p99']} ms; filter {d['filter_ms_per_frame_median']} ms/frame (p99 "
-          f"{d['filter_ms_per_frame_p99']}); processing latency {d['processing_latency_ms_median']} ms")  # fmt: skip
+    print(
+        f"\njoint_cmd: {rate:.2f} Hz; receipt - stamp median {np.median(lag):.2f} ms, p99 "
+        f"{np.percentile(lag, 99):.2f} ms; node publish lag median {d['publish_lag_ms_median']} ms, p99 "
+        f"{d['publish_lag_ms_p99']} ms; filter {d['filter_ms_per_frame_median']} ms/frame (p99 "
+        f"{d['filter_ms_per_frame_p99']}); processing latency {d['processing_latency_ms_median']} ms"
+    )
 
 
 def test_adaptive_playout_follows_the_measured_need_from_the_next_utterance(launch_node, collision):
@@ -219,15 +231,29 @@ def test_adaptive_playout_follows_the_measured_need_from_the_next_utterance(laun
 
     cfg = collision.cfg
     names = list(cfg.joint_names)
-    proc = launch_node("robogesture_nodes", "mpc_filter", "-p", "playout_delay:=3.0", "-p", "adapt_after:=5",
-                       "-p", "playout_margin:=0.2", "-p", "playout_release:=0")  # fmt: skip
+    proc = launch_node(
+        "robogesture_nodes",
+        "mpc_filter",
+        "-p",
+        "playout_delay:=3.0",
+        "-p",
+        "adapt_after:=5",
+        "-p",
+        "playout_margin:=0.2",
+        "-p",
+        "playout_release:=0",
+    )
     rclpy.init()
     gen = Generator()
     delays: list[tuple[float, float]] = []
     gen.create_subscription(Float64MultiArray, DELAY_TOPIC, lambda m: delays.append(tuple(m.data)), QOS_DELAY)
     try:
-        gen.wait_for(lambda: gen.motion_pub.get_subscription_count() >= 1 and gen.diag and delays,
-                     60, "the mpc_filter node to come up", proc)  # fmt: skip
+        gen.wait_for(
+            lambda: gen.motion_pub.get_subscription_count() >= 1 and gen.diag and delays,
+            60,
+            "the mpc_filter node to come up",
+            proc,
+        )
         assert delays[0] == (3.0, -1.0)  # the initial delay, latched
         Q = wave(cfg, cfg.rest, 0, T).astype(np.float32).astype(np.float64)
         t0 = gen.now() - 1.25  # chunk c is sent 1.25 s after its frame 0's audio time

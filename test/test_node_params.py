@@ -88,9 +88,11 @@ def test_params_files_load_into_the_dataclasses(node, tmp_path):
     assert all(s.lo is not None for s in all_specs if s.type in (int, float))  # every number has a range
 
     bad = tmp_path / "bad.yaml"
-    for text, why in ((f"{node}: {{ros__parameters: {{no_such: 1}}}}", "unknown parameter"),
-                      (f"{node}: {{ros__parameters: {{diagnostics_period: fast}}}}", "must be a float"),
-                      (f"{node}: {{ros__parameters: {{diagnostics_period: 0}}}}", "must be > 0")):  # fmt: skip
+    for text, why in (
+        (f"{node}: {{ros__parameters: {{no_such: 1}}}}", "unknown parameter"),
+        (f"{node}: {{ros__parameters: {{diagnostics_period: fast}}}}", "must be a float"),
+        (f"{node}: {{ros__parameters: {{diagnostics_period: 0}}}}", "must be > 0"),
+    ):
         bad.write_text(text)
         with pytest.raises(ValueError, match=why):
             load_params(cls, node, bad)
@@ -112,11 +114,14 @@ def test_list_parameters_are_typed_and_checked_element_by_element():
     assert responder.style_amplitude == (1.0, 2.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0)  # integers taken as floats
     assert all(type(a) is float for a in responder.style_amplitude)
     assert responder.style_tags == ("chat", "excited", "warm", "angry", "sad", "surprised", "calm", "thinking")
-    for name, value, why in (("style_amplitude", [1.0, 5.0], r"a list of floats in \(0, 3\]"),
-                             ("style_amplitude", [0.0], "must be > 0"), ("style_tempo", [1.0, float("inf")], "in"),
-                             ("style_amplitude", [1.0, "big"], "must be a list of floats"),
-                             ("style_tags", "chat", "must be a list of strings"),
-                             ("style_tags", ["chat", 3], "must be a list of strings")):  # fmt: skip
+    for name, value, why in (
+        ("style_amplitude", [1.0, 5.0], r"a list of floats in \(0, 3\]"),
+        ("style_amplitude", [0.0], "must be > 0"),
+        ("style_tempo", [1.0, float("inf")], "in"),
+        ("style_amplitude", [1.0, "big"], "must be a list of floats"),
+        ("style_tags", "chat", "must be a list of strings"),
+        ("style_tags", ["chat", 3], "must be a list of strings"),
+    ):
         with pytest.raises(ValueError, match=why):
             load_params(ResponderParams, "responder", overrides={name: value})
     # one path or several (one utterance each): both are fine, nothing else is
@@ -196,6 +201,7 @@ class Probe(Node):
 
     def diag_with(self, **values: str):
         """Wait for a /diagnostics report with these values; returns it."""
+
         def found():
             return next((d for d in reversed(self.diag) if all(d.get(k) == v for k, v in values.items())), None)
 
@@ -222,8 +228,9 @@ def test_g1_bridge_caps_and_gains_change_at_run_time(launch_node, ros):
     proc = launch_node("robogesture_nodes", "g1_bridge")
     probe = Probe("g1_bridge")
     motor: list[tuple[float, MotorCommand]] = []  # (stamp, message)
-    probe.create_subscription(MotorCommand, "/robot/motor_cmd", lambda m: motor.append((to_sec(m.header.stamp), m)),
-                              QOS_STATE_SUB)  # fmt: skip
+    probe.create_subscription(
+        MotorCommand, "/robot/motor_cmd", lambda m: motor.append((to_sec(m.header.stamp), m)), QOS_STATE_SUB
+    )
     js_pub = probe.create_publisher(JointState, "/joint_states", QOS_STATE_PUB)
     cmd_pub = probe.create_publisher(JointState, "/robot/joint_cmd", QOS_JOINT_CMD)
     names = list(cfg.ros_joint_names)
@@ -243,8 +250,9 @@ def test_g1_bridge_caps_and_gains_change_at_run_time(launch_node, ros):
         probe.refused("vel_scale", 0.0, "must be > 0")  # the open bound: no descriptor says it
         probe.refused("vel_scale", "fast", "Wrong parameter type")
         probe.refused("gain_scale", float("nan"), "out of range")
-        read_only(probe, ("backend", "unitree"), ("control_rate", 100.0), ("unitree.dds_domain", 5),
-                  ("return_to_rest", True))  # fmt: skip
+        read_only(
+            probe, ("backend", "unitree"), ("control_rate", 100.0), ("unitree.dds_domain", 5), ("return_to_rest", True)
+        )
         assert [v.double_value for v in probe.get("vel_scale", "gain_scale")] == [1.0, 1.0]
 
         results = probe.set(("gain_scale", 0.25), ("vel_scale", 0.2))
@@ -298,8 +306,9 @@ def test_mpc_filter_margins_change_at_run_time(launch_node, ros):
     from robogesture.safety import FilterConfig, SafetyFilter
 
     delay = 1.0
-    proc = launch_node("robogesture_nodes", "mpc_filter", "-p", f"playout_delay:={delay}", "-p",
-                       "adaptive_playout:=false")  # fmt: skip
+    proc = launch_node(
+        "robogesture_nodes", "mpc_filter", "-p", f"playout_delay:={delay}", "-p", "adaptive_playout:=false"
+    )
     collision = CollisionModel()
     cfg = collision.cfg
     Q = left_arm_through_the_torso(cfg, FPS)
@@ -310,12 +319,17 @@ def test_mpc_filter_margins_change_at_run_time(launch_node, ros):
 
     probe = Probe("mpc_filter")
     cmds: list[tuple[float, np.ndarray]] = []
-    probe.create_subscription(JointState, "/robot/joint_cmd",
-                              lambda m: cmds.append((to_sec(m.header.stamp), np.array(m.position))), QOS_JOINT_CMD)  # fmt: skip
+    probe.create_subscription(
+        JointState,
+        "/robot/joint_cmd",
+        lambda m: cmds.append((to_sec(m.header.stamp), np.array(m.position))),
+        QOS_JOINT_CMD,
+    )
     motion_pub = probe.create_publisher(MotionChunk, "/gesture/motion_raw", QOS_CHUNKS)
     try:
-        probe.wait_for(lambda: motion_pub.get_subscription_count() >= 1 and probe.diag, 60, "the mpc_filter node",
-                       (proc,))  # fmt: skip
+        probe.wait_for(
+            lambda: motion_pub.get_subscription_count() >= 1 and probe.diag, 60, "the mpc_filter node", (proc,)
+        )
         assert probe.diag[-1]["dist_th"] == f"{base.dist_th:g}"
         probe.refused("dist_th", -2.0, "out of range")
         probe.refused("activation_margin", "wide", "Wrong parameter type")
@@ -328,11 +342,20 @@ def test_mpc_filter_margins_change_at_run_time(launch_node, ros):
         probe.diag_with(dist_th="0.03", activation_margin=f"{base.activation_margin:g}", parameter_changes="1")
 
         t0 = probe.now() + 0.05  # the next chunk: frame k plays at t0 + k / fps + delay
-        msg = MotionChunk(seq=0, utterance_id="params-1", fps=float(FPS), joint_names=list(cfg.joint_names),
-                          frames=len(Q), positions=Q.astype(np.float32).ravel(), end_of_utterance=True)  # fmt: skip
+        msg = MotionChunk(
+            seq=0,
+            utterance_id="params-1",
+            fps=float(FPS),
+            joint_names=list(cfg.joint_names),
+            frames=len(Q),
+            positions=Q.astype(np.float32).ravel(),
+            end_of_utterance=True,
+        )
         msg.header.stamp = to_stamp(t0)
         motion_pub.publish(msg)
-        probe.wait_for(lambda: cmds and cmds[-1][0] >= t0 + delay + (FPS - 1.5) / FPS, 10, "the chunk's frames", (proc,))
+        probe.wait_for(
+            lambda: cmds and cmds[-1][0] >= t0 + delay + (FPS - 1.5) / FPS, 10, "the chunk's frames", (proc,)
+        )
         got = {round((s - t0 - delay) * FPS): q for s, q in cmds}
         assert len(got) >= FPS - 3, sorted(got)  # a frame or two may be late on a loaded machine
         for k, q in got.items():
@@ -354,8 +377,16 @@ def test_generator_amplitude_and_guidance_change_at_run_time(tiny_gesture_model,
     from robogesture_nodes.aligner_node import features_msg
 
     model = tiny_gesture_model
-    proc = launch_node("robogesture_nodes", "generator", "-p", f"checkpoint:={model['generator']}", "-p",
-                       "threads:=1", "-p", "playout_delay:=0.0")  # fmt: skip
+    proc = launch_node(
+        "robogesture_nodes",
+        "generator",
+        "-p",
+        f"checkpoint:={model['generator']}",
+        "-p",
+        "threads:=1",
+        "-p",
+        "playout_delay:=0.0",
+    )
     cfg = RobotConfig.load()
     tok = make_tokenizer()
     aligner = AlignerStage.from_dir(model["aligner"], num_threads=1)
@@ -381,8 +412,7 @@ def test_generator_amplitude_and_guidance_change_at_run_time(tiny_gesture_model,
 
     body = cfg.upper_body_indices
     try:
-        probe.wait_for(lambda: features_pub.get_subscription_count() >= 1 and probe.diag, 60, "the generator",
-                       (proc,))  # fmt: skip
+        probe.wait_for(lambda: features_pub.get_subscription_count() >= 1 and probe.diag, 60, "the generator", (proc,))
         assert probe.diag[-1]["degrade_levels"] == f"{steps}x{passes[mode]}", probe.diag[-1]
         first = chunk(0)
         assert np.abs(first[:, body] - cfg.rest[body]).max() > 1e-3  # the model gestures
@@ -416,18 +446,36 @@ def test_aligner_parameters_are_typed_ranged_and_read_only(tiny_gesture_model, l
     """The aligner reads every parameter once at start: each is read-only, typed and ranged."""
     model = tiny_gesture_model
     # text_weight: an integer for a float parameter, as a params file or `-p` may give it
-    proc = launch_node("robogesture_nodes", "aligner", "-p", f"checkpoint:={model['aligner']}", "-p", "threads:=1",
-                       "-p", "text_weight:=1")  # fmt: skip
+    proc = launch_node(
+        "robogesture_nodes",
+        "aligner",
+        "-p",
+        f"checkpoint:={model['aligner']}",
+        "-p",
+        "threads:=1",
+        "-p",
+        "text_weight:=1",
+    )
     probe = Probe("aligner")
     try:
         probe.wait_for(lambda: probe.diag, 60, "the aligner", (proc,))
         assert probe.diag[-1]["threads"] == "1" and probe.diag[-1]["semantics"] == "audio"
         # every one is read-only (rclpy says so before it looks at the value's type)
-        read_only(probe, ("topk", 3), ("semantics", "fused"), ("max_gap_s", 2.0), ("checkpoint", "models/aligner"),
-                  ("lookahead_s", "soon"))  # fmt: skip
+        read_only(
+            probe,
+            ("topk", 3),
+            ("semantics", "fused"),
+            ("max_gap_s", 2.0),
+            ("checkpoint", "models/aligner"),
+            ("lookahead_s", "soon"),
+        )
         values = probe.get("lookahead_s", "topk", "semantics", "text_weight")
-        assert [v.type for v in values] == [Parameter.Type.DOUBLE.value, Parameter.Type.INTEGER.value,
-                                            Parameter.Type.STRING.value, Parameter.Type.DOUBLE.value]  # fmt: skip
+        assert [v.type for v in values] == [
+            Parameter.Type.DOUBLE.value,
+            Parameter.Type.INTEGER.value,
+            Parameter.Type.STRING.value,
+            Parameter.Type.DOUBLE.value,
+        ]
         assert values[0].double_value == -1.0 and values[1].integer_value == 5 and values[3].double_value == 1.0
         assert proc.poll() is None
     finally:
@@ -444,7 +492,9 @@ def test_responder_max_repeat_prompts_changes_at_run_time(launch_node, ros):
     utt_pub = probe.create_publisher(String, dt.UTTERANCE, dt.QOS_DIALOGUE)
 
     def say(uid: str, status: str = "unintelligible") -> None:
-        utt_pub.publish(dt.to_msg({"utterance_id": uid, "text": "hm blr" if status != "ok" else "hello", "status": status}))
+        utt_pub.publish(
+            dt.to_msg({"utterance_id": uid, "text": "hm blr" if status != "ok" else "hello", "status": status})
+        )
 
     try:
         probe.wait_for(lambda: utt_pub.get_subscription_count() >= 1 and probe.diag, 60, "the responder", (proc,))
@@ -459,8 +509,14 @@ def test_responder_max_repeat_prompts_changes_at_run_time(launch_node, ros):
         probe.refused("max_repeat_prompts", -1, "out of range")
         probe.refused("max_repeat_prompts", "many", "Wrong parameter type")
         probe.refused("max_repeat_prompts", 1.5, "Wrong parameter type")
-        read_only(probe, ("backend", "chat_endpoint"), ("seed", 3), ("style_tags", ["chat"]),
-                  ("style_amplitude", [1.0] * 8), ("endpoint_timeout", 5.0))  # fmt: skip
+        read_only(
+            probe,
+            ("backend", "chat_endpoint"),
+            ("seed", 3),
+            ("style_tags", ["chat"]),
+            ("style_amplitude", [1.0] * 8),
+            ("endpoint_timeout", 5.0),
+        )
         (value,) = probe.get("max_repeat_prompts")
         assert value.integer_value == 2
 
@@ -473,8 +529,9 @@ def test_responder_max_repeat_prompts_changes_at_run_time(launch_node, ros):
         (result,) = probe.set(("max_repeat_prompts", 5))
         assert result.successful, result.reason
         say("mumble1")  # the second in a row: 2 <= 5, asked again
-        probe.wait_for(lambda: any(r["utterance_id"] == "mumble1" for r in replies), 10, "the reply to mumble1",
-                       (proc,))  # fmt: skip
+        probe.wait_for(
+            lambda: any(r["utterance_id"] == "mumble1" for r in replies), 10, "the reply to mumble1", (proc,)
+        )
         asked = [r for r in replies[n:] if r["utterance_id"].startswith("mumble")]  # (not a late greeting's)
         assert [r["utterance_id"] for r in asked] == ["mumble1"] and asked[0]["intent"] == "unintelligible"
         probe.diag_with(max_repeat_prompts="5", parameter_changes="2", silent="1")
@@ -484,18 +541,35 @@ def test_responder_max_repeat_prompts_changes_at_run_time(launch_node, ros):
 
 
 @pytest.mark.ros
-@pytest.mark.parametrize("node,args,why", [
-    ("recorder", ["-p", "bag_version:=7"], "parameter bag_version must be in [8, 9], got 7"),
-    ("recorder", ["-p", "depth:=fast"], "parameter depth must be an int, got 'fast'"),
-    ("tokenizer", ["-p", "audio_path:=5"], "parameter audio_path must be a string or a list of strings, got 5"),
-    ("speaker", ["-p", "tts_engine:=radio"], "parameter tts_engine must be one of ['piper', 'espeak'], got 'radio'"),
-    ("aligner", ["-p", "semantics:=words"], "parameter semantics must be one of ['audio', 'text', 'fused'], got 'words'"),
-    ("aligner", ["-p", "text_weight:=1.5"], "parameter text_weight must be in [0, 1], got 1.5"),
-    ("aligner", ["-p", "topk:=0"], "parameter topk must be in [1, inf], got 0"),
-])  # fmt: skip
+@pytest.mark.parametrize(
+    "node,args,why",
+    [
+        ("recorder", ["-p", "bag_version:=7"], "parameter bag_version must be in [8, 9], got 7"),
+        ("recorder", ["-p", "depth:=fast"], "parameter depth must be an int, got 'fast'"),
+        ("tokenizer", ["-p", "audio_path:=5"], "parameter audio_path must be a string or a list of strings, got 5"),
+        (
+            "speaker",
+            ["-p", "tts_engine:=radio"],
+            "parameter tts_engine must be one of ['piper', 'espeak'], got 'radio'",
+        ),
+        (
+            "aligner",
+            ["-p", "semantics:=words"],
+            "parameter semantics must be one of ['audio', 'text', 'fused'], got 'words'",
+        ),
+        ("aligner", ["-p", "text_weight:=1.5"], "parameter text_weight must be in [0, 1], got 1.5"),
+        ("aligner", ["-p", "topk:=0"], "parameter topk must be in [1, inf], got 0"),
+    ],
+)
 def test_a_bad_value_at_start_exits_2_with_one_line(node, args, why, tmp_path):
-    proc = subprocess.run([str(BIN / node), "--ros-args", "--params-file", str(params_file(node)), *args],
-                          capture_output=True, text=True, timeout=120, env=os.environ.copy(), cwd=tmp_path)  # fmt: skip
+    proc = subprocess.run(
+        [str(BIN / node), "--ros-args", "--params-file", str(params_file(node)), *args],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        env=os.environ.copy(),
+        cwd=tmp_path,
+    )
     assert proc.returncode == 2, (proc.returncode, proc.stderr[-2000:])
     err = proc.stderr.strip()
     assert "Traceback" not in err and len(err.splitlines()) == 1 and err.endswith(why), err

@@ -211,8 +211,15 @@ def test_velocities_are_backward_differences_within_an_utterance():
 
 
 @pytest.mark.parametrize(
-    "kwargs", [{"fps": 0}, {"fps": float("nan")}, {"playout_delay": -0.1}, {"late_policy": "shift"}, {"max_lag": -1},
-     {"stale_after": float("nan")}]
+    "kwargs",
+    [
+        {"fps": 0},
+        {"fps": float("nan")},
+        {"playout_delay": -0.1},
+        {"late_policy": "shift"},
+        {"max_lag": -1},
+        {"stale_after": float("nan")},
+    ],
 )
 def test_invalid_settings_raise(kwargs):
     args = {"fps": FPS, "playout_delay": 0.5, **kwargs}
@@ -267,8 +274,11 @@ def test_delay_adapter_holds_a_stall_aside_unless_it_lasts_or_recurs():
         a.add(need, t + k)
     assert a.target() == pytest.approx(1.4)  # nothing learned yet: the stall is held aside
     steady(a, t + 4, n=1)
-    assert a.target() == pytest.approx(1.4) and a.stats == {"stalls_ignored": 1, "stalls_learned": 0,
-                                                            "stall_chunks_ignored": 4}  # fmt: skip
+    assert a.target() == pytest.approx(1.4) and a.stats == {
+        "stalls_ignored": 1,
+        "stalls_learned": 0,
+        "stall_chunks_ignored": 4,
+    }
     # without the audio time (or with stall_recur=1) every need is learned, as before
     b = DelayAdapter(margin=0.2, min_chunks=5)
     for need in [1.2] * 20 + [5.0]:
@@ -313,7 +323,11 @@ def test_delay_adapter_holds_a_stall_aside_unless_it_lasts_or_recurs():
     for _ in range(3):
         f.add(4.0, t)
         t = steady(f, t + 1, n=40)
-    assert f.stats == {"stalls_ignored": 3, "stalls_learned": 0, "stall_chunks_ignored": 3} and f.target() == pytest.approx(1.4)
+    assert f.stats == {
+        "stalls_ignored": 3,
+        "stalls_learned": 0,
+        "stall_chunks_ignored": 3,
+    } and f.target() == pytest.approx(1.4)
 
 
 def test_playout_delays_apply_from_the_first_utterance_after_the_change():

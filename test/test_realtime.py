@@ -21,8 +21,14 @@ print(repr(err)); print(sorted(set(pol.values())))
 
 
 def run(prio: int) -> tuple[str, list]:
-    out = subprocess.run([sys.executable, "-c", SCRIPT], capture_output=True, text=True, timeout=60,
-                         env={**os.environ, "PRIO": str(prio)}, check=True).stdout.splitlines()  # fmt: skip
+    out = subprocess.run(
+        [sys.executable, "-c", SCRIPT],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        env={**os.environ, "PRIO": str(prio)},
+        check=True,
+    ).stdout.splitlines()
     return eval(out[0]), eval(out[1])  # noqa: S307 - our own child's repr output
 
 

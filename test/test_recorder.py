@@ -78,8 +78,21 @@ def record(tmp_path: Path, body, **params) -> Path:
     with the e-stop latched true before it starts; ``body(src, proc)`` publishes and stops it."""
     bag = tmp_path / "bag"
     path = tmp_path / "recorder.yaml"
-    path.write_text(yaml.safe_dump({"recorder": {"ros__parameters": {
-        "topics": TOPICS, "output": str(bag), "storage": "mcap", "discovery_period": 0.2, **params}}}))  # fmt: skip
+    path.write_text(
+        yaml.safe_dump(
+            {
+                "recorder": {
+                    "ros__parameters": {
+                        "topics": TOPICS,
+                        "output": str(bag),
+                        "storage": "mcap",
+                        "discovery_period": 0.2,
+                        **params,
+                    }
+                }
+            }
+        )
+    )
     rclpy.init()
     src = Source()
     proc = None
@@ -87,8 +100,12 @@ def record(tmp_path: Path, body, **params) -> Path:
         src.estop_pub.publish(Bool(data=True))  # before the recorder exists: latched
         assert EXE.is_file(), f"{EXE} is missing: build the workspace with colcon first"
         with open(tmp_path / "recorder.log", "w") as log:
-            proc = subprocess.Popen([str(EXE), "--ros-args", "--params-file", str(path)],
-                                    stdout=log, stderr=subprocess.STDOUT, env=os.environ.copy())  # fmt: skip
+            proc = subprocess.Popen(
+                [str(EXE), "--ros-args", "--params-file", str(path)],
+                stdout=log,
+                stderr=subprocess.STDOUT,
+                env=os.environ.copy(),
+            )
         pubs = (src.chunk_pub, src.joint_pub, src.estop_pub)
         src.wait_for(lambda: all(p.get_subscription_count() >= 1 for p in pubs), 30, "the subscriptions", proc)
         # the latched sample reaches the late subscriber (keep_last 1: it must arrive before the next one)
@@ -112,8 +129,12 @@ def publish_all(src: Source, proc) -> None:
             src.joint_pub.publish(joint_msg(i))
     src.estop_pub.publish(Bool(data=False))
     expected = {"count_t_chunk": N_CHUNK, "count_robot_joint_cmd": N_JOINT, "count_t_estop": 2}
-    src.wait_for(lambda: src.diag and all(int(src.diag[-1].get(k, -1)) == n for k, n in expected.items()),
-                 20, "every message recorded", proc)  # fmt: skip
+    src.wait_for(
+        lambda: src.diag and all(int(src.diag[-1].get(k, -1)) == n for k, n in expected.items()),
+        20,
+        "every message recorded",
+        proc,
+    )
 
 
 @pytest.mark.parametrize("stop", [signal.SIGINT, signal.SIGTERM], ids=["sigint", "sigterm"])
@@ -136,8 +157,11 @@ def test_recorder_writes_a_self_describing_mcap_bag(tmp_path, stop):
     got: dict[str, list] = {t: [] for t in TOPICS}
     with AnyReader([bag]) as reader:  # no types registered: the definitions come from the bag
         types = {c.topic: c.msgtype for c in reader.connections}
-        assert types == {"/t/chunk": "robogesture_msgs/msg/AudioChunk", "/robot/joint_cmd": "sensor_msgs/msg/JointState",
-                         "/t/estop": "std_msgs/msg/Bool"}  # fmt: skip
+        assert types == {
+            "/t/chunk": "robogesture_msgs/msg/AudioChunk",
+            "/robot/joint_cmd": "sensor_msgs/msg/JointState",
+            "/t/estop": "std_msgs/msg/Bool",
+        }
         chunk_conn = next(c for c in reader.connections if c.topic == "/t/chunk")
         assert "float32[] samples" in chunk_conn.msgdef.data and "end_of_utterance" in chunk_conn.msgdef.data
         for conn, _t, raw in reader.messages():
@@ -177,7 +201,10 @@ def check_with_mcap_readers(bag: Path, counts: dict[str, int]) -> None:
     assert seen == counts
     ref = joint_msg(0)
     assert list(first_joint.name) == list(ref.name)
-    assert (first_joint.header.stamp.sec, first_joint.header.stamp.nanosec) == (ref.header.stamp.sec, ref.header.stamp.nanosec)
+    assert (first_joint.header.stamp.sec, first_joint.header.stamp.nanosec) == (
+        ref.header.stamp.sec,
+        ref.header.stamp.nanosec,
+    )
     np.testing.assert_array_equal(first_joint.position, ref.position)
     np.testing.assert_array_equal(first_joint.velocity, ref.velocity)
 
@@ -188,8 +215,12 @@ def test_a_killed_recorder_leaves_a_file_that_recovers_into_a_whole_bag(tmp_path
 
     def body(src, proc):
         publish_all(src, proc)
-        src.wait_for(lambda: int(src.diag[-1]["unflushed_messages"]) == 0 and int(src.diag[-1]["flushes"]) > 0, 20,
-                     "the messages flushed to disk", proc)  # fmt: skip
+        src.wait_for(
+            lambda: int(src.diag[-1]["unflushed_messages"]) == 0 and int(src.diag[-1]["flushes"]) > 0,
+            20,
+            "the messages flushed to disk",
+            proc,
+        )
         proc.kill()
         proc.wait(timeout=20)
 
@@ -205,8 +236,12 @@ def test_a_killed_recorder_leaves_a_file_that_recovers_into_a_whole_bag(tmp_path
     assert {t: topics.count(t) for t in TOPICS} == {"/t/chunk": N_CHUNK, "/robot/joint_cmd": N_JOINT, "/t/estop": 2}
 
     out = tmp_path / "recovered"
-    res = subprocess.run([str(REPO / "install/bin/robogesture"), "bag", "recover", str(bag), "--out", str(out)],
-                         capture_output=True, text=True, timeout=120)  # fmt: skip
+    res = subprocess.run(
+        [str(REPO / "install/bin/robogesture"), "bag", "recover", str(bag), "--out", str(out)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert res.returncode == 0, res.stderr
     assert json.loads(res.stdout)["messages"] == {"/t/chunk": N_CHUNK, "/robot/joint_cmd": N_JOINT, "/t/estop": 2}
     with AnyReader([out]) as reader:
@@ -215,11 +250,18 @@ def test_a_killed_recorder_leaves_a_file_that_recovers_into_a_whole_bag(tmp_path
             got.setdefault(conn.topic, []).append(reader.deserialize(data, conn.msgtype))
         estop = next(c for c in reader.connections if c.topic == "/t/estop")
         assert "transient_local" in str(estop.ext.offered_qos_profiles).lower()  # the QoS came along
-    assert [m.seq for m in got["/t/chunk"]] == list(range(N_CHUNK)) and [m.data for m in got["/t/estop"]] == [True, False]
+    assert [m.seq for m in got["/t/chunk"]] == list(range(N_CHUNK)) and [m.data for m in got["/t/estop"]] == [
+        True,
+        False,
+    ]
     np.testing.assert_array_equal(got["/t/chunk"][-1].samples, np.asarray(chunk_msg(N_CHUNK - 1).samples))
     check_with_mcap_readers(out, {"/t/chunk": N_CHUNK, "/robot/joint_cmd": N_JOINT, "/t/estop": 2})
-    bad = subprocess.run([str(REPO / "install/bin/robogesture"), "bag", "recover", str(tmp_path / "nothing")],
-                         capture_output=True, text=True, timeout=120)  # fmt: skip
+    bad = subprocess.run(
+        [str(REPO / "install/bin/robogesture"), "bag", "recover", str(tmp_path / "nothing")],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert bad.returncode == 2 and "not a bag directory" in bad.stderr
 
 
@@ -234,8 +276,12 @@ def test_a_long_recording_splits_into_complete_bags_by_duration(tmp_path):
             end = time.monotonic() + 0.1
             while time.monotonic() < end:
                 rclpy.spin_once(src, timeout_sec=0.01)
-        src.wait_for(lambda: src.diag and int(src.diag[-1].get("count_robot_joint_cmd", -1)) == n_joint, 20,
-                     "every message recorded", proc)  # fmt: skip
+        src.wait_for(
+            lambda: src.diag and int(src.diag[-1].get("count_robot_joint_cmd", -1)) == n_joint,
+            20,
+            "every message recorded",
+            proc,
+        )
         proc.send_signal(signal.SIGINT)
         assert proc.wait(timeout=20) == 0
 

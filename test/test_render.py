@@ -28,8 +28,9 @@ def renderer(cfg):
 def ffmpeg_info(path) -> str:
     import imageio_ffmpeg
 
-    res = subprocess.run([imageio_ffmpeg.get_ffmpeg_exe(), "-hide_banner", "-i", str(path)],
-                         capture_output=True, text=True)  # fmt: skip
+    res = subprocess.run(
+        [imageio_ffmpeg.get_ffmpeg_exe(), "-hide_banner", "-i", str(path)], capture_output=True, text=True
+    )
     return res.stderr
 
 
@@ -100,8 +101,21 @@ def test_cli_render(cfg, tmp_path):
     motion = np.repeat(cfg.rest[None], 6, axis=0)
     np.save(tmp_path / "m.npy", motion)
     sf.write(tmp_path / "a.wav", np.zeros(3200, np.float32), 16000)
-    rc = main(["render", "--motion", str(tmp_path / "m.npy"), "--fps", "30", "--out", str(tmp_path / "m.mp4"),
-               "--audio", str(tmp_path / "a.wav"), "--size", "160x128"])  # fmt: skip
+    rc = main(
+        [
+            "render",
+            "--motion",
+            str(tmp_path / "m.npy"),
+            "--fps",
+            "30",
+            "--out",
+            str(tmp_path / "m.mp4"),
+            "--audio",
+            str(tmp_path / "a.wav"),
+            "--size",
+            "160x128",
+        ]
+    )
     assert rc == 0 and "Audio: aac" in ffmpeg_info(tmp_path / "m.mp4")
     np.save(tmp_path / "bad.npy", np.zeros((4, 7)))
     assert main(["render", "--motion", str(tmp_path / "bad.npy"), "--out", str(tmp_path / "b.mp4")]) == 2

@@ -13,8 +13,20 @@ from robogesture.robot import RobotConfig, RobotConfigError
 from robogesture.sim import description
 
 ARM = ["shoulder_pitch", "shoulder_roll", "shoulder_yaw", "elbow", "wrist_roll", "wrist_pitch", "wrist_yaw"]
-HAND = ["thumb_metacarpal", "thumb_proximal", "thumb_distal", "thumb_tip", "index_proximal", "index_distal",
-        "middle_proximal", "middle_distal", "ring_proximal", "ring_distal", "pinky_proximal", "pinky_distal"]  # fmt: skip
+HAND = [
+    "thumb_metacarpal",
+    "thumb_proximal",
+    "thumb_distal",
+    "thumb_tip",
+    "index_proximal",
+    "index_distal",
+    "middle_proximal",
+    "middle_distal",
+    "ring_proximal",
+    "ring_distal",
+    "pinky_proximal",
+    "pinky_distal",
+]
 EXPECTED_ORDER = (
     ["waist_yaw", "waist_roll", "waist_pitch"]
     + [f"left_{j}" for j in ARM]
@@ -59,7 +71,10 @@ def test_facts_limits_in_config(cfg):
     # a few values typed from the facts table
     assert cfg.lower[cfg.index("left_shoulder_roll")] == -1.5882
     assert cfg.upper[cfg.index("left_shoulder_roll")] == 2.2515
-    assert (cfg.lower[cfg.index("right_shoulder_roll")], cfg.upper[cfg.index("right_shoulder_roll")]) == (-2.2515, 1.5882)
+    assert (cfg.lower[cfg.index("right_shoulder_roll")], cfg.upper[cfg.index("right_shoulder_roll")]) == (
+        -2.2515,
+        1.5882,
+    )
     assert cfg.vel_limit[cfg.index("left_wrist_yaw")] == 22
     assert cfg.effort[cfg.index("waist_yaw")] == 88
     assert cfg.upper[cfg.index("left_index_distal")] == 1.693
@@ -93,7 +108,9 @@ def test_mjcf_matches_config(cfg, robot):
         np.testing.assert_allclose(m.actuator_ctrlrange[i], [-cfg.effort[i], cfg.effort[i]], atol=1e-6)
         np.testing.assert_allclose(m.jnt_actfrcrange[jid], [-cfg.effort[i], cfg.effort[i]], atol=1e-6)
         vel, kp, kd, rest = m.jnt_user[jid]
-        np.testing.assert_allclose([vel, kp, kd, rest], [cfg.vel_limit[i], cfg.kp[i], cfg.kd[i], cfg.rest[i]], atol=1e-6)
+        np.testing.assert_allclose(
+            [vel, kp, kd, rest], [cfg.vel_limit[i], cfg.kp[i], cfg.kd[i], cfg.rest[i]], atol=1e-6
+        )
     assert m.opt.timestep == pytest.approx(0.002)
     # fixed base: no free joint
     assert not np.any(m.jnt_type == mujoco.mjtJoint.mjJNT_FREE)
@@ -186,11 +203,13 @@ MIRROR = np.diag([1.0, -1.0, 1.0])
 
 def quat_to_mat(q) -> np.ndarray:
     w, x, y, z = np.asarray(q, float) / np.linalg.norm(q)
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-    ])  # fmt: skip
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+        ]
+    )
 
 
 def rot(axis, angle) -> np.ndarray:
@@ -338,8 +357,13 @@ def test_pair_set_and_rest_pose_is_contact_free(cfg, collision):
     for p in collision.pairs:
         assert p.geom1 != p.geom2
         both = {collision.model.geom_user[p.geom1, 0], collision.model.geom_user[p.geom2, 0]}
-        expected = (CollisionGroup.FINGER_FINGER if both == {3}
-                    else CollisionGroup.FINGER_HAND if both == {2, 3} else CollisionGroup.OTHER)  # fmt: skip
+        expected = (
+            CollisionGroup.FINGER_FINGER
+            if both == {3}
+            else CollisionGroup.FINGER_HAND
+            if both == {2, 3}
+            else CollisionGroup.OTHER
+        )
         assert p.group == expected
     d = collision.distances_at(cfg.rest)
     assert d.min() > collision.dist_th
@@ -353,7 +377,9 @@ def test_broadphase_agrees_with_exact_distances(cfg, collision):
         q = rng.uniform(cfg.lower, cfg.upper)
         d, fromto = collision.distances_at(q, points=True)
         for k in range(0, len(collision), 7):
-            exact = mujoco.mj_geomDistance(m, collision.data, int(collision.geom1[k]), int(collision.geom2[k]), 1.0, None)
+            exact = mujoco.mj_geomDistance(
+                m, collision.data, int(collision.geom1[k]), int(collision.geom2[k]), 1.0, None
+            )
             assert d[k] == pytest.approx(min(exact, collision.margin), abs=1e-6)
             if exact < collision.margin:
                 assert np.linalg.norm(fromto[k, 3:] - fromto[k, :3]) == pytest.approx(abs(exact), abs=1e-5)
@@ -362,10 +388,12 @@ def test_broadphase_agrees_with_exact_distances(cfg, collision):
 def test_parallel_finger_pruning_is_safe(cfg, collision):
     """Pruned same-hand finger pairs never come closer than dist_th (parallel flexion planes)."""
     m, data = collision.model, collision.data
-    finger_geoms = {m.geom(g).name: g for g in range(m.ngeom) if m.geom(g).name.startswith("left_")
-                    and m.geom(g).name.split("_")[1] in ("index", "middle", "ring", "pinky")}  # fmt: skip
-    pruned = [(a, b) for a in finger_geoms for b in finger_geoms
-              if a < b and a.split("_")[1] != b.split("_")[1]]  # fmt: skip
+    finger_geoms = {
+        m.geom(g).name: g
+        for g in range(m.ngeom)
+        if m.geom(g).name.startswith("left_") and m.geom(g).name.split("_")[1] in ("index", "middle", "ring", "pinky")
+    }
+    pruned = [(a, b) for a in finger_geoms for b in finger_geoms if a < b and a.split("_")[1] != b.split("_")[1]]
     assert len(pruned) == 24
     rng = np.random.default_rng(2)
     lo, hi = cfg.lower, cfg.upper
@@ -389,11 +417,20 @@ def test_constructed_collisions_are_found_in_the_right_group(cfg, collision):
     assert d < cfg.collision.contact_threshold and "torso" in p.name1 + p.name2
     assert collision.in_collision(pose(cfg, left_shoulder_roll=-0.6))
     # thumb opposed and flexed into the curled index finger
-    q = pose(cfg, right_index_proximal=1.4661, right_index_distal=1.693, right_thumb_metacarpal=1.5184,
-             right_thumb_proximal=0.5, right_thumb_distal=0.5, right_thumb_tip=0.25)  # fmt: skip
+    q = pose(
+        cfg,
+        right_index_proximal=1.4661,
+        right_index_distal=1.693,
+        right_thumb_metacarpal=1.5184,
+        right_thumb_proximal=0.5,
+        right_thumb_distal=0.5,
+        right_thumb_tip=0.25,
+    )
     d, p = worst(q, CollisionGroup.FINGER_FINGER)
     assert d < 0 and {p.name1.split("_")[1], p.name2.split("_")[1]} == {"thumb", "index"}
     # thumb fully flexed across the palm
-    q = pose(cfg, left_thumb_metacarpal=0.0, left_thumb_proximal=1.0472, left_thumb_distal=1.0472, left_thumb_tip=0.5236)
+    q = pose(
+        cfg, left_thumb_metacarpal=0.0, left_thumb_proximal=1.0472, left_thumb_distal=1.0472, left_thumb_tip=0.5236
+    )
     d, p = worst(q, CollisionGroup.FINGER_HAND)
     assert d < 0 and "palm" in p.name1 + p.name2

@@ -65,10 +65,26 @@ def sweep_through_torso(cfg, frames: int = 90) -> np.ndarray:
 
 
 def arms_crossing(cfg, frames: int = 90) -> np.ndarray:
-    apart = pose(cfg, left_shoulder_pitch=-1.0, left_shoulder_roll=0.4, left_elbow=1.2,
-                 right_shoulder_pitch=-1.0, right_shoulder_roll=-0.4, right_elbow=1.2)  # fmt: skip
-    crossed = pose(cfg, left_shoulder_pitch=-1.0, left_shoulder_roll=-0.3, left_shoulder_yaw=-0.3, left_elbow=1.5,
-                   right_shoulder_pitch=-1.0, right_shoulder_roll=0.3, right_shoulder_yaw=0.3, right_elbow=1.5)  # fmt: skip
+    apart = pose(
+        cfg,
+        left_shoulder_pitch=-1.0,
+        left_shoulder_roll=0.4,
+        left_elbow=1.2,
+        right_shoulder_pitch=-1.0,
+        right_shoulder_roll=-0.4,
+        right_elbow=1.2,
+    )
+    crossed = pose(
+        cfg,
+        left_shoulder_pitch=-1.0,
+        left_shoulder_roll=-0.3,
+        left_shoulder_yaw=-0.3,
+        left_elbow=1.5,
+        right_shoulder_pitch=-1.0,
+        right_shoulder_roll=0.3,
+        right_shoulder_yaw=0.3,
+        right_elbow=1.5,
+    )
     return there_and_back(apart, crossed, frames)
 
 
@@ -117,14 +133,19 @@ def test_distance_gradients_match_mj_jac_and_finite_differences(collision, cfg):
         np.testing.assert_allclose(g, (n @ (j2 - j1))[collision.robot.dof_index], atol=1e-9)
     # and the distance really changes that way (capsule pairs: smooth distance functions)
     capsule = mujoco.mjtGeom.mjGEOM_CAPSULE
-    smooth = [i for i, k in enumerate(pairs)
-              if m.geom_type[collision.geom1[k]] == capsule and m.geom_type[collision.geom2[k]] == capsule]  # fmt: skip
+    smooth = [
+        i
+        for i, k in enumerate(pairs)
+        if m.geom_type[collision.geom1[k]] == capsule and m.geom_type[collision.geom2[k]] == capsule
+    ]
     assert len(smooth) >= 3
     eps = 1e-6
     for i in smooth:
         k = pairs[i]
-        fd = [(collision.distances_at(q + eps * e)[k] - collision.distances_at(q - eps * e)[k]) / (2 * eps)
-              for e in np.eye(cfg.dim)]  # fmt: skip
+        fd = [
+            (collision.distances_at(q + eps * e)[k] - collision.distances_at(q - eps * e)[k]) / (2 * eps)
+            for e in np.eye(cfg.dim)
+        ]
         np.testing.assert_allclose(grads[i], fd, atol=1e-5)
 
 

@@ -125,8 +125,15 @@ class Probe(Node):
         self.js.append((time.monotonic(), to_sec(msg.header.stamp), np.array(msg.position)))
 
     def _on_mc(self, msg: MotorCommand, info) -> None:  # info: the sample's DDS timestamps (ns)
-        self.mc.append((time.monotonic(), to_sec(msg.header.stamp), bool(msg.hold), np.array(msg.q, np.float64),
-                        int(info["source_timestamp"])))  # fmt: skip
+        self.mc.append(
+            (
+                time.monotonic(),
+                to_sec(msg.header.stamp),
+                bool(msg.hold),
+                np.array(msg.q, np.float64),
+                int(info["source_timestamp"]),
+            )
+        )
 
     def call_rearm(self, timeout: float = 10.0) -> Trigger.Response:
         assert self.rearm.wait_for_service(timeout_sec=timeout), "no /robot/rearm service"
@@ -254,8 +261,14 @@ def test_sim_and_bridge_processes(launch_node, tmp_path):
     # two frames of delay instead of the config's one: with the acceleration caps a frame that arrives
     # late (a loaded machine) costs several smoothed ticks instead of one; two frames absorb the lateness
     delay = 2.0 / FPS
-    bridge_args = ("-p", "return_to_rest:=true", "-p", f"delay:={delay}",
-                   "-p", f"rt_priority:={os.environ.get('ROBOGESTURE_TEST_BRIDGE_RT', '40')}")  # as the robot profile
+    bridge_args = (
+        "-p",
+        "return_to_rest:=true",
+        "-p",
+        f"delay:={delay}",
+        "-p",
+        f"rt_priority:={os.environ.get('ROBOGESTURE_TEST_BRIDGE_RT', '40')}",
+    )  # as the robot profile
     video = tmp_path / "sim.mp4"
     # the unitree backend's default DDS domain: nothing may appear there from a default bridge
     from cyclonedds.domain import Domain, DomainParticipant
@@ -284,18 +297,24 @@ def test_sim_and_bridge_processes(launch_node, tmp_path):
     probe = Probe(cfg)
     try:
         # ---- discovery: the sim publishes, the bridge commands it (holding, then resting)
-        probe.wait_for(lambda: len(probe.js) > 10 and len(probe.mc) > 10, 45, "/joint_states and /robot/motor_cmd",
-                       procs)  # fmt: skip
+        probe.wait_for(
+            lambda: len(probe.js) > 10 and len(probe.mc) > 10, 45, "/joint_states and /robot/motor_cmd", procs
+        )
         probe.wait_for(lambda: probe.cmd_pub.get_subscription_count() > 0, 10, "the bridge's joint_cmd reader")
         # ---- /robot_description: latched by both, so a subscriber that comes later still gets it
         descriptions: list[str] = []
         # depth 10: a depth-1 reader keeps only the newest of the two publishers' samples if both
         # arrive before it takes one (one history for the keyless topic)
-        reader_qos = QoSProfile(depth=10, reliability=QOS_ROBOT_DESCRIPTION.reliability,
-                                durability=QOS_ROBOT_DESCRIPTION.durability)  # fmt: skip
+        reader_qos = QoSProfile(
+            depth=10, reliability=QOS_ROBOT_DESCRIPTION.reliability, durability=QOS_ROBOT_DESCRIPTION.durability
+        )
         probe.create_subscription(String, "/robot_description", lambda m: descriptions.append(m.data), reader_qos)
-        probe.wait_for(lambda: len(descriptions) >= 2, 20,
-                       f"/robot_description from the sim and the bridge (publishers: {probe.count_publishers('/robot_description')})", procs)  # fmt: skip
+        probe.wait_for(
+            lambda: len(descriptions) >= 2,
+            20,
+            f"/robot_description from the sim and the bridge (publishers: {probe.count_publishers('/robot_description')})",
+            procs,
+        )
         urdf = ET.fromstring(descriptions[0])
         revolute = [j.get("name") for j in urdf.iter("joint") if j.get("type") == "revolute"]
         assert urdf.get("name") == "g1_brainco" and revolute == list(cfg.ros_joint_names)
@@ -311,7 +330,10 @@ def test_sim_and_bridge_processes(launch_node, tmp_path):
         ok = steady(probe.mc, bp["resume_duration"] + 0.5)  # blend + settling after a (rare) stall
         window = [(s, q) for _, s, q in probe.js if t0 + 1.5 <= s <= t0 + 4.0]
         samples = [(s, q) for s, q in window if ok(s)]
-        assert len(samples) > 0.5 * len(window) > 100, (len(samples), len(window))  # >= 80 Hz of 200: loaded, twice as slow
+        assert len(samples) > 0.5 * len(window) > 100, (
+            len(samples),
+            len(window),
+        )  # >= 80 Hz of 200: loaded, twice as slow
         err = np.array([np.abs(q - traj(s - delay)[0]) for s, q in samples])
         up, hand = err[:, cfg.upper_body_indices], err[:, cfg.hand_indices]
         rms = float(np.sqrt((err**2).mean()))
@@ -330,7 +352,9 @@ def test_sim_and_bridge_processes(launch_node, tmp_path):
         timeouts = int(probe.diag["g1_bridge"][-1]["watchdog_timeouts"])
         print(f"watchdog timeouts while commanding: {timeouts} (stalls > command_timeout)")
         d = probe.diag["g1_bridge"][-1]  # real-time scheduling: applied, or the reason why not
-        assert (int(d["rt_priority"]) == int(os.environ.get("ROBOGESTURE_TEST_BRIDGE_RT", "40"))) != bool(d["rt_error"]), d
+        assert (int(d["rt_priority"]) == int(os.environ.get("ROBOGESTURE_TEST_BRIDGE_RT", "40"))) != bool(
+            d["rt_error"]
+        ), d
         print(f"bridge rt_priority {d['rt_priority']} {d['rt_error']}")
         assert js_rate >= 50.0  # the sim's 200 Hz, with headroom for a loaded machine twice as slow
         # median and rms, not max: on a loaded 2-core machine a starved sim skips real time now and
@@ -352,8 +376,10 @@ def test_sim_and_bridge_processes(launch_node, tmp_path):
         following = [m for m in probe.mc[n_mc:] if not m[2] and m[4] > t_pub_ns]
         assert all(m[2] for m in after), "a motor_cmd after the e-stop still follows the commands"
         assert max(np.abs(m[3] - after[0][3]).max() for m in after) < 1e-6  # frozen
-        print(f"e-stop: {len(following)} following motor_cmd sent after the e-stop was published; the first "
-              f"holding one {(after[0][4] - t_pub_ns) * 1e-6:.1f} ms after it (DDS source times)")  # fmt: skip
+        print(
+            f"e-stop: {len(following)} following motor_cmd sent after the e-stop was published; the first "
+            f"holding one {(after[0][4] - t_pub_ns) * 1e-6:.1f} ms after it (DDS source times)"
+        )
         assert len(following) <= 4  # two control ticks, doubled: headroom for a machine twice as slow
 
         # ---- the e-stop is latched: re-arming is refused while the topic is true, clearing it resumes nothing
@@ -363,8 +389,9 @@ def test_sim_and_bridge_processes(launch_node, tmp_path):
         t_clear = probe.now()
         probe.spin_for(1.0)
         assert all(m[2] for m in probe.mc if m[1] > t_clear), "clearing the topic resumed motion"
-        probe.wait_for(lambda: "call /robot/rearm" in probe.diag["g1_bridge"][-1]["message"], 10,
-                       "the bridge to say how to re-arm")  # fmt: skip
+        probe.wait_for(
+            lambda: "call /robot/rearm" in probe.diag["g1_bridge"][-1]["message"], 10, "the bridge to say how to re-arm"
+        )
         latch_file = Path(probe.diag["g1_bridge"][-1]["estop_latch_file"])
         assert latch_file.is_file() and str(tmp_path) in str(latch_file)
 
@@ -432,8 +459,12 @@ def test_sim_and_bridge_processes(launch_node, tmp_path):
         t_ramp = t_hold + bp["hold_duration"]
         t_rest = t_ramp + bp["ramp_duration"]
         rest_err = lambda: np.abs(probe.js[-1][2] - cfg.rest).max()  # noqa: E731
-        probe.wait_for(lambda: probe.js[-1][1] > t_rest and rest_err() < 0.02, t_rest - t_stop + 15,
-                       "the measured pose to reach rest", procs)  # fmt: skip
+        probe.wait_for(
+            lambda: probe.js[-1][1] > t_rest and rest_err() < 0.02,
+            t_rest - t_stop + 15,
+            "the measured pose to reach rest",
+            procs,
+        )
         # the hold starts command_timeout after the last command the bridge received, which is some
         # ms before t_stop (or more when the test's timer stalled): take the bridge's own first hold
         last_active = max(s for _, s, h, _, _ in probe.mc if not h)
@@ -451,10 +482,12 @@ def test_sim_and_bridge_processes(launch_node, tmp_path):
         probe.wait_for(lambda: probe.diag["g1_bridge"][-1]["state"] == "REST", 10, "the bridge to report REST")
         diag_sim = probe.diag["sim"][-1]
         diag_bridge = probe.diag["g1_bridge"][-1]
-        print(f"sim diagnostics: joint_states {float(diag_sim['joint_states_hz']):.0f} Hz, physics "
-              f"{float(diag_sim['physics_hz']):.0f} Hz, real-time factor {float(diag_sim['real_time_factor']):.2f}, "
-              f"contact frames {diag_sim['contact_frames']}/{diag_sim['checked_frames']}; bridge control "
-              f"{float(diag_bridge['control_rate_hz']):.0f} Hz, state {diag_bridge['state']}")  # fmt: skip
+        print(
+            f"sim diagnostics: joint_states {float(diag_sim['joint_states_hz']):.0f} Hz, physics "
+            f"{float(diag_sim['physics_hz']):.0f} Hz, real-time factor {float(diag_sim['real_time_factor']):.2f}, "
+            f"contact frames {diag_sim['contact_frames']}/{diag_sim['checked_frames']}; bridge control "
+            f"{float(diag_bridge['control_rate_hz']):.0f} Hz, state {diag_bridge['state']}"
+        )
         assert diag_sim["contact_frames"] == "0" and int(diag_sim["checked_frames"]) > 200
         # physics / control rates in real time depend on the machine's load: reported above, not asserted
         # (the 500 Hz physics step is the model's timestep, checked in test_bridge)

@@ -17,8 +17,11 @@ DELAY = 3.5  # s of playout delay on every node: headroom for a loaded machine (
 
 def test_one_minute_soak_writes_its_figures(tmp_path, tiny_gesture_model):
     out = tmp_path / "soak"
-    sets = [f"aligner:checkpoint:={tiny_gesture_model['aligner']}", f"generator:checkpoint:={tiny_gesture_model['generator']}",
-            *[f"{n}:playout_delay:={DELAY}" for n in ("mpc_filter", "generator", "tokenizer")]]  # fmt: skip
+    sets = [
+        f"aligner:checkpoint:={tiny_gesture_model['aligner']}",
+        f"generator:checkpoint:={tiny_gesture_model['generator']}",
+        *[f"{n}:playout_delay:={DELAY}" for n in ("mpc_filter", "generator", "tokenizer")],
+    ]
     args = ["bash", str(REPO / "scripts" / "soak.sh"), "--minutes", "1", "--out", str(out)]
     for kv in sets:
         args += ["--set", kv]

@@ -137,9 +137,18 @@ def test_files_stream_in_realtime_on_the_clock_after_the_consumers(two_files):
     clock, log = SimClock(100.0), Log()
     sink = Sink(clock)
     consumers = lambda: 2 if clock.now() >= 101.3 else 1  # noqa: E731 - the second one comes 0.3 s late
-    runner = SourceRunner(sink, clock, utterances=file_utterances([str(p) for p in paths], 0.02), realtime=True,
-                          start_delay=1.0, utterance_gap=0.5, wait_for_subscribers=2, subscribers=consumers,
-                          topic="/audio/tokens", logger=log)  # fmt: skip
+    runner = SourceRunner(
+        sink,
+        clock,
+        utterances=file_utterances([str(p) for p in paths], 0.02),
+        realtime=True,
+        start_delay=1.0,
+        utterance_gap=0.5,
+        wait_for_subscribers=2,
+        subscribers=consumers,
+        topic="/audio/tokens",
+        logger=log,
+    )
     assert runner.state == "waiting"
     runner.run()
 
@@ -172,8 +181,14 @@ def test_without_realtime_the_timeline_runs_ahead_of_the_clock(two_files):
     paths, _ = two_files
     clock = SimClock(50.0)
     sink = Sink(clock)
-    runner = SourceRunner(sink, clock, utterances=file_utterances([str(p) for p in paths], 0.02), realtime=False,
-                          start_delay=0.0, utterance_gap=0.25)  # fmt: skip
+    runner = SourceRunner(
+        sink,
+        clock,
+        utterances=file_utterances([str(p) for p in paths], 0.02),
+        realtime=False,
+        start_delay=0.0,
+        utterance_gap=0.25,
+    )
     runner.run()
     assert runner.state == "done" and clock.waits == 0  # nothing waited for
     assert {t for t, _, _ in sink.got} == {50.0}
@@ -187,9 +202,18 @@ def test_the_wait_for_consumers_times_out_with_a_warning(two_files):
     paths, _ = two_files
     clock, log = SimClock(0.0), Log()
     sink = Sink(clock)
-    runner = SourceRunner(sink, clock, utterances=file_utterances([str(paths[0])], 0.02), realtime=False,
-                          start_delay=0.5, wait_for_subscribers=1, wait_timeout=2.0, subscribers=lambda: 0,
-                          topic="/dialogue/utterance", logger=log)  # fmt: skip
+    runner = SourceRunner(
+        sink,
+        clock,
+        utterances=file_utterances([str(paths[0])], 0.02),
+        realtime=False,
+        start_delay=0.5,
+        wait_for_subscribers=1,
+        wait_timeout=2.0,
+        subscribers=lambda: 0,
+        topic="/dialogue/utterance",
+        logger=log,
+    )
     runner.run()
     assert runner.state == "done" and len(sink.got) == 6
     assert clock.mono > 2.5 and sink.blocks[0].t0 == pytest.approx(2.5, abs=0.05 + 1e-9)  # start delay + timeout
@@ -204,7 +228,11 @@ def test_synthesis_happens_before_the_timeline_starts_and_empty_utterances_are_s
     def synthesize():  # 0.7 s of synthesis on the clock before the first block exists
         clock.t += 0.7
 
-    utterances = [("tts", ListSource([])), ("tts", ListSource(blocks, on_first=synthesize)), ("tts", ListSource(blocks))]
+    utterances = [
+        ("tts", ListSource([])),
+        ("tts", ListSource(blocks, on_first=synthesize)),
+        ("tts", ListSource(blocks)),
+    ]
     runner = SourceRunner(sink, clock, utterances=utterances, realtime=True, utterance_gap=0.5)
     runner.run()
     assert runner.utterances == 2 and [b.utterance_id for b in sink.blocks] == ["tts#0"] * 3 + ["tts#1"] * 3
@@ -228,8 +256,12 @@ def test_stop_ends_the_stream_and_no_block_follows(two_files):
     assert len(got) == 2 and runner.state == "streaming" and runner.stopped and runner.error == ""
 
     # a stop during the start delay (the real clock: the wait itself is what stop ends)
-    waiting = SourceRunner(lambda b, wall: got.append(b), SourceClock(), utterances=file_utterances([str(paths[0])], 0.02),
-                           start_delay=3600.0).start()  # fmt: skip
+    waiting = SourceRunner(
+        lambda b, wall: got.append(b),
+        SourceClock(),
+        utterances=file_utterances([str(paths[0])], 0.02),
+        start_delay=3600.0,
+    ).start()
     waiting.stop(timeout=30)
     assert waiting.join(timeout=0) and waiting.state == "waiting" and len(got) == 2
 
@@ -357,8 +389,7 @@ def test_stream_endpointer_resamples_continues_and_closes_at_the_end():
 
 def test_stream_endpointer_a_jump_ends_the_utterance_nan_is_ignored_and_own_speech_muted():
     speaking_until = 0.0
-    stream = StreamEndpointer(Endpointer(EndpointConfig(idle_s=0.5)), lambda: 0.0,
-                              muted=lambda t0: t0 < speaking_until)  # fmt: skip
+    stream = StreamEndpointer(Endpointer(EndpointConfig(idle_s=0.5)), lambda: 0.0, muted=lambda t0: t0 < speaking_until)
     a = np.concatenate([quiet(0.5, SR), speechlike(0.6, SR, 3)])
     assert feed(stream, a, SR, 10.0, 320) == []  # still in speech
     segs = stream.push(speechlike(0.1, SR, 4), SR, 20.0)  # 9 s later: what was said has ended

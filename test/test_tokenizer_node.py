@@ -45,8 +45,10 @@ def tokenizer():
     return make_tokenizer()
 
 
-BACKENDS = {"rvq_mel": "backend: rvq_mel\n",  # frame by frame
-            "whisper_rvq": "backend: whisper_rvq\n"}  # codes in 1 s blocks  # fmt: skip
+BACKENDS = {
+    "rvq_mel": "backend: rvq_mel\n",  # frame by frame
+    "whisper_rvq": "backend: whisper_rvq\n",
+}  # codes in 1 s blocks
 
 
 class Listener(Node):
@@ -76,8 +78,9 @@ class Listener(Node):
     def _on_diag(self, msg: DiagnosticArray) -> None:
         for st in msg.status:
             if st.name == "tokenizer":
-                self.diag.append({"level": int.from_bytes(st.level, "little"), "message": st.message,
-                                  **diagnostic_values(st)})  # fmt: skip
+                self.diag.append(
+                    {"level": int.from_bytes(st.level, "little"), "message": st.message, **diagnostic_values(st)}
+                )
 
     def wait_for(self, cond, timeout: float, what: str, proc=None) -> None:
         deadline = time.monotonic() + timeout
@@ -133,12 +136,24 @@ def test_file_source_streams_frames_with_the_offline_codes(launch_node, listener
     wav = sf.read(str(path), dtype="float32")[0]  # exactly what the node reads
     n_frames = -(-len(wav) // FRAME)
     started_before = listener.now()
-    proc = launch_node("robogesture_nodes", "tokenizer", "-p", "source:=file", "-p", f"audio_path:={path}",
-                       "-p", f"tokenizer_config:={tok_cfg}", params=PARAMS, log_name=f"file_{backend}")  # fmt: skip
-    listener.wait_for(lambda: listener.tokens and listener.tokens[-1].end_of_utterance, 60,
-                      "the end of the utterance", proc)  # fmt: skip
-    listener.wait_for(lambda: len(listener.timing) >= n_frames and len(listener.chunks) >= n_frames, 10,
-                      "every frame's timing", proc)  # fmt: skip
+    proc = launch_node(
+        "robogesture_nodes",
+        "tokenizer",
+        "-p",
+        "source:=file",
+        "-p",
+        f"audio_path:={path}",
+        "-p",
+        f"tokenizer_config:={tok_cfg}",
+        params=PARAMS,
+        log_name=f"file_{backend}",
+    )
+    listener.wait_for(
+        lambda: listener.tokens and listener.tokens[-1].end_of_utterance, 60, "the end of the utterance", proc
+    )
+    listener.wait_for(
+        lambda: len(listener.timing) >= n_frames and len(listener.chunks) >= n_frames, 10, "every frame's timing", proc
+    )
     n_diag = len(listener.diag)
     listener.wait_for(lambda: len(listener.diag) > n_diag, 5, "diagnostics", proc)
 
@@ -188,10 +203,22 @@ def test_topic_source_rejects_nan_and_out_of_order_and_keeps_streaming(launch_no
     block = 1600  # 100 ms blocks
     a = np.clip(0.3 * rng.standard_normal(10 * block) * np.hanning(10 * block), -0.9, 0.9).astype(np.float32)
     b = (0.3 * np.sin(2 * np.pi * 330 * np.arange(6 * block) / SR)).astype(np.float32)
-    proc = launch_node("robogesture_nodes", "tokenizer", "-p", "source:=topic", "-p", "input_topic:=/test/audio_in",
-                       params=PARAMS, log_name="topic")
-    listener.wait_for(lambda: listener.input_pub.get_subscription_count() >= 1
-                      and listener.count_publishers("/audio/tokens") >= 1, 60, "the tokenizer", proc)  # fmt: skip
+    proc = launch_node(
+        "robogesture_nodes",
+        "tokenizer",
+        "-p",
+        "source:=topic",
+        "-p",
+        "input_topic:=/test/audio_in",
+        params=PARAMS,
+        log_name="topic",
+    )
+    listener.wait_for(
+        lambda: listener.input_pub.get_subscription_count() >= 1 and listener.count_publishers("/audio/tokens") >= 1,
+        60,
+        "the tokenizer",
+        proc,
+    )
     # handshake: short utterances until one comes back, so both directions are matched
     deadline = time.monotonic() + 20
     n = 0
@@ -217,8 +244,12 @@ def test_topic_source_rejects_nan_and_out_of_order_and_keeps_streaming(launch_no
     for i in range(6):
         send(listener.input_pub, b[i * block : (i + 1) * block], i, t1 + i * 0.1, "ext-2", eou=(i == 5))
     listener.wait_for(lambda: sum(t.end_of_utterance for t in listener.tokens) >= 2, 30, "both utterances", proc)
-    listener.wait_for(lambda: listener.diag and int(listener.diag[-1]["rejected_chunks"]) >= 4, 10,
-                      "the rejections on /diagnostics", proc)  # fmt: skip
+    listener.wait_for(
+        lambda: listener.diag and int(listener.diag[-1]["rejected_chunks"]) >= 4,
+        10,
+        "the rejections on /diagnostics",
+        proc,
+    )
 
     first = [t for t in listener.tokens if t.utterance_id == "ext-1"]
     second = [t for t in listener.tokens if t.utterance_id == "ext-2"]
@@ -251,8 +282,16 @@ def test_topic_source_rejects_nan_and_out_of_order_and_keeps_streaming(launch_no
 
 def test_mic_source_without_a_device_is_reported_and_the_node_stays_up(launch_node, listener):
     """3. ``source: mic`` with a device that does not exist: an ERROR on /diagnostics that names it, no exit."""
-    proc = launch_node("robogesture_nodes", "tokenizer", "-p", "source:=mic", "-p", "mic_device:=no-such-microphone",
-                       params=PARAMS, log_name="mic")  # fmt: skip
+    proc = launch_node(
+        "robogesture_nodes",
+        "tokenizer",
+        "-p",
+        "source:=mic",
+        "-p",
+        "mic_device:=no-such-microphone",
+        params=PARAMS,
+        log_name="mic",
+    )
     listener.wait_for(lambda: any(d["state"] == "error" for d in listener.diag), 60, "the error on /diagnostics", proc)
     d = next(d for d in listener.diag if d["state"] == "error")
     assert d["level"] == 2 and d["message"].startswith("audio source failed: cannot open microphone"), d

@@ -34,7 +34,12 @@ def speech(tok, text: str, engine: str = "espeak", voice: str | None = None) -> 
 def test_geometry_and_spec(tok):
     spec = tokenizer_spec({"backend": "whisper_rvq"})
     assert (spec.name, spec.sample_rate, spec.frame_size, spec.num_codebooks, spec.codebook_size) == (
-        "whisper_rvq", 16000, 320, 8, 256)  # fmt: skip
+        "whisper_rvq",
+        16000,
+        320,
+        8,
+        256,
+    )
     assert tok.spec == spec and tok.block_frames == 50 and tok.frame_rate == 50.0
 
 
@@ -87,10 +92,15 @@ def dtw_mismatch(p: np.ndarray, q: np.ndarray) -> float:
 def test_semantic_codes_follow_the_words_more_than_the_voice(tok):
     """Two sentences, each by Piper (joe) and espeak-ng (en-us): aligned code sequences of the same
     words by two voices differ less than those of other words by one voice; rvq_mel's hardly tell."""
-    texts = {"a": "Could you please open the window and look at the mountains?",
-             "b": "Seven hungry cats were sleeping quietly under my old bicycle."}  # fmt: skip
-    clips = {(k, eng): speech(tok, t, engine=eng, voice=None if eng == "piper" else "en-us")
-             for k, t in texts.items() for eng in ("piper", "espeak")}  # fmt: skip
+    texts = {
+        "a": "Could you please open the window and look at the mountains?",
+        "b": "Seven hungry cats were sleeping quietly under my old bicycle.",
+    }
+    clips = {
+        (k, eng): speech(tok, t, engine=eng, voice=None if eng == "piper" else "en-us")
+        for k, t in texts.items()
+        for eng in ("piper", "espeak")
+    }
     rvq = make_tokenizer({"backend": "rvq_mel"})
     margins = {}
     for name, codes in (("semantic", lambda x: tok.encode(x)[:, :3]), ("rvq_mel", rvq.encode)):
@@ -98,8 +108,10 @@ def test_semantic_codes_follow_the_words_more_than_the_voice(tok):
         same_words = [dtw_mismatch(c[(k, "piper")], c[(k, "espeak")]) for k in texts]
         same_voice = [dtw_mismatch(c[("a", e)], c[("b", e)]) for e in ("piper", "espeak")]
         margins[name] = min(same_voice) - max(same_words)
-        print(f"{name}: same words, two voices {np.round(same_words, 3)}; same voice, other words "
-              f"{np.round(same_voice, 3)}; margin {margins[name]:.3f}")  # fmt: skip
+        print(
+            f"{name}: same words, two voices {np.round(same_words, 3)}; same voice, other words "
+            f"{np.round(same_voice, 3)}; margin {margins[name]:.3f}"
+        )
     assert margins["semantic"] > 0.05 and margins["semantic"] > margins["rvq_mel"] + 0.05
 
 

@@ -158,14 +158,30 @@ class HandStates(IdlStruct, typename="unitree_go::msg::dds_::MotorStates_"):
 
 def lowstate(q_motor: dict[int, float], mode_machine: int, tick: int) -> RobotLowState:
     def motor(i: int) -> RobotMotorState:
-        return RobotMotorState(mode=1, q=q_motor.get(i, 0.0), dq=0.0, ddq=0.0, tau_est=0.0, temperature=[30, 30],
-                               vol=48.0, sensor=[0, 0], motorstate=0, reserve=[0] * 4)  # fmt: skip
+        return RobotMotorState(
+            mode=1,
+            q=q_motor.get(i, 0.0),
+            dq=0.0,
+            ddq=0.0,
+            tau_est=0.0,
+            temperature=[30, 30],
+            vol=48.0,
+            sensor=[0, 0],
+            motorstate=0,
+            reserve=[0] * 4,
+        )
 
     return RobotLowState(
-        version=[1, 0], mode_pr=0, mode_machine=mode_machine, tick=tick,
+        version=[1, 0],
+        mode_pr=0,
+        mode_machine=mode_machine,
+        tick=tick,
         imu_state=RobotIMU([1.0, 0, 0, 0], [0.0] * 3, [0, 0, 9.81], [0.0] * 3, 30),
-        motor_state=[motor(i) for i in range(35)], wireless_remote=[0] * 40, reserve=[0] * 4, crc=0,
-    )  # fmt: skip
+        motor_state=[motor(i) for i in range(35)],
+        wireless_remote=[0] * 40,
+        reserve=[0] * 4,
+        crc=0,
+    )
 
 
 # ---------------------------------------------------------------------------------------------- reference CRC
@@ -196,11 +212,18 @@ def ref_crc(msg: RobotLowCmd) -> int:
 MOTORS = {"waist_yaw": 12, "waist_roll": 13, "waist_pitch": 14} | {
     f"{side}_{j}": base + k
     for side, base in (("left", 15), ("right", 22))
-    for k, j in enumerate(("shoulder_pitch", "shoulder_roll", "shoulder_yaw", "elbow", "wrist_roll",
-                           "wrist_pitch", "wrist_yaw"))
-}  # fmt: skip
-CHANNEL_JOINTS = [("thumb_proximal", 1.0472), ("thumb_metacarpal", 1.5184), ("index_proximal", 1.4661),
-                  ("middle_proximal", 1.4661), ("ring_proximal", 1.4661), ("pinky_proximal", 1.4661)]  # fmt: skip
+    for k, j in enumerate(
+        ("shoulder_pitch", "shoulder_roll", "shoulder_yaw", "elbow", "wrist_roll", "wrist_pitch", "wrist_yaw")
+    )
+}
+CHANNEL_JOINTS = [
+    ("thumb_proximal", 1.0472),
+    ("thumb_metacarpal", 1.5184),
+    ("index_proximal", 1.4661),
+    ("middle_proximal", 1.4661),
+    ("ring_proximal", 1.4661),
+    ("pinky_proximal", 1.4661),
+]
 
 
 class Robot:
@@ -321,11 +344,26 @@ def test_unitree_backend_over_dds(tmp_path):
     assert BRIDGE_EXE.is_file(), f"{BRIDGE_EXE} is missing: build the workspace with colcon first"
     with open(tmp_path / "g1_bridge.log", "w") as log:  # the child keeps its own descriptor
         proc = subprocess.Popen(
-            [str(BRIDGE_EXE), "--ros-args", "--params-file", str(REPO / "config/g1_bridge.yaml"),
-             "-p", "backend:=unitree", "-p", f"unitree.dds_domain:={domain}", "-p", "hold_duration:=30.0",
-             "-p", f"unitree.takeover_duration:={TAKEOVER}", "-p", f"unitree.release_duration:={RELEASE}"],
-            stdout=log, stderr=subprocess.STDOUT, env=os.environ.copy(),
-        )  # fmt: skip
+            [
+                str(BRIDGE_EXE),
+                "--ros-args",
+                "--params-file",
+                str(REPO / "config/g1_bridge.yaml"),
+                "-p",
+                "backend:=unitree",
+                "-p",
+                f"unitree.dds_domain:={domain}",
+                "-p",
+                "hold_duration:=30.0",
+                "-p",
+                f"unitree.takeover_duration:={TAKEOVER}",
+                "-p",
+                f"unitree.release_duration:={RELEASE}",
+            ],
+            stdout=log,
+            stderr=subprocess.STDOUT,
+            env=os.environ.copy(),
+        )
     rclpy.init()
     node = Node("unitree_probe")
     diag_msgs: list[str] = []
@@ -342,8 +380,9 @@ def test_unitree_backend_over_dds(tmp_path):
 
     try:
         # ---- no rt/lowstate: the bridge waits and sends nothing
-        wait_for(lambda: any("rt/lowstate" in m for m in diag_msgs), 30, "the bridge to wait for rt/lowstate",
-                 proc, spin)  # fmt: skip
+        wait_for(
+            lambda: any("rt/lowstate" in m for m in diag_msgs), 30, "the bridge to wait for rt/lowstate", proc, spin
+        )
         assert robot.lowcmds == [] and robot.hand_cmds["left"] == []
 
         # ---- the robot appears: the bridge takes over, blend weight 0 -> 1, holding the measured pose
@@ -392,8 +431,13 @@ def test_unitree_backend_over_dds(tmp_path):
         steps = np.abs(np.diff([[m.motor_cmd[k].q for k in MOTORS.values()] for m in moving], axis=0))
         assert steps.max() < 37 * 2 / 50 + 1e-6  # never faster than the velocity limits allow
         spin_and_command()
-        wait_for(lambda: abs(robot.hand_cmds["left"][-1].cmds[2].q - 1.0 / 1.4661) < 1e-5,
-                 5, "the hand channels of the command", proc, spin_and_command)  # fmt: skip
+        wait_for(
+            lambda: abs(robot.hand_cmds["left"][-1].cmds[2].q - 1.0 / 1.4661) < 1e-5,
+            5,
+            "the hand channels of the command",
+            proc,
+            spin_and_command,
+        )
         want_left = [q_cmd[cfg.index(f"left_{j}")] / hi for j, hi in CHANNEL_JOINTS]
         np.testing.assert_allclose([c.q for c in robot.hand_cmds["left"][-1].cmds], want_left, atol=1e-5)
         assert robot.hand_cmds["right"] == [], "a hand without state was commanded"
@@ -408,8 +452,13 @@ def test_unitree_backend_over_dds(tmp_path):
         # ---- rt/lowstate goes stale while commands keep coming: the arms are handed back, holding
         n_before = len(robot.lowcmds)
         robot.silent.set()
-        wait_for(lambda: len(robot.lowcmds) > n_before and robot.lowcmds[-1].motor_cmd[29].q == 0.0, 15,
-                 "the blend weight to ramp down after rt/lowstate stopped", proc, spin_and_command)  # fmt: skip
+        wait_for(
+            lambda: len(robot.lowcmds) > n_before and robot.lowcmds[-1].motor_cmd[29].q == 0.0,
+            15,
+            "the blend weight to ramp down after rt/lowstate stopped",
+            proc,
+            spin_and_command,
+        )
         handing = robot.lowcmds[n_before:]
         w = [m.motor_cmd[29].q for m in handing]
         held = [body_q(m) for m in handing if m.motor_cmd[29].q < 1.0]
@@ -419,8 +468,13 @@ def test_unitree_backend_over_dds(tmp_path):
         # ---- it comes back: taken over again from the measured pose, weight 0 -> 1
         n_before = len(robot.lowcmds)
         robot.silent.clear()
-        wait_for(lambda: len(robot.lowcmds) > n_before and robot.lowcmds[-1].motor_cmd[29].q == 1.0, 15,
-                 "the takeover after rt/lowstate came back", proc, spin_and_command)  # fmt: skip
+        wait_for(
+            lambda: len(robot.lowcmds) > n_before and robot.lowcmds[-1].motor_cmd[29].q == 1.0,
+            15,
+            "the takeover after rt/lowstate came back",
+            proc,
+            spin_and_command,
+        )
         again = [m for m in robot.lowcmds[n_before:] if 0.0 < m.motor_cmd[29].q < 0.2]
         assert again, "no gradual takeover"
         q0 = body_q(again[0])
@@ -452,12 +506,28 @@ def test_unitree_backend_releases_the_arms_when_idle_and_on_sighup(tmp_path):
     hold = 1.0
     with open(tmp_path / "g1_bridge.log", "w") as log:
         proc = subprocess.Popen(
-            [str(BRIDGE_EXE), "--ros-args", "--params-file", str(REPO / "config/g1_bridge.yaml"),
-             "-p", "backend:=unitree", "-p", f"unitree.dds_domain:={domain}", "-p", f"hold_duration:={hold}",
-             "-p", "unitree.release_on_idle:=true",
-             "-p", f"unitree.takeover_duration:={TAKEOVER}", "-p", f"unitree.release_duration:={RELEASE}"],
-            stdout=log, stderr=subprocess.STDOUT, env=os.environ.copy(),
-        )  # fmt: skip
+            [
+                str(BRIDGE_EXE),
+                "--ros-args",
+                "--params-file",
+                str(REPO / "config/g1_bridge.yaml"),
+                "-p",
+                "backend:=unitree",
+                "-p",
+                f"unitree.dds_domain:={domain}",
+                "-p",
+                f"hold_duration:={hold}",
+                "-p",
+                "unitree.release_on_idle:=true",
+                "-p",
+                f"unitree.takeover_duration:={TAKEOVER}",
+                "-p",
+                f"unitree.release_duration:={RELEASE}",
+            ],
+            stdout=log,
+            stderr=subprocess.STDOUT,
+            env=os.environ.copy(),
+        )
     rclpy.init()
     node = Node("unitree_idle_probe")
     pub = node.create_publisher(JointState, "/robot/joint_cmd", 10)
@@ -477,27 +547,41 @@ def test_unitree_backend_releases_the_arms_when_idle_and_on_sighup(tmp_path):
     try:
         robot.start_state()
         wait_for(lambda: weight() == 1.0, 30, "the takeover", proc, spin)
-        wait_for(lambda: pub.get_subscription_count() >= 1, 10, "the bridge's /robot/joint_cmd subscription", proc, spin)
+        wait_for(
+            lambda: pub.get_subscription_count() >= 1, 10, "the bridge's /robot/joint_cmd subscription", proc, spin
+        )
         t_end = time.monotonic() + 2.0
         wait_for(lambda: time.monotonic() > t_end, 5, "commanding for 2 s", proc, spin_and_command)
         assert weight() == 1.0
         # ---- the stream stops: hold, then hand the arms back
         n_before, t_stop = len(robot.lowcmds), time.monotonic()
-        wait_for(lambda: len(robot.lowcmds) > n_before and weight() == 0.0, 15, "the release after the stream stopped",
-                 proc, spin)  # fmt: skip
+        wait_for(
+            lambda: len(robot.lowcmds) > n_before and weight() == 0.0,
+            15,
+            "the release after the stream stopped",
+            proc,
+            spin,
+        )
         t_released = time.monotonic()
         idle = robot.lowcmds[n_before:]
         w = np.array([m.motor_cmd[29].q for m in idle])
         ramp = [body_q(m) for m in idle if m.motor_cmd[29].q < 1.0]
         assert np.all(np.diff(w) <= 1e-9) and len(ramp) > 5, w  # a ramp down, never up, never a jump
         assert all(all(r[n] == pytest.approx(ramp[0][n], abs=1e-6) for n in MOTORS) for r in ramp)  # holding
-        assert t_released - t_stop >= hold, (t_released - t_stop)  # not before hold_duration
-        print(f"idle release: weight 1 -> 0 over {len(ramp)} LowCmd_ messages, {t_released - t_stop:.2f} s after "
-              f"the last command")  # fmt: skip
+        assert t_released - t_stop >= hold, t_released - t_stop  # not before hold_duration
+        print(
+            f"idle release: weight 1 -> 0 over {len(ramp)} LowCmd_ messages, {t_released - t_stop:.2f} s after "
+            f"the last command"
+        )
         # ---- a command again: taken over again, gradually
         n_before = len(robot.lowcmds)
-        wait_for(lambda: len(robot.lowcmds) > n_before and weight() == 1.0, 15, "the takeover on the next command",
-                 proc, spin_and_command)  # fmt: skip
+        wait_for(
+            lambda: len(robot.lowcmds) > n_before and weight() == 1.0,
+            15,
+            "the takeover on the next command",
+            proc,
+            spin_and_command,
+        )
         again = [m.motor_cmd[29].q for m in robot.lowcmds[n_before:] if m.motor_cmd[29].q > 0.0]
         assert again[0] < 0.2 and np.all(np.diff(again) >= -1e-9), again[:5]
         # ---- SIGHUP: released like Ctrl-C, clean exit

@@ -85,6 +85,7 @@ def axis_angle(axis, angle) -> np.ndarray:
 
 def urdf_fk(root: ET.Element, q: dict[str, float]) -> dict[str, tuple[np.ndarray, np.ndarray]]:
     """Link name -> (position, rotation) in the root link's frame, for joint angles ``q`` (by URDF name)."""
+
     def vec(el, key):
         return np.array([float(v) for v in el.get(key, "0 0 0").split()])
 
@@ -150,8 +151,10 @@ def test_fk_matches_mujoco(cfg, root, robot):
             key = "fingertip sites" if s in tips else "hand/palm"
             worst[key] = max(worst[key], err)
     errors = ", ".join(f"{k} {v * 1e3:.2e}" for k, v in worst.items())
-    print(f"URDF vs MuJoCo FK over {len(poses)} poses: max position error (mm) {errors}; "
-          f"max rotation error {worst_rot:.2e} rad")  # fmt: skip
+    print(
+        f"URDF vs MuJoCo FK over {len(poses)} poses: max position error (mm) {errors}; "
+        f"max rotation error {worst_rot:.2e} rad"
+    )
 
 
 def test_capsule_is_cylinder_plus_end_spheres(root):
@@ -165,7 +168,6 @@ def test_capsule_is_cylinder_plus_end_spheres(root):
     assert float(parts["left_forearm_end0"].find("geometry/sphere").get("radius")) == 0.03
     box = root.find("link[@name='left_hand_base']/collision[@name='left_palm']/geometry/box")
     assert [float(v) for v in box.get("size").split()] == pytest.approx([0.132, 0.029, 0.078])
-
 
 
 def test_quat_to_rpy_round_trip():

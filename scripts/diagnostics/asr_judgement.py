@@ -32,11 +32,34 @@ from robogesture.audio.resample import resample  # noqa: E402
 from robogesture.config_files import ros_parameters  # noqa: E402
 from robogesture.dialogue.asr import AsrConfig, SpeechRecognizer  # noqa: E402
 
-PHRASES = ["hello", "yes", "no", "thanks", "stop", "goodbye", "help me", "thank you", "good morning",
-           "come here", "what time is it", "where are my keys", "can you help me", "nice to meet you",
-           "how are you", "wave to me"]  # fmt: skip
-VOICES = ["en-us", "en-gb+f3", "en-us+m3", "en-029+f2", "en-gb-scotland+m5", "en-us+f4", "en-gb-x-rp+m2",
-          "en-us-nyc+f1"]  # fmt: skip
+PHRASES = [
+    "hello",
+    "yes",
+    "no",
+    "thanks",
+    "stop",
+    "goodbye",
+    "help me",
+    "thank you",
+    "good morning",
+    "come here",
+    "what time is it",
+    "where are my keys",
+    "can you help me",
+    "nice to meet you",
+    "how are you",
+    "wave to me",
+]
+VOICES = [
+    "en-us",
+    "en-gb+f3",
+    "en-us+m3",
+    "en-029+f2",
+    "en-gb-scotland+m5",
+    "en-us+f4",
+    "en-gb-x-rp+m2",
+    "en-us-nyc+f1",
+]
 SR = 16000
 
 
@@ -47,8 +70,12 @@ def _norm(text: str) -> list[str]:
 def babble(n: int, rng: np.random.Generator) -> np.ndarray:
     out = np.zeros(n, np.float32)
     for k in range(3):
-        u = tts.synthesize("the weather was fine and everybody went out to the market on sunday",
-                           engine="espeak", voice=VOICES[(k + 3) % len(VOICES)], rate=200)  # fmt: skip
+        u = tts.synthesize(
+            "the weather was fine and everybody went out to the market on sunday",
+            engine="espeak",
+            voice=VOICES[(k + 3) % len(VOICES)],
+            rate=200,
+        )
         b = resample(u.samples, u.sample_rate, SR)
         b = np.tile(b, n // b.size + 2)
         o = int(rng.integers(0, b.size - n))
@@ -62,8 +89,12 @@ def conditions(x: np.ndarray, rng: np.random.Generator) -> dict[str, tuple[np.nd
     rms = np.sqrt(np.mean(x[np.abs(x) > 0.01] ** 2)) if np.any(np.abs(x) > 0.01) else 0.1
     noisy = x + babble(x.size, rng) * (rms / 10 ** (10 / 20)) / 0.2
     far = 0.15 * add_reverb(x, SR, rng, rt60=0.4) + 0.002 * rng.standard_normal(x.size)
-    return {"clean": (x, SR), "telephone": (telephone(x, SR, rng), 8000), "noisy": (noisy.astype(np.float32), SR),
-            "far": (far.astype(np.float32), SR)}  # fmt: skip
+    return {
+        "clean": (x, SR),
+        "telephone": (telephone(x, SR, rng), 8000),
+        "noisy": (noisy.astype(np.float32), SR),
+        "far": (far.astype(np.float32), SR),
+    }
 
 
 def main() -> int:
@@ -87,15 +118,29 @@ def main() -> int:
         u = tts.synthesize(phrase, engine="espeak", voice=voice, rate=int(rng.integers(140, 221)))
         x = resample(u.samples, u.sample_rate, SR).astype(np.float32)
         cases = {f"speech/{c}": a for c, a in conditions(x, rng).items()}
-        cases["reversed/clean"] = (np.concatenate([np.zeros(4800, np.float32), x[::-1], np.zeros(4800, np.float32)]), SR)
+        cases["reversed/clean"] = (
+            np.concatenate([np.zeros(4800, np.float32), x[::-1], np.zeros(4800, np.float32)]),
+            SR,
+        )
         if n % 4 == 0:
             cases["noise/babble"] = (babble(int(1.5 * SR), rng) * 0.3, SR)
         for case, (audio, sr) in cases.items():
             tr = rec.transcribe(audio, sr)
-            results.append({"phrase": phrase, "voice": voice, "case": case, "text": tr.text, "status": tr.status,
-                            "correct": _norm(tr.text) == _norm(phrase), "avg_logprob": tr.avg_logprob,
-                            "no_speech_prob": tr.no_speech_prob, "word_logprobs": tr.word_logprobs,
-                            "seconds": tr.seconds, "asr_s": tr.compute_s})  # fmt: skip
+            results.append(
+                {
+                    "phrase": phrase,
+                    "voice": voice,
+                    "case": case,
+                    "text": tr.text,
+                    "status": tr.status,
+                    "correct": _norm(tr.text) == _norm(phrase),
+                    "avg_logprob": tr.avg_logprob,
+                    "no_speech_prob": tr.no_speech_prob,
+                    "word_logprobs": tr.word_logprobs,
+                    "seconds": tr.seconds,
+                    "asr_s": tr.compute_s,
+                }
+            )
         print(f"\r{n + 1}/{len(items)} ({time.perf_counter() - t0:.0f} s)", end="", file=sys.stderr, flush=True)
     print(file=sys.stderr)
     table = {}
@@ -106,12 +151,24 @@ def main() -> int:
         t["ok_and_correct"] += int(r["status"] == "ok" and r["correct"])
     print(f"{'case':18s} {'n':>4s} {'ok':>6s} {'unintel.':>8s} {'no sp.':>7s} {'ok+right':>8s}")
     for case, t in sorted(table.items()):
-        print(f"{case:18s} {t['n']:4d} {t['ok'] / t['n']:6.1%} {t['unintelligible'] / t['n']:8.1%} "
-              f"{t['no_speech'] / t['n']:7.1%} {t['ok_and_correct'] / t['n']:8.1%}")  # fmt: skip
+        print(
+            f"{case:18s} {t['n']:4d} {t['ok'] / t['n']:6.1%} {t['unintelligible'] / t['n']:8.1%} "
+            f"{t['no_speech'] / t['n']:7.1%} {t['ok_and_correct'] / t['n']:8.1%}"
+        )
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps({"command": " ".join(sys.argv), "config": {k: params[k] for k in sorted(keys & set(params))},
-                               "rates": table, "results": results}, indent=1) + "\n")  # fmt: skip
+    out.write_text(
+        json.dumps(
+            {
+                "command": " ".join(sys.argv),
+                "config": {k: params[k] for k in sorted(keys & set(params))},
+                "rates": table,
+                "results": results,
+            },
+            indent=1,
+        )
+        + "\n"
+    )
     print(f"wrote {out}")
     return 0
 

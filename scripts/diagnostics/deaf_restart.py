@@ -88,7 +88,10 @@ class Run:
             (self.ready / f"{role}.{suffix}").unlink(missing_ok=True)
         log = self.logs / f"{role}_{self.n:03d}.log"
         proc = subprocess.Popen(
-            [sys.executable, __file__, "--role", role], stdout=log.open("w"), stderr=subprocess.STDOUT, start_new_session=True
+            [sys.executable, __file__, "--role", role],
+            stdout=log.open("w"),
+            stderr=subprocess.STDOUT,
+            start_new_session=True,
         )
         return proc, log
 
@@ -171,7 +174,9 @@ def main() -> int:
                     if outcome == "left":
                         entry["left"] = True
                         deaf_file = ready / "listener.deaf"
-                        entry["reason"] = entry["reason"] or (deaf_file.read_text().strip() if deaf_file.exists() else None)
+                        entry["reason"] = entry["reason"] or (
+                            deaf_file.read_text().strip() if deaf_file.exists() else None
+                        )
                     kill(proc)
                     time.sleep(0.5)  # the supervisor's first backoff
                     entry["restarts"] += 1

@@ -23,8 +23,10 @@ def main() -> int:
     a = AlignerStage.from_dir(models_dir() / "aligner", 1, runtime="torch")
     codes = np.random.default_rng(0).integers(0, a.cfg.codebook_size, size=(a.cfg.window_frames, a.cfg.num_codebooks))
     feats = a.process_window(codes)
-    stages = {name: GeneratorStage.from_dir(models_dir() / "generator", {"runtime": rt, "num_threads": 2})
-              for name, rt in (("onnx", "onnx"), ("torch", "torch"), ("torch_no_shared_prefix", "torch"))}  # fmt: skip
+    stages = {
+        name: GeneratorStage.from_dir(models_dir() / "generator", {"runtime": rt, "num_threads": 2})
+        for name, rt in (("onnx", "onnx"), ("torch", "torch"), ("torch_no_shared_prefix", "torch"))
+    }
     real = Generator.__dict__["pass_groups"]  # the staticmethod object
     times: dict[str, list[float]] = {n: [] for n in stages}
     for i in range(repeats + 3):
@@ -38,7 +40,9 @@ def main() -> int:
     base = float(np.median(times["torch_no_shared_prefix"]))
     for name, t in times.items():
         med, p99 = float(np.median(t)), float(np.percentile(t, 99))
-        print(f"{name:24s} median {med:6.1f} ms  p99 {p99:6.1f} ms  x{base / med:.2f} vs torch without the shared prefix")
+        print(
+            f"{name:24s} median {med:6.1f} ms  p99 {p99:6.1f} ms  x{base / med:.2f} vs torch without the shared prefix"
+        )
     return 0
 
 

@@ -58,16 +58,23 @@ def windows(tok_yaml: str):
     cfg = load_model_config(ROOT / "config/model.yaml", root=ROOT, tokenizer_config=tok_yaml).aligner
     order = joint_order(corpus, RobotConfig.load().joint_names, "semantic")
     common = dict(cfg=cfg, joint_order=order, batch_size=64, seed=0, source_index=0, source_names=("semantic",))
-    return (WindowSource("semantic", corpus, targets, "train", **common),
-            WindowSource("semantic", corpus, targets, "val", fixed_order=True, **common))  # fmt: skip
+    return (
+        WindowSource("semantic", corpus, targets, "train", **common),
+        WindowSource("semantic", corpus, targets, "val", fixed_order=True, **common),
+    )
 
 
 def mlp_probe(Xtr, Ytr, Xva, Yva, steps=(250, 500, 1000, 2000, 3000, 5000), batch=32) -> None:
     mu, sd = Xtr.mean(0), Xtr.std(0) + 1e-3
     Xtr, Xva = (Xtr - mu) / sd, (Xva - mu) / sd
     torch.manual_seed(0)
-    m = torch.nn.Sequential(torch.nn.Dropout(0.2), torch.nn.Linear(Xtr.shape[1], 512), torch.nn.GELU(),
-                            torch.nn.Dropout(0.3), torch.nn.Linear(512, int(max(Ytr.max(), Yva.max())) + 1))  # fmt: skip
+    m = torch.nn.Sequential(
+        torch.nn.Dropout(0.2),
+        torch.nn.Linear(Xtr.shape[1], 512),
+        torch.nn.GELU(),
+        torch.nn.Dropout(0.3),
+        torch.nn.Linear(512, int(max(Ytr.max(), Yva.max())) + 1),
+    )
     opt = torch.optim.AdamW(m.parameters(), 1e-3, weight_decay=0.05)
     step = 0
     while step < max(steps):
@@ -86,7 +93,9 @@ def mlp_probe(Xtr, Ytr, Xva, Yva, steps=(250, 500, 1000, 2000, 3000, 5000), batc
                     p = m(Xva)
                 top1 = (p.argmax(1) == Yva).float().mean().item()
                 top5 = (p.topk(5, 1).indices == Yva[:, None]).any(1).float().mean().item()
-                print(f"step {step}: val top-1 {top1:.3f}, top-5 {top5:.3f} (none {(Yva == 0).float().mean().item():.3f})")
+                print(
+                    f"step {step}: val top-1 {top1:.3f}, top-5 {top5:.3f} (none {(Yva == 0).float().mean().item():.3f})"
+                )
             if step >= max(steps):
                 break
 
@@ -103,8 +112,10 @@ def test_split(aligner_dir: str, tok_yaml: str) -> None:
         for f, y in zip(stage.push(targets.utterance_codes(pos[e["id"]])) + stage.flush(), e["chunk_labels"]):
             ids = list(np.asarray(f.topk_ids))
             hit1, hit5, n, none = hit1 + int(ids[0] == y), hit5 + int(y in ids[:5]), n + 1, none + int(y == 0)
-    print(f"test split: {n} chunks of {len(corpus.split('test'))} utterances; top-1 {hit1 / n:.4f}, "
-          f"top-5 {hit5 / n:.4f}; always 'none' {none / n:.4f}")  # fmt: skip
+    print(
+        f"test split: {n} chunks of {len(corpus.split('test'))} utterances; top-1 {hit1 / n:.4f}, "
+        f"top-5 {hit5 / n:.4f}; always 'none' {none / n:.4f}"
+    )
 
 
 def deep(aligner_dir: str, tok_yaml: str) -> None:
@@ -157,8 +168,12 @@ def oracle(split: str = "test") -> None:
             by_trigger[g["trigger"].lower()][g["class_id"]] += 1
     ambiguous = sum(len(c) > 1 for c in by_trigger.values())
     rules = {"keyword started": lambda g, end: g["keyword_start"] < end}
-    rules.update({f"keyword ended + {la:g} s": (lambda la: lambda g, end: g["keyword_end"] <= end + la)(la)
-                  for la in (0.0, 0.25, 0.5, 1.0)})  # fmt: skip
+    rules.update(
+        {
+            f"keyword ended + {la:g} s": (lambda la: lambda g, end: g["keyword_end"] <= end + la)(la)
+            for la in (0.0, 0.25, 0.5, 1.0)
+        }
+    )
     hits, n, none, unseen = Counter(), 0, 0, 0
     T, chunk_s = corpus.chunk, corpus.chunk / corpus.fps
     for e in corpus.split(split):
@@ -168,16 +183,21 @@ def oracle(split: str = "test") -> None:
                 none += 1
                 hits.update(list(rules))  # nothing spoken that maps to a class: "none" is right
                 continue
-            g = next(g for g in e["semantic"] if g["class_id"] == y and g["start_frame"] < (k + 1) * T
-                     and g["end_frame"] > k * T)  # fmt: skip
+            g = next(
+                g
+                for g in e["semantic"]
+                if g["class_id"] == y and g["start_frame"] < (k + 1) * T and g["end_frame"] > k * T
+            )
             seen = by_trigger.get(g["trigger"].lower())
             if not seen or seen.most_common(1)[0][0] != y:
                 unseen += 1
                 continue
             hits.update(name for name, rule in rules.items() if rule(g, (k + 1) * chunk_s))
-    print(f"{split} split: {n} chunks, always 'none' {none / n:.4f}; {len(by_trigger)} trigger phrases in "
-          f"train ({ambiguous} map to more than one class); {unseen} labelled chunks whose trigger is not "
-          "learnable from train")  # fmt: skip
+    print(
+        f"{split} split: {n} chunks, always 'none' {none / n:.4f}; {len(by_trigger)} trigger phrases in "
+        f"train ({ambiguous} map to more than one class); {unseen} labelled chunks whose trigger is not "
+        "learnable from train"
+    )
     for name in rules:
         print(f"  transcript oracle, {name} by the chunk's end: top-1 {hits[name] / n:.4f}")
 
@@ -202,17 +222,28 @@ def asr(utterances: int = 40) -> None:
         for k, y in enumerate(e["chunk_labels"]):
             t0 = time.perf_counter()
             end = int(round((k + 1) * chunk_s * sr))
-            segments, _ = model.transcribe(audio[max(0, end - window) : end], language="en", beam_size=1,
-                                           without_timestamps=True, condition_on_previous_text=False)  # fmt: skip
+            segments, _ = model.transcribe(
+                audio[max(0, end - window) : end],
+                language="en",
+                beam_size=1,
+                without_timestamps=True,
+                condition_on_previous_text=False,
+            )
             text = words(" ".join(s.text for s in segments))
             seconds.append(time.perf_counter() - t0)
-            g = next((g for g in e["semantic"] if g["class_id"] == y and g["keyword_start"] < (k + 1) * chunk_s), None) if y else None
+            g = (
+                next((g for g in e["semantic"] if g["class_id"] == y and g["keyword_start"] < (k + 1) * chunk_s), None)
+                if y
+                else None
+            )
             if g is not None:
                 found = " " + " ".join(g["trigger"].lower().split()) + " " in text
                 hit, miss = hit + found, miss + (not found)
-    print(f"{utterances} test utterances: trigger phrase in the window's transcript for {hit} of {hit + miss} "
-          f"labelled chunks ({hit / max(1, hit + miss):.3f}); per 3 s window median "
-          f"{1000 * np.median(seconds):.0f} ms, p90 {1000 * np.percentile(seconds, 90):.0f} ms")  # fmt: skip
+    print(
+        f"{utterances} test utterances: trigger phrase in the window's transcript for {hit} of {hit + miss} "
+        f"labelled chunks ({hit / max(1, hit + miss):.3f}); per 3 s window median "
+        f"{1000 * np.median(seconds):.0f} ms, p90 {1000 * np.percentile(seconds, 90):.0f} ms"
+    )
 
 
 if __name__ == "__main__":

@@ -45,6 +45,7 @@ def main():
         def cb(msg):
             if len(got[topic]) < count:
                 got[topic].append(to_jsonable(msg))
+
         return cb
 
     for topic, typ in TYPES.items():

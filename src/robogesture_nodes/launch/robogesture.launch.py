@@ -67,12 +67,19 @@ def _graph(context, *args, **kwargs):
 def generate_launch_description() -> LaunchDescription:
     return LaunchDescription(
         [
-            DeclareLaunchArgument("profile", default_value="sim",
-                                  description="a profile of config/graph.yaml: sim | robot | converse | bridge | safety"),
-            DeclareLaunchArgument("wave_delay", default_value="8.0",
-                                  description="s between start waves (the model nodes load in the first)"),
-            DeclareLaunchArgument("respawn_delay", default_value="2.0",
-                                  description="s before a node that exited is started again"),
+            DeclareLaunchArgument(
+                "profile",
+                default_value="sim",
+                description="a profile of config/graph.yaml: sim | robot | converse | bridge | safety",
+            ),
+            DeclareLaunchArgument(
+                "wave_delay",
+                default_value="8.0",
+                description="s between start waves (the model nodes load in the first)",
+            ),
+            DeclareLaunchArgument(
+                "respawn_delay", default_value="2.0", description="s before a node that exited is started again"
+            ),
             OpaqueFunction(function=_graph),
         ]
     )

@@ -65,8 +65,15 @@ def open_aligner(ckpt: Path, threads: int, topk: int, lookahead_s: float, runtim
     return AlignerStage(aligner, max(threads, 1), topk, lookahead_s if lookahead_s >= 0 else None, runtime), meta
 
 
-def token_codes(cfg: AlignerConfig, expected_tokenizer: str, tokenizer: str, num_codebooks: int,
-                frame_rate: float, frames: int, codes) -> np.ndarray:  # fmt: skip
+def token_codes(
+    cfg: AlignerConfig,
+    expected_tokenizer: str,
+    tokenizer: str,
+    num_codebooks: int,
+    frame_rate: float,
+    frames: int,
+    codes,
+) -> np.ndarray:
     """A message's codes as (frames, K) int64, or :class:`InputRejected` when they do not fit the
     aligner: tokenizer name (when one is expected), codebooks, frame rate, size, code range."""
     if expected_tokenizer and tokenizer != expected_tokenizer:
@@ -212,8 +219,15 @@ class AlignerStream:
     """The stage on a stream of token messages (module doc). ``emit(out)`` publishes each chunk;
     ``clock()`` (s) stamps an utterance whose messages carry no stamp; ``warn`` logs a restart."""
 
-    def __init__(self, stage: AlignerStage, emit: Callable[[ChunkOut], None], clock: Callable[[], float],
-                 max_gap_s: float = 1.0, steering: TextSteering | None = None, warn: Warn = _ignore) -> None:  # fmt: skip
+    def __init__(
+        self,
+        stage: AlignerStage,
+        emit: Callable[[ChunkOut], None],
+        clock: Callable[[], float],
+        max_gap_s: float = 1.0,
+        steering: TextSteering | None = None,
+        warn: Warn = _ignore,
+    ) -> None:
         self.stage, self.emit, self.clock, self.steering, self.warn = stage, emit, clock, steering, warn
         cfg = stage.cfg
         self.chunk_s = cfg.chunk_frames / cfg.fps
@@ -237,9 +251,11 @@ class AlignerStream:
             missing = self.timeline.missing(stamp)
             if self.timeline.too_long(missing):  # end what was heard, go on as a new utterance from here
                 self.stats["restarts"] += 1
-                self.warn(f"{arrival.utterance_id!r}: {missing / self.timeline.frame_rate:.2f} s of token frames "
-                          f"missing before seq {seq} (max_gap_s {self.timeline.max_gap_s:g}): utterance ended "
-                          "and restarted")  # fmt: skip
+                self.warn(
+                    f"{arrival.utterance_id!r}: {missing / self.timeline.frame_rate:.2f} s of token frames "
+                    f"missing before seq {seq} (max_gap_s {self.timeline.max_gap_s:g}): utterance ended "
+                    "and restarted"
+                )
                 self.finish()
                 new, missing = True, 0
         if new:

@@ -94,12 +94,22 @@ def recover(bag_dir: str | Path, out_dir: str | Path) -> dict:
             if schema is None:
                 continue
             qos = parse_qos(ch.metadata["offered_qos_profiles"]) if ch.metadata.get("offered_qos_profiles") else []
-            conns[cid] = w.add_connection(ch.topic, schema.name, typestore=store, serialization_format=ch.message_encoding,
-                                          offered_qos_profiles=qos)  # fmt: skip
+            conns[cid] = w.add_connection(
+                ch.topic,
+                schema.name,
+                typestore=store,
+                serialization_format=ch.message_encoding,
+                offered_qos_profiles=qos,
+            )
             counts[ch.topic] = 0
         for m in got.messages:
             if m.channel_id in conns:
                 w.write(conns[m.channel_id], m.log_time, m.data)
                 counts[got.channels[m.channel_id].topic] += 1
-    return {"source": str(src), "out": str(out_dir), "messages": counts, "was_closed": got.complete,
-            "stopped_by": got.stopped_by}  # fmt: skip
+    return {
+        "source": str(src),
+        "out": str(out_dir),
+        "messages": counts,
+        "was_closed": got.complete,
+        "stopped_by": got.stopped_by,
+    }

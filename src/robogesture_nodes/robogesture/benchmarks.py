@@ -94,8 +94,10 @@ def run(components: list[str] | None = None, quick: bool = False, log=print) -> 
     unknown = [n for n in names if n not in COMPONENTS]
     if unknown:
         raise ValueError(f"unknown bench component(s) {unknown}; known: {sorted(COMPONENTS)}")
-    result: dict[str, object] = {"hardware": {**hardware(), "calibration": calibration(quick)},
-                                 "date": time.strftime("%Y-%m-%d %H:%M:%S")}  # fmt: skip
+    result: dict[str, object] = {
+        "hardware": {**hardware(), "calibration": calibration(quick)},
+        "date": time.strftime("%Y-%m-%d %H:%M:%S"),
+    }
     for name in names:
         module, func = COMPONENTS[name].split(":")
         log(f"[bench] {name} ...")

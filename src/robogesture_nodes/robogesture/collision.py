@@ -134,10 +134,15 @@ class CollisionModel:
                 else:
                     pairs.append(
                         CollisionPair(
-                            g1, g2, names[g1], names[g2], int(m.geom_bodyid[g1]), int(m.geom_bodyid[g2]),
+                            g1,
+                            g2,
+                            names[g1],
+                            names[g2],
+                            int(m.geom_bodyid[g1]),
+                            int(m.geom_bodyid[g2]),
                             _group_of(parts[g1], parts[g2]),
                         )
-                    )  # fmt: skip
+                    )
         return pairs, counts
 
     def __len__(self) -> int:
@@ -176,8 +181,12 @@ class CollisionModel:
         m, margin, geom_distance = self.model, self.margin, mujoco.mj_geomDistance
         # plain-list loop, one scratch row per call: this loop is the filter's main per-frame cost
         pts = np.empty((near.size, 6)) if points else [None] * near.size
-        d = np.array([geom_distance(m, data, g1, g2, margin, pts[i])
-                      for i, (g1, g2) in enumerate(zip(self.geom1[near].tolist(), self.geom2[near].tolist()))])  # fmt: skip
+        d = np.array(
+            [
+                geom_distance(m, data, g1, g2, margin, pts[i])
+                for i, (g1, g2) in enumerate(zip(self.geom1[near].tolist(), self.geom2[near].tolist()))
+            ]
+        )
         if near.size:
             hit = d < margin
             dist[near[hit]] = d[hit]
@@ -196,8 +205,10 @@ class CollisionModel:
 
     def group_min_distances(self, q: np.ndarray) -> dict[str, float]:
         d = self.distances_at(q)
-        return {g.name: float(d[self.groups == g].min()) if np.any(self.groups == g) else float("nan")
-                for g in CollisionGroup}  # fmt: skip
+        return {
+            g.name: float(d[self.groups == g].min()) if np.any(self.groups == g) else float("nan")
+            for g in CollisionGroup
+        }
 
     def contacts(self, q: np.ndarray, threshold: float | None = None) -> list[tuple[CollisionPair, float]]:
         """Pairs closer than ``threshold`` (default: the Col metric's ``contact_threshold``)."""

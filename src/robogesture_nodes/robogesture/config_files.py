@@ -23,8 +23,9 @@ def parse_yaml(text: str, source: str | Path, error: type[Exception] = ValueErro
         raise error(f"{source} is not valid YAML: {exc}") from exc
 
 
-def read_yaml(path: str | Path | None, default_name: str | None = None,
-              error: type[Exception] = ValueError) -> tuple[object, Path]:  # fmt: skip
+def read_yaml(
+    path: str | Path | None, default_name: str | None = None, error: type[Exception] = ValueError
+) -> tuple[object, Path]:
     """Parse ``path`` (default: ``config/<default_name>``); OS and YAML errors become ``error``.
 
     Returns the parsed document and the path it came from.
@@ -43,8 +44,9 @@ def read_yaml(path: str | Path | None, default_name: str | None = None,
     return parse_yaml(text, path, error), path
 
 
-def read_mapping(path: str | Path | None, default_name: str | None = None,
-                 error: type[Exception] = ValueError) -> tuple[dict, Path]:  # fmt: skip
+def read_mapping(
+    path: str | Path | None, default_name: str | None = None, error: type[Exception] = ValueError
+) -> tuple[dict, Path]:
     """Like :func:`read_yaml` for a document that must be a mapping (an empty file is ``{}``)."""
     doc, path = read_yaml(path, default_name, error)
     if doc is None:

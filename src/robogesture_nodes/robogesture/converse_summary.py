@@ -65,8 +65,11 @@ def read_converse(bag: str | Path) -> ConverseBag:
                 except json.JSONDecodeError:
                     continue
                 if isinstance(payload, dict):
-                    {"/dialogue/utterance": out.utterances, "/dialogue/reply": out.replies,
-                     "/dialogue/speech": out.speech}[conn.topic].append(payload)  # fmt: skip
+                    {
+                        "/dialogue/utterance": out.utterances,
+                        "/dialogue/reply": out.replies,
+                        "/dialogue/speech": out.speech,
+                    }[conn.topic].append(payload)
             elif conn.topic == "/pipeline/playout_delay":
                 d = list(msg.data)
                 if len(d) >= 2:
@@ -112,14 +115,23 @@ def turns(conv: ConverseBag, data, classifier=None, default_delay: float = 1.5) 
         events = [e for e in conv.speech if rid is not None and e.get("reply_id") == rid]
         sentences = [e for e in events if e.get("event") in ("start", "sentence")]
         end = next((e for e in events if e.get("event") == "end"), None)
-        turn = {"user_text": u.get("text", ""), "reply_text": reply.get("text", "") if reply else "",
-                "reply_tag": reply.get("tag", "") if reply else "", "triggers": [], "gesture_hits": [],
-                "t_user_end": u.get("t_speech_end"), "t_first_reply_audio": None, "t_first_motion": None}  # fmt: skip
+        turn = {
+            "user_text": u.get("text", ""),
+            "reply_text": reply.get("text", "") if reply else "",
+            "reply_tag": reply.get("tag", "") if reply else "",
+            "triggers": [],
+            "gesture_hits": [],
+            "t_user_end": u.get("t_speech_end"),
+            "t_first_reply_audio": None,
+            "t_first_motion": None,
+        }
         if sentences:
             t_audio = float(sentences[0]["t_audio_start"])
             delay = delay_for(conv, t_audio, default_delay)
             turn["t_first_reply_audio"] = t_audio + delay
-            t_end = float(end["t_audio_end"]) if end and end.get("t_audio_end") else float(sentences[-1]["t_audio_start"])
+            t_end = (
+                float(end["t_audio_end"]) if end and end.get("t_audio_end") else float(sentences[-1]["t_audio_start"])
+            )
             ts = TextSemantics(lib, ids, cfg.fps, cfg.chunk)
             gestures = []
             for e in sentences:
@@ -157,8 +169,9 @@ def summarize_converse(bag: str | Path, classifier_dir: str | Path | None = None
     return summary, data, conv
 
 
-def sound_track(conv: ConverseBag, data, t0: float, seconds: float, listen: tuple[np.ndarray, int] | None,
-                sr: int = 16000) -> np.ndarray:  # fmt: skip
+def sound_track(
+    conv: ConverseBag, data, t0: float, seconds: float, listen: tuple[np.ndarray, int] | None, sr: int = 16000
+) -> np.ndarray:
     """The user's recording from ``t0`` (the listener's first sample) and the robot's audio chunks at
     their stamps + the playout delay, mixed at ``sr``."""
     from robogesture.audio.resample import resample

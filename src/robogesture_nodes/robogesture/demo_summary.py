@@ -219,8 +219,14 @@ def render_frames(data: DemoBag, t0: float, t_end: float, fps: float = 30.0) -> 
     return np.stack([np.interp(times, ts, P[:, j]) for j in range(P.shape[1])], axis=1), fps
 
 
-def render_demo(data: DemoBag, out: str | Path, audio: tuple[np.ndarray, int] | None, fps: float = 30.0,
-                width: int = 640, height: int = 480) -> Path:  # fmt: skip
+def render_demo(
+    data: DemoBag,
+    out: str | Path,
+    audio: tuple[np.ndarray, int] | None,
+    fps: float = 30.0,
+    width: int = 640,
+    height: int = 480,
+) -> Path:
     """Video of the measured robot (/joint_states) from the speech start, with the speech delayed by the
     playout delay: what a speaker playing the audio ``playout_delay`` late hears is what the robot does."""
     from robogesture.sim.render import Renderer
@@ -258,10 +264,17 @@ def process_sample(run_dir: str | Path) -> dict[str, dict[str, float]]:
         except (OSError, ValueError):
             continue
         fields = stat[stat.rindex(")") + 2 :].split()
-        mem = {ln.split(":")[0]: float(ln.split()[1]) / 1024  # kB -> MiB
-               for ln in status.splitlines() if ln.startswith(("VmRSS", "VmHWM"))}
-        out[pid_file.stem] = {"pid": pid, "cpu_s": (int(fields[11]) + int(fields[12])) / tick,
-                              "rss_mib": mem.get("VmRSS", 0.0), "peak_rss_mib": mem.get("VmHWM", 0.0)}  # fmt: skip
+        mem = {
+            ln.split(":")[0]: float(ln.split()[1]) / 1024  # kB -> MiB
+            for ln in status.splitlines()
+            if ln.startswith(("VmRSS", "VmHWM"))
+        }
+        out[pid_file.stem] = {
+            "pid": pid,
+            "cpu_s": (int(fields[11]) + int(fields[12])) / tick,
+            "rss_mib": mem.get("VmRSS", 0.0),
+            "peak_rss_mib": mem.get("VmHWM", 0.0),
+        }
     return out
 
 
@@ -272,8 +285,11 @@ def process_usage(before: dict, after: dict, seconds: float) -> dict:
         a = after.get(name)
         if a is None or a["pid"] != b["pid"] or seconds <= 0:
             continue
-        nodes[name] = {"cpu_percent": 100.0 * (a["cpu_s"] - b["cpu_s"]) / seconds, "rss_mib": a["rss_mib"],
-                       "peak_rss_mib": a["peak_rss_mib"]}  # fmt: skip
+        nodes[name] = {
+            "cpu_percent": 100.0 * (a["cpu_s"] - b["cpu_s"]) / seconds,
+            "rss_mib": a["rss_mib"],
+            "peak_rss_mib": a["peak_rss_mib"],
+        }
     total = {k: sum(n[k] for n in nodes.values()) for k in ("cpu_percent", "rss_mib", "peak_rss_mib")}
     return {"seconds": seconds, "nodes": nodes, "total": total}
 
@@ -291,8 +307,12 @@ def main(argv: list[str] | None = None) -> int:
     s.add_argument("--out", required=True, type=Path, help="output directory")
     s.add_argument("--audio", type=Path, help="the speech (muxed into the video)")
     s.add_argument("--video", action="store_true", help="render OUT/demo.mp4 from /joint_states")
-    s.add_argument("--usage", nargs=3, metavar=("BEFORE", "AFTER", "SECONDS"),
-                   help="process samples (json files) to turn into OUT/resources.json")  # fmt: skip
+    s.add_argument(
+        "--usage",
+        nargs=3,
+        metavar=("BEFORE", "AFTER", "SECONDS"),
+        help="process samples (json files) to turn into OUT/resources.json",
+    )
     p = sub.add_parser("procs", help="print one process sample of a run dir as JSON")
     p.add_argument("run_dir", type=Path)
     args = ap.parse_args(argv)

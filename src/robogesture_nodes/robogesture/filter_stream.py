@@ -55,8 +55,14 @@ def _ignore(_: str) -> None:
     pass
 
 
-def choose_start_pose(ahead: PlayoutFrame | None, last_emitted: PlayoutFrame | None, t0: float,
-                      continue_within: float, measured: np.ndarray | None, rest: np.ndarray) -> np.ndarray:  # fmt: skip
+def choose_start_pose(
+    ahead: PlayoutFrame | None,
+    last_emitted: PlayoutFrame | None,
+    t0: float,
+    continue_within: float,
+    measured: np.ndarray | None,
+    rest: np.ndarray,
+) -> np.ndarray:
     """Where the filter starts a new utterance whose frame 0 plays at ``t0`` (reset_pose measured).
 
     ``ahead``: the frame commanded last before ``t0`` (``PlayoutScheduler.frame_before``). It is the
@@ -103,18 +109,29 @@ class FilterStream:
     ``lock`` guards the scheduler: the playout thread pops from it while chunks are pushed.
     """
 
-    def __init__(self, p: MpcFilterParams, cfg: RobotConfig, clock: Callable[[], float],
-                 wall: Callable[[], float] = time.time,
-                 arrival: Callable[[float], float | None] = lambda t: None) -> None:  # fmt: skip
+    def __init__(
+        self,
+        p: MpcFilterParams,
+        cfg: RobotConfig,
+        clock: Callable[[], float],
+        wall: Callable[[], float] = time.time,
+        arrival: Callable[[float], float | None] = lambda t: None,
+    ) -> None:
         self.p, self.cfg, self.clock, self.wall, self.arrival = p, cfg, clock, wall, arrival
         self.filter_yaml, filter_config = filter_config_of(p, cfg)  # filter.yaml's: what margins < 0 go back to
         self.collision = CollisionModel(cfg)
         self.filter = SafetyFilter(filter_config, self.collision)
         self.sched = PlayoutScheduler(cfg.fps, p.playout_delay, p.late_policy, p.max_lag, p.stale_after)
         self.delays = PlayoutDelays(p.playout_delay)
-        self.adapter = DelayAdapter(p.playout_margin, p.playout_min, p.playout_max, p.adapt_after,
-                                    stall_s=p.playout_stall_s, reference=p.playout_delay,
-                                    release=p.playout_release)  # fmt: skip
+        self.adapter = DelayAdapter(
+            p.playout_margin,
+            p.playout_min,
+            p.playout_max,
+            p.adapt_after,
+            stall_s=p.playout_stall_s,
+            reference=p.playout_delay,
+            release=p.playout_release,
+        )
         self.continue_within = p.stale_after  # s: a new utterance this close after the last frame continues it
         self.tracker = UtteranceTracker(join=False)
         self.order = JointOrder(cfg.joint_names)  # /gesture/motion_raw: the model's joint names
@@ -125,9 +142,14 @@ class FilterStream:
         self.meas_at: float | None = None
         self.delay_changes = 0
         self.stats: dict[str, float] = {
-            "chunks_accepted": 0, "filter_frames": 0, "raw_collision_frames": 0, "collision_frames_prevented": 0,
-            "collision_frames_after": 0, "filter_errors": 0, "resets": 0,
-        }  # fmt: skip
+            "chunks_accepted": 0,
+            "filter_frames": 0,
+            "raw_collision_frames": 0,
+            "collision_frames_prevented": 0,
+            "collision_frames_after": 0,
+            "filter_errors": 0,
+            "resets": 0,
+        }
         self.fallbacks: dict[str, int] = {}
         self.filter_status: dict[str, int] = {}
         self.filter_ms = RollingStats(900)  # per frame
@@ -155,8 +177,9 @@ class FilterStream:
         """The measured pose (/joint_states) at ``now``."""
         self.q_meas, self.meas_at = q, now
 
-    def frames_of(self, fps: float, joint_names, positions, frames: int, end_of_utterance: bool, stamp: float,
-                  now: float) -> np.ndarray:  # fmt: skip
+    def frames_of(
+        self, fps: float, joint_names, positions, frames: int, end_of_utterance: bool, stamp: float, now: float
+    ) -> np.ndarray:
         """A chunk's frames (T, D) in config order (its joint names in any order), or InputRejected."""
         fps = float(fps)
         if not (math.isfinite(fps) and abs(fps - self.cfg.fps) < 1e-3):
@@ -198,8 +221,9 @@ class FilterStream:
         fresh = self.q_meas is not None and self.meas_at is not None and now - self.meas_at <= self.p.measured_timeout
         return choose_start_pose(ahead, last, t0, self.continue_within, self.q_meas if fresh else None, self.cfg.rest)
 
-    def push(self, utterance_id: str, seq: int, Q: np.ndarray, stamp: float, end_of_utterance: bool,
-             now: float) -> Filtered:  # fmt: skip
+    def push(
+        self, utterance_id: str, seq: int, Q: np.ndarray, stamp: float, end_of_utterance: bool, now: float
+    ) -> Filtered:
         """Filter one checked chunk (frame 0 at audio time ``stamp``, received at ``now``) and queue
         its safe frames. Raises InputRejected (out_of_order, filter_error)."""
         arrival = self.tracker.arrive(utterance_id, seq)
@@ -224,8 +248,16 @@ class FilterStream:
         chunk_ms = (time.perf_counter() - t_start) * 1e3
         ready_wall, ready = self.wall(), self.clock()
         with self.lock:
-            res = self.sched.push(stamp, Q_safe, ready, utterance_id, seq, bool(end_of_utterance),
-                                  delay=delay if new else None, skipped=skip)  # fmt: skip
+            res = self.sched.push(
+                stamp,
+                Q_safe,
+                ready,
+                utterance_id,
+                seq,
+                bool(end_of_utterance),
+                delay=delay if new else None,
+                skipped=skip,
+            )
         new_delay = self._adapt(ready - stamp, ready, stamp) if len(Q) else None
         self.on_queued()
         self.tracker.accept(arrival, end_of_utterance)
@@ -279,9 +311,19 @@ class FilterStream:
         filt, chunk = self.filter_ms.summary(), self.chunk_ms.summary()
         lat, alag = self.latency_ms.summary(), self.audio_lag_ms.summary()
         fallbacks = {k: v for k, v in self.fallbacks.items() if k in FALLBACK_TAGS}
-        keys = ("late_chunks", "late_frames", "last_lateness_ms", "max_lateness_ms", "lateness_ms_median",
-                "dropped_chunks", "overlap_frames", "preempted_frames", "stale_frames", "pending_frames",
-                "utterances")  # fmt: skip
+        keys = (
+            "late_chunks",
+            "late_frames",
+            "last_lateness_ms",
+            "max_lateness_ms",
+            "lateness_ms_median",
+            "dropped_chunks",
+            "overlap_frames",
+            "preempted_frames",
+            "stale_frames",
+            "pending_frames",
+            "utterances",
+        )
         return {
             **stats,
             **{k: sched[k] for k in keys},
@@ -318,10 +360,18 @@ class PlayoutThread:
     ``priority`` > 0 asks SCHED_FIFO for the thread (CAP_SYS_NICE; ``warn`` says when refused).
     """
 
-    def __init__(self, sched: PlayoutScheduler, lock: threading.Lock, clock: Callable[[], float],
-                 to_msg: Callable[[PlayoutFrame], object], publish: Callable[[object], None],
-                 max_sleep: float = 0.5, priority: int = 0, warn: Callable[[str], None] = _ignore,
-                 monotonic: Callable[[], float] = time.monotonic) -> None:  # fmt: skip
+    def __init__(
+        self,
+        sched: PlayoutScheduler,
+        lock: threading.Lock,
+        clock: Callable[[], float],
+        to_msg: Callable[[PlayoutFrame], object],
+        publish: Callable[[object], None],
+        max_sleep: float = 0.5,
+        priority: int = 0,
+        warn: Callable[[str], None] = _ignore,
+        monotonic: Callable[[], float] = time.monotonic,
+    ) -> None:
         self.sched, self.lock, self.clock, self.to_msg, self.publish = sched, lock, clock, to_msg, publish
         self.max_sleep, self.priority, self.warn, self.monotonic = float(max_sleep), int(priority), warn, monotonic
         self.frames_published = 0

@@ -46,10 +46,18 @@ def _series(value: str, label: str, timestamps: str = "receiveTime") -> dict:
 
 def _plot(title: str, series: list[dict], y_min: float | None = None, y_max: float | None = None) -> dict:
     config = {
-        "foxglovePanelTitle": title, "paths": series, "showLegend": True, "legendDisplay": "floating",
-        "showPlotValuesInLegend": True, "showXAxisLabels": True, "showYAxisLabels": True, "isSynced": True,
-        "xAxisVal": "timestamp", "followingViewWidth": PLOT_WINDOW_S, "sidebarDimension": 240,
-    }  # fmt: skip
+        "foxglovePanelTitle": title,
+        "paths": series,
+        "showLegend": True,
+        "legendDisplay": "floating",
+        "showPlotValuesInLegend": True,
+        "showXAxisLabels": True,
+        "showYAxisLabels": True,
+        "isSynced": True,
+        "xAxisVal": "timestamp",
+        "followingViewWidth": PLOT_WINDOW_S,
+        "sidebarDimension": 240,
+    }
     if y_min is not None:
         config["minYValue"] = y_min
     if y_max is not None:
@@ -75,8 +83,9 @@ def joint_groups(cfg: RobotConfig) -> list[tuple[str, str, list[str], list[str]]
         ("waist", "waist", ("waist",), None),
         ("hands", "hands (proximal)", ("left_hand", "right_hand"), ("_proximal", "_metacarpal")),
     ):
-        idx = [i for i, g in enumerate(cfg.groups) if g in groups
-               and (keep is None or cfg.joint_names[i].endswith(keep))]  # fmt: skip
+        idx = [
+            i for i, g in enumerate(cfg.groups) if g in groups and (keep is None or cfg.joint_names[i].endswith(keep))
+        ]
         out.append((f"Plot!{key}", title, [cfg.ros_joint_names[i] for i in idx], [cfg.joint_names[i] for i in idx]))
     return out
 
@@ -87,58 +96,113 @@ def layout(cfg: RobotConfig | None = None) -> dict:
     panels: dict[str, dict] = {}
     panels["3D!robot"] = {
         "cameraState": {
-            "perspective": True, "distance": 2.2, "phi": 70.0, "thetaOffset": 45.0,
-            "target": [0, 0, 0], "targetOffset": [0, 0, 1.0], "targetOrientation": [0, 0, 0, 1],
-            "fovy": 45, "near": 0.01, "far": 100,
+            "perspective": True,
+            "distance": 2.2,
+            "phi": 70.0,
+            "thetaOffset": 45.0,
+            "target": [0, 0, 0],
+            "targetOffset": [0, 0, 1.0],
+            "targetOrientation": [0, 0, 0, 1],
+            "fovy": 45,
+            "near": 0.01,
+            "far": 100,
         },
-        "followMode": "follow-pose", "followTf": "world",
+        "followMode": "follow-pose",
+        "followTf": "world",
         "scene": {"transforms": {"showLabel": False, "axisSize": 0.04}},
-        "transforms": {}, "topics": {},
+        "transforms": {},
+        "topics": {},
         "layers": {
-            "grid": {"layerId": "foxglove.Grid", "instanceId": "grid", "visible": True, "frameId": "world",
-                     "size": 4, "divisions": 16, "lineWidth": 1, "color": "#248eff55",
-                     "position": [0, 0, 0], "rotation": [0, 0, 0], "order": 1},
-            "urdf": {"layerId": "foxglove.Urdf", "instanceId": "urdf", "visible": True,
-                     "label": "G1 + BrainCo (URDF from /robot_description)", "sourceType": "topic",
-                     "topic": lv.ROBOT_DESCRIPTION, "displayMode": "visual", "order": 2},
+            "grid": {
+                "layerId": "foxglove.Grid",
+                "instanceId": "grid",
+                "visible": True,
+                "frameId": "world",
+                "size": 4,
+                "divisions": 16,
+                "lineWidth": 1,
+                "color": "#248eff55",
+                "position": [0, 0, 0],
+                "rotation": [0, 0, 0],
+                "order": 1,
+            },
+            "urdf": {
+                "layerId": "foxglove.Urdf",
+                "instanceId": "urdf",
+                "visible": True,
+                "label": "G1 + BrainCo (URDF from /robot_description)",
+                "sourceType": "topic",
+                "topic": lv.ROBOT_DESCRIPTION,
+                "displayMode": "visual",
+                "order": 2,
+            },
         },
         "foxglovePanelTitle": "robot (URDF posed by /tf)",
-    }  # fmt: skip
+    }
     groups = joint_groups(cfg)
     for pid, title, names, short in groups:
         panels[pid] = _joint_plot(title, names, short)
     panels["Tab!joints"] = {"activeTabIdx": 0, "tabs": [{"title": t, "layout": pid} for pid, t, _, _ in groups]}
     stamp = "headerStamp"
-    panels["Plot!speech"] = _plot("speech: audio envelope and the aligner's beat", [
-        _series(f"{lv.AUDIO_LEVEL}.rms", "audio rms", stamp), _series(f"{lv.AUDIO_LEVEL}.peak", "audio peak", stamp),
-        _series(f"{lv.BEAT}.onset", "beat: onset", stamp), _series(f"{lv.BEAT}.speed", "beat: speed", stamp),
-    ], 0.0, 1.0)  # fmt: skip
+    panels["Plot!speech"] = _plot(
+        "speech: audio envelope and the aligner's beat",
+        [
+            _series(f"{lv.AUDIO_LEVEL}.rms", "audio rms", stamp),
+            _series(f"{lv.AUDIO_LEVEL}.peak", "audio peak", stamp),
+            _series(f"{lv.BEAT}.onset", "beat: onset", stamp),
+            _series(f"{lv.BEAT}.speed", "beat: speed", stamp),
+        ],
+        0.0,
+        1.0,
+    )
     panels["StateTransitions!class"] = {
-        "foxglovePanelTitle": "aligner class", "isSynced": True,
+        "foxglovePanelTitle": "aligner class",
+        "isSynced": True,
         "paths": [_series(f"{lv.GESTURE_CLASS}.label", "class", stamp)],
-    }  # fmt: skip
-    panels["Plot!confidence"] = _plot("aligner confidence", [_series(f"{lv.GESTURE_CLASS}.confidence", "confidence", stamp)],
-                                      0.0, 1.0)  # fmt: skip
+    }
+    panels["Plot!confidence"] = _plot(
+        "aligner confidence", [_series(f"{lv.GESTURE_CLASS}.confidence", "confidence", stamp)], 0.0, 1.0
+    )
     panels["RawMessages!class"] = {
-        "topicPath": lv.GESTURE_CLASS, "diffEnabled": False, "diffMethod": "custom", "diffTopicPath": "",
-        "showFullMessageForDiff": False, "expansion": "all",
-    }  # fmt: skip
+        "topicPath": lv.GESTURE_CLASS,
+        "diffEnabled": False,
+        "diffMethod": "custom",
+        "diffTopicPath": "",
+        "showFullMessageForDiff": False,
+        "expansion": "all",
+    }
     panels["DiagnosticSummary!graph"] = {
-        "topicToRender": lv.DIAGNOSTICS, "minLevel": 0, "pinnedIds": [], "hardwareIdFilter": "", "sortByLevel": True,
-    }  # fmt: skip
-    panels["Tab!status"] = {"activeTabIdx": 0, "tabs": [
-        {"title": "diagnostics", "layout": "DiagnosticSummary!graph"},
-        {"title": "class message", "layout": "RawMessages!class"},
-    ]}  # fmt: skip
+        "topicToRender": lv.DIAGNOSTICS,
+        "minLevel": 0,
+        "pinnedIds": [],
+        "hardwareIdFilter": "",
+        "sortByLevel": True,
+    }
+    panels["Tab!status"] = {
+        "activeTabIdx": 0,
+        "tabs": [
+            {"title": "diagnostics", "layout": "DiagnosticSummary!graph"},
+            {"title": "class message", "layout": "RawMessages!class"},
+        ],
+    }
     tree = _split(
         "row",
-        _split("column", "3D!robot", _split("row", "Plot!speech",
-                                            _split("column", "StateTransitions!class", "Plot!confidence", 50), 50), 62),
+        _split(
+            "column",
+            "3D!robot",
+            _split("row", "Plot!speech", _split("column", "StateTransitions!class", "Plot!confidence", 50), 50),
+            62,
+        ),
         _split("column", "Tab!joints", "Tab!status", 58),
         55,
-    )  # fmt: skip
-    return {"configById": panels, "globalVariables": {}, "userNodes": {}, "playbackConfig": {"speed": 1.0},
-            "layout": tree}  # fmt: skip
+    )
+    return {
+        "configById": panels,
+        "globalVariables": {},
+        "userNodes": {},
+        "playbackConfig": {"speed": 1.0},
+        "layout": tree,
+    }
 
 
 def layout_text(cfg: RobotConfig | None = None) -> str:

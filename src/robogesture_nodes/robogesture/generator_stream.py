@@ -46,8 +46,9 @@ FEATURE_ARRAYS = ("first", "shallow", "deep")
 GUIDANCE_FIELDS = ("guidance", "history_scale", "audio_scale")  # the run-time inference settings
 
 
-def open_generator(ckpt: Path, overrides: dict[str, object],
-                   joint_names: Sequence[str]) -> tuple[GeneratorStage, dict, dict[str, object]]:  # fmt: skip
+def open_generator(
+    ckpt: Path, overrides: dict[str, object], joint_names: Sequence[str]
+) -> tuple[GeneratorStage, dict, dict[str, object]]:
     """The stage of the checkpoint at ``ckpt`` with these inference ``overrides``, its config.json and
     its own guidance settings (what "unset" run-time values go back to); ValueError when it cannot be
     loaded, an override is invalid, or its joints are not ``joint_names`` in that order."""
@@ -69,9 +70,19 @@ def open_generator(ckpt: Path, overrides: dict[str, object],
     return GeneratorStage(generator, joints, inference), data, guidance
 
 
-def stage_features(T: int, chunk_seq: int, frames: int, arrays: dict[str, tuple[Sequence, Sequence[int]]],
-                   beat, global_semantic, class_id: int, confidence: float, topk_ids, topk_probs,
-                   end_of_utterance: bool) -> AlignerFeatures:  # fmt: skip
+def stage_features(
+    T: int,
+    chunk_seq: int,
+    frames: int,
+    arrays: dict[str, tuple[Sequence, Sequence[int]]],
+    beat,
+    global_semantic,
+    class_id: int,
+    confidence: float,
+    topk_ids,
+    topk_probs,
+    end_of_utterance: bool,
+) -> AlignerFeatures:
     """One features message's content as the stage's features, or :class:`InputRejected`.
 
     ``arrays``: ``{name: (flattened values, shape)}`` for first, shallow and deep."""
@@ -93,11 +104,17 @@ def stage_features(T: int, chunk_seq: int, frames: int, arrays: dict[str, tuple[
         if not np.all(np.isfinite(a)):
             raise InputRejected("nonfinite", f"{name} contains NaN or Inf")
     return AlignerFeatures(
-        chunk_index=int(chunk_seq), beat=beat.reshape(T, 2), probs=np.zeros(0, np.float32),
-        global_semantic=glob, class_id=int(class_id), confidence=float(confidence),
-        topk_ids=np.asarray(topk_ids, np.int32), topk_probs=np.asarray(topk_probs, np.float32),
-        end_of_utterance=bool(end_of_utterance), **out,
-    )  # fmt: skip
+        chunk_index=int(chunk_seq),
+        beat=beat.reshape(T, 2),
+        probs=np.zeros(0, np.float32),
+        global_semantic=glob,
+        class_id=int(class_id),
+        confidence=float(confidence),
+        topk_ids=np.asarray(topk_ids, np.int32),
+        topk_probs=np.asarray(topk_probs, np.float32),
+        end_of_utterance=bool(end_of_utterance),
+        **out,
+    )
 
 
 def degrade_levels(stage: GeneratorStage, degrade: str, degrade_steps: int, playout_delay: float) -> list[Level]:
@@ -125,9 +142,19 @@ class GeneratorStream:
     mode (utterance_id draws each utterance's noise from its id).
     """
 
-    def __init__(self, stage: GeneratorStage, robot: RobotConfig, degrader: Degrader, clock: Callable[[], float],
-                 delay_for: Callable[[float], float], playout_delay: float, deadline_margin: float = 0.25,
-                 reset_pose: str = "rest", noise: str = "utterance_id", amplitude: float = 1.0) -> None:  # fmt: skip
+    def __init__(
+        self,
+        stage: GeneratorStage,
+        robot: RobotConfig,
+        degrader: Degrader,
+        clock: Callable[[], float],
+        delay_for: Callable[[float], float],
+        playout_delay: float,
+        deadline_margin: float = 0.25,
+        reset_pose: str = "rest",
+        noise: str = "utterance_id",
+        amplitude: float = 1.0,
+    ) -> None:
         if reset_pose not in ("rest", "last"):
             raise ValueError(f"reset_pose must be rest or last, got {reset_pose!r}")
         self.stage, self.robot, self.degrader, self.clock, self.delay_for = stage, robot, degrader, clock, delay_for
@@ -142,17 +169,27 @@ class GeneratorStream:
         self.template_class = 0  # the gesture template running in the last chunk (template_input generators)
         self.last_violations = 0
         self.gen_ms = RollingStats(100)
-        self.stats = {"chunks_published": 0, "markers_published": 0, "utterances": 0, "limit_violations": 0,
-                      "chunks_with_violations": 0, "invalid_outputs": 0, "missing_chunks": 0,
-                      "generation_errors": 0, "styled_utterances": 0, "templates_started": 0,
-                      "template_chunks": 0}  # fmt: skip
+        self.stats = {
+            "chunks_published": 0,
+            "markers_published": 0,
+            "utterances": 0,
+            "limit_violations": 0,
+            "chunks_with_violations": 0,
+            "invalid_outputs": 0,
+            "missing_chunks": 0,
+            "generation_errors": 0,
+            "styled_utterances": 0,
+            "templates_started": 0,
+            "template_chunks": 0,
+        }
 
     def arrive(self, utterance_id: str, seq: int) -> Arrival:
         """Where a message falls (judged before its content is checked; see UtteranceTracker)."""
         return self.tracker.arrive(utterance_id, seq)
 
-    def step(self, arrival: Arrival, features: AlignerFeatures | None, stamp: float,
-             end_of_utterance: bool) -> MotionOut | None:  # fmt: skip
+    def step(
+        self, arrival: Arrival, features: AlignerFeatures | None, stamp: float, end_of_utterance: bool
+    ) -> MotionOut | None:
         """One checked message (``features`` None: an empty end marker) whose frame 0 has audio time
         ``stamp``: what to publish, None for a marker of nothing. Raises InputRejected."""
         self.tracker.check_order(arrival)
@@ -192,8 +229,9 @@ class GeneratorStream:
         s["chunks_with_violations"] += int(self.last_violations > 0)
         s["invalid_outputs"] += int(not chunk.valid)
         r = self.robot
-        q = scale_motion(chunk.positions, r.rest, r.lower, r.upper, self.style_joints,
-                         self.style.amplitude * self.amplitude)  # fmt: skip
+        q = scale_motion(
+            chunk.positions, r.rest, r.lower, r.upper, self.style_joints, self.style.amplitude * self.amplitude
+        )
         s["chunks_published"] += 1
         return MotionOut(q, bool(chunk.valid))
 

@@ -47,7 +47,9 @@ class NodeSpec:
     wave: int = 0  # start wave (0 first)
 
 
-def load_profile(profile: str, path: Path | None = None, extra: tuple[str, ...] = ()) -> tuple[list[NodeSpec], list[str]]:
+def load_profile(
+    profile: str, path: Path | None = None, extra: tuple[str, ...] = ()
+) -> tuple[list[NodeSpec], list[str]]:
     """The profile's nodes in start order and its ``NODE:PARAM:=VALUE`` overrides; ``extra`` nodes
     (not in the profile already) join its first wave."""
     raw, _ = read_mapping(path, "graph.yaml")

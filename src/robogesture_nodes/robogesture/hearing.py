@@ -142,8 +142,10 @@ class HearingCheck:
         unheard = [n for n in settled if now - self._last_heard.get(n, -math.inf) > self.timeout]
         heard_by = [n for n in settled if self.name in peers[n].hears]
         if unheard and len(unheard) == len(settled) and heard_by:  # they hear us: our reading is broken
-            return (f"deaf: no /diagnostics from any of the {len(settled)} running nodes for {self.timeout:g} s "
-                    f"(while {heard_by[0]} hears this one)")  # fmt: skip
+            return (
+                f"deaf: no /diagnostics from any of the {len(settled)} running nodes for {self.timeout:g} s "
+                f"(while {heard_by[0]} hears this one)"
+            )
         for n in unheard:
             witnesses = [w for w in settled if w != n and n in peers[w].hears]
             if witnesses:
@@ -155,11 +157,17 @@ class HearingCheck:
 
     def _settled(self, now: float, names: tuple[str, ...]) -> tuple[str, ...]:
         """The running peers among ``names`` that both this node and they have been for ``timeout``."""
-        return tuple(sorted(
-            n for n in set(names) if n != self.name and n in self._running_since and now - self._both_since(n) >= self.timeout
-        ))  # fmt: skip
+        return tuple(
+            sorted(
+                n
+                for n in set(names)
+                if n != self.name and n in self._running_since and now - self._both_since(n) >= self.timeout
+            )
+        )
 
-    def _traffic(self, now: float, peers: Mapping[str, Peer], inputs: Mapping[str, Topic], outputs: Mapping[str, Topic]) -> str | None:
+    def _traffic(
+        self, now: float, peers: Mapping[str, Peer], inputs: Mapping[str, Topic], outputs: Mapping[str, Topic]
+    ) -> str | None:
         for key in [k for k in self._in_ref if k[1] not in self._settled(now, inputs.get(k[0], Topic(())).peers)]:
             del self._in_ref[key]  # a publisher that stopped running (or left the topic) starts afresh
         for topic, t in sorted(inputs.items()):
@@ -200,8 +208,10 @@ class HearingCheck:
                 ref = ref._replace(seen=now)
             self._out_ref[topic] = ref
             if ref.rise is not None and now - ref.rise > GRACE_S and now - ref.since > mute_after:
-                return (f"mute: none of {', '.join(sorted(subs))} received {topic} for {now - ref.since:.0f} s "
-                        f"while this node published {t.count - ref.count}")  # fmt: skip
+                return (
+                    f"mute: none of {', '.join(sorted(subs))} received {topic} for {now - ref.since:.0f} s "
+                    f"while this node published {t.count - ref.count}"
+                )
         return None
 
     def _both_since(self, name: str) -> float:

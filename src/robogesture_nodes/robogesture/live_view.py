@@ -52,56 +52,82 @@ _TIME = {"type": "object", "properties": {"sec": {"type": "integer"}, "nsec": {"
 _HEADER = {"type": "object", "properties": {"stamp": _TIME, "frame_id": {"type": "string"}}}
 
 STRING_SCHEMA = {  # the name the 3D panel's URDF layer looks for on a topic source
-    "type": "object", "title": "std_msgs/msg/String", "properties": {"data": {"type": "string"}},
-}  # fmt: skip
+    "type": "object",
+    "title": "std_msgs/msg/String",
+    "properties": {"data": {"type": "string"}},
+}
 DIAGNOSTIC_ARRAY_SCHEMA = {  # the name the diagnostics panels look for
     "type": "object",
     "title": "diagnostic_msgs/msg/DiagnosticArray",
     "properties": {
         "header": _HEADER,
-        "status": {"type": "array", "items": {"type": "object", "properties": {
-            "level": {"type": "integer", "description": "0 OK, 1 WARN, 2 ERROR, 3 STALE"},
-            "name": {"type": "string"}, "message": {"type": "string"}, "hardware_id": {"type": "string"},
-            "values": {"type": "array", "items": {"type": "object", "properties": {
-                "key": {"type": "string"}, "value": {"type": "string"}}}},
-        }}},
+        "status": {
+            "type": "array",
+            "items": {
+                "type": "object",
+                "properties": {
+                    "level": {"type": "integer", "description": "0 OK, 1 WARN, 2 ERROR, 3 STALE"},
+                    "name": {"type": "string"},
+                    "message": {"type": "string"},
+                    "hardware_id": {"type": "string"},
+                    "values": {
+                        "type": "array",
+                        "items": {
+                            "type": "object",
+                            "properties": {"key": {"type": "string"}, "value": {"type": "string"}},
+                        },
+                    },
+                },
+            },
+        },
     },
-}  # fmt: skip
+}
 AUDIO_LEVEL_SCHEMA = {
     "type": "object",
     "title": "robogesture.AudioLevel",
     "description": "loudness of one /audio/chunk (a tokenizer frame): the waveform's envelope",
     "properties": {
-        "header": _HEADER, "utterance_id": {"type": "string"}, "seq": {"type": "integer"},
-        "sample_rate": {"type": "integer"}, "samples": {"type": "integer"},
-        "rms": {"type": "number"}, "peak": {"type": "number", "description": "max |sample|, samples in [-1, 1]"},
+        "header": _HEADER,
+        "utterance_id": {"type": "string"},
+        "seq": {"type": "integer"},
+        "sample_rate": {"type": "integer"},
+        "samples": {"type": "integer"},
+        "rms": {"type": "number"},
+        "peak": {"type": "number", "description": "max |sample|, samples in [-1, 1]"},
         "end_of_utterance": {"type": "boolean"},
     },
-}  # fmt: skip
+}
 GESTURE_CLASS_SCHEMA = {
     "type": "object",
     "title": "robogesture.GestureClass",
     "description": "the aligner's semantic class for one motion chunk (/gesture/features)",
     "properties": {
-        "header": _HEADER, "utterance_id": {"type": "string"}, "chunk_seq": {"type": "integer"},
-        "class_id": {"type": "integer", "description": "0 = none"}, "label": {"type": "string"},
+        "header": _HEADER,
+        "utterance_id": {"type": "string"},
+        "chunk_seq": {"type": "integer"},
+        "class_id": {"type": "integer", "description": "0 = none"},
+        "label": {"type": "string"},
         "confidence": {"type": "number"},
-        "topk": {"type": "array", "items": {"type": "object", "properties": {
-            "id": {"type": "integer"}, "probability": {"type": "number"}}}},
+        "topk": {
+            "type": "array",
+            "items": {"type": "object", "properties": {"id": {"type": "integer"}, "probability": {"type": "number"}}},
+        },
         "end_of_utterance": {"type": "boolean"},
     },
-}  # fmt: skip
+}
 BEAT_SCHEMA = {
     "type": "object",
     "title": "robogesture.Beat",
     "description": "the aligner's beat for one motion frame, stamped at the frame's audio time",
     "properties": {
-        "header": _HEADER, "utterance_id": {"type": "string"}, "chunk_seq": {"type": "integer"},
+        "header": _HEADER,
+        "utterance_id": {"type": "string"},
+        "chunk_seq": {"type": "integer"},
         "frame": {"type": "integer"},
         "speed": {"type": "number", "description": "normalized joint speed, [0, 1]"},
         "onset": {"type": "number", "description": "normalized onset strength, [0, 1]"},
     },
-}  # fmt: skip
+}
 
 # Foxglove topic -> (schema: a foxglove.messages class name, or a JSON schema; the ROS topic it comes from)
 CHANNELS: dict[str, tuple[str | dict, str]] = {
@@ -122,11 +148,13 @@ def rpy_to_matrix(rpy: Sequence[float]) -> np.ndarray:
     """URDF roll, pitch, yaw -> Rz(yaw) @ Ry(pitch) @ Rx(roll)."""
     r, p, y = (float(v) for v in rpy)
     cr, sr, cp, sp, cy, sy = math.cos(r), math.sin(r), math.cos(p), math.sin(p), math.cos(y), math.sin(y)
-    return np.array([
-        [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
-        [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
-        [-sp, cp * sr, cp * cr],
-    ])  # fmt: skip
+    return np.array(
+        [
+            [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+            [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+            [-sp, cp * sr, cp * cr],
+        ]
+    )
 
 
 def axis_angle_matrix(axis: np.ndarray, angle: float) -> np.ndarray:
@@ -197,9 +225,13 @@ class UrdfKinematics:
     """
 
     def __init__(
-        self, urdf: str, root_frame: str = "world", root_xyz: Sequence[float] = (0.0, 0.0, 0.0),
-        root_rotation: Sequence[float] = (0.0, 0.0, 0.0, 1.0), suffix: str = "_joint",
-    ) -> None:  # fmt: skip
+        self,
+        urdf: str,
+        root_frame: str = "world",
+        root_xyz: Sequence[float] = (0.0, 0.0, 0.0),
+        root_rotation: Sequence[float] = (0.0, 0.0, 0.0, 1.0),
+        suffix: str = "_joint",
+    ) -> None:
         robot = ET.fromstring(urdf)
         if robot.tag != "robot":
             raise ValueError(f"not a URDF: root element <{robot.tag}>")
@@ -217,8 +249,11 @@ class UrdfKinematics:
                 if not norm > 0:
                     raise ValueError(f"joint {el.get('name')}: zero axis")
                 axis = axis / norm
-            joints.append(UrdfJoint(el.get("name", ""), kind, el.find("parent").get("link"),
-                                    el.find("child").get("link"), xyz, R, axis))  # fmt: skip
+            joints.append(
+                UrdfJoint(
+                    el.get("name", ""), kind, el.find("parent").get("link"), el.find("child").get("link"), xyz, R, axis
+                )
+            )
         children = {j.child for j in joints}
         roots = [link.get("name") for link in robot.findall("link") if link.get("name") not in children]
         if len(roots) != 1:
@@ -335,14 +370,18 @@ def frame_transforms(transforms: Sequence[Transform], ns: int):
     from foxglove.messages import FrameTransform, FrameTransforms, Quaternion, Vector3
 
     ts = _timestamp(ns)
-    return FrameTransforms(transforms=[
-        FrameTransform(
-            timestamp=ts, parent_frame_id=t.parent, child_frame_id=t.child,
-            translation=Vector3(x=t.translation[0], y=t.translation[1], z=t.translation[2]),
-            rotation=Quaternion(x=t.rotation[0], y=t.rotation[1], z=t.rotation[2], w=t.rotation[3]),
-        )
-        for t in transforms
-    ])  # fmt: skip
+    return FrameTransforms(
+        transforms=[
+            FrameTransform(
+                timestamp=ts,
+                parent_frame_id=t.parent,
+                child_frame_id=t.child,
+                translation=Vector3(x=t.translation[0], y=t.translation[1], z=t.translation[2]),
+                rotation=Quaternion(x=t.rotation[0], y=t.rotation[1], z=t.rotation[2], w=t.rotation[3]),
+            )
+            for t in transforms
+        ]
+    )
 
 
 def joint_states(msg, rename=None):
@@ -377,32 +416,43 @@ def raw_audio(msg):
     """``robogesture_msgs/AudioChunk`` -> ``foxglove.RawAudio`` (mono ``pcm-s16``) for the Audio panel."""
     from foxglove.messages import RawAudio
 
-    return RawAudio(timestamp=_timestamp(stamp_ns(msg.header.stamp)), data=pcm16(msg.samples),
-                    format="pcm-s16", sample_rate=int(msg.sample_rate), number_of_channels=1)  # fmt: skip
+    return RawAudio(
+        timestamp=_timestamp(stamp_ns(msg.header.stamp)),
+        data=pcm16(msg.samples),
+        format="pcm-s16",
+        sample_rate=int(msg.sample_rate),
+        number_of_channels=1,
+    )
 
 
 def audio_level(msg) -> dict:
     """``AudioChunk`` -> its RMS and peak (robogesture.AudioLevel): the waveform's envelope, plottable."""
     a = np.nan_to_num(np.asarray(msg.samples, dtype=np.float64))
     return {
-        "header": _header(stamp_ns(msg.header.stamp)), "utterance_id": str(msg.utterance_id), "seq": int(msg.seq),
-        "sample_rate": int(msg.sample_rate), "samples": int(a.size),
+        "header": _header(stamp_ns(msg.header.stamp)),
+        "utterance_id": str(msg.utterance_id),
+        "seq": int(msg.seq),
+        "sample_rate": int(msg.sample_rate),
+        "samples": int(a.size),
         "rms": float(np.sqrt(np.mean(a * a))) if a.size else 0.0,
         "peak": float(np.max(np.abs(a))) if a.size else 0.0,
         "end_of_utterance": bool(msg.end_of_utterance),
-    }  # fmt: skip
+    }
 
 
 def gesture_class(msg) -> dict:
     """``robogesture_msgs/AlignerFeatures`` -> robogesture.GestureClass (class, label, confidence, top-k)."""
     ids, probs = list(msg.topk_ids), list(msg.topk_probs)
     return {
-        "header": _header(stamp_ns(msg.header.stamp)), "utterance_id": str(msg.utterance_id),
-        "chunk_seq": int(msg.chunk_seq), "class_id": int(msg.semantic_class), "label": str(msg.semantic_label),
+        "header": _header(stamp_ns(msg.header.stamp)),
+        "utterance_id": str(msg.utterance_id),
+        "chunk_seq": int(msg.chunk_seq),
+        "class_id": int(msg.semantic_class),
+        "label": str(msg.semantic_label),
         "confidence": float(msg.semantic_confidence),
         "topk": [{"id": int(i), "probability": float(p)} for i, p in zip(ids, probs)],
         "end_of_utterance": bool(msg.end_of_utterance),
-    }  # fmt: skip
+    }
 
 
 def beat_frames(msg, fps: float) -> list[dict]:
@@ -418,10 +468,16 @@ def beat_frames(msg, fps: float) -> list[dict]:
     beat = beat.reshape(frames, 2)
     t0 = stamp_ns(msg.header.stamp)
     return [
-        {"header": _header(t0 + round(k * 1e9 / fps)), "utterance_id": str(msg.utterance_id),
-         "chunk_seq": int(msg.chunk_seq), "frame": k, "speed": float(beat[k, 0]), "onset": float(beat[k, 1])}
+        {
+            "header": _header(t0 + round(k * 1e9 / fps)),
+            "utterance_id": str(msg.utterance_id),
+            "chunk_seq": int(msg.chunk_seq),
+            "frame": k,
+            "speed": float(beat[k, 0]),
+            "onset": float(beat[k, 1]),
+        }
         for k in range(frames)
-    ]  # fmt: skip
+    ]
 
 
 def _level(value) -> int:
@@ -434,11 +490,16 @@ def diagnostic_array(msg) -> dict:
     return {
         "header": _header(stamp_ns(msg.header.stamp), str(msg.header.frame_id)),
         "status": [
-            {"level": _level(s.level), "name": str(s.name), "message": str(s.message),
-             "hardware_id": str(s.hardware_id), "values": [{"key": str(kv.key), "value": str(kv.value)} for kv in s.values]}
+            {
+                "level": _level(s.level),
+                "name": str(s.name),
+                "message": str(s.message),
+                "hardware_id": str(s.hardware_id),
+                "values": [{"key": str(kv.key), "value": str(kv.value)} for kv in s.values],
+            }
             for s in msg.status
         ],
-    }  # fmt: skip
+    }
 
 
 def robot_description(text: str) -> dict:

@@ -49,8 +49,11 @@ class UnitreeParams:
     hand_speed: float = param(1.0, "BrainCo dq (1.0 = maximum speed)", lo=0.0, hi=1.0, lo_open=True)
     lowstate_timeout: float = param(0.5, "s: older rt/lowstate counts as absent", lo=0.0, lo_open=True)
     hand_state_wait: float = param(1.0, "s after the first rt/lowstate to wait for both BrainCo states", lo=0.0)
-    release_on_idle: bool = param(True, "hand the arms back (weight 1 -> 0) once the stream stopped and the "
-                                  "bridge held for hold_duration; the next command takes them over again")  # fmt: skip
+    release_on_idle: bool = param(
+        True,
+        "hand the arms back (weight 1 -> 0) once the stream stopped and the "
+        "bridge held for hold_duration; the next command takes them over again",
+    )
 
     def settings(self) -> dict[str, object]:
         """The UnitreeSettings fields (everything but release_on_idle, which is the node's)."""
@@ -61,8 +64,12 @@ class UnitreeParams:
 class G1BridgeParams:
     """g1_bridge (config/g1_bridge.yaml; docs/BRIDGE.md)."""
 
-    backend: str = param("sim", "sim: MotorCommand on /robot/motor_cmd | unitree: LowCmd_ on rt/arm_sdk + BrainCo "
-                         "hands (only when set explicitly)", choices=BACKENDS)  # fmt: skip
+    backend: str = param(
+        "sim",
+        "sim: MotorCommand on /robot/motor_cmd | unitree: LowCmd_ on rt/arm_sdk + BrainCo "
+        "hands (only when set explicitly)",
+        choices=BACKENDS,
+    )
     control_rate: float = param(0.0, "Hz; 0 = the backend's default (sim 200, unitree 50)", lo=0.0)
     interpolation: str = param(B.interpolation, "between the 30 fps command frames", choices=METHODS)
     delay: float = param(B.delay, "s: commands are sampled at now - delay", lo=0.0)
@@ -71,18 +78,37 @@ class G1BridgeParams:
     hold_duration: float = param(B.hold_duration, "s holding the last pose before ramping to rest", lo=0.0)
     ramp_duration: float = param(B.ramp_duration, "s, the shortest ramp to rest", lo=0.0, lo_open=True)
     resume_duration: float = param(B.resume_duration, "s, the shortest blend into a (re)starting stream", lo=0.0)
-    estop_mode: str = param(B.estop_mode, "hold: freeze the pose with the normal gains | damp: kp 0, "
-                            "kd x damp_kd_scale", choices=ESTOP_MODES)  # fmt: skip
+    estop_mode: str = param(
+        B.estop_mode,
+        "hold: freeze the pose with the normal gains | damp: kp 0, kd x damp_kd_scale",
+        choices=ESTOP_MODES,
+    )
     damp_kd_scale: float = param(B.damp_kd_scale, "kd factor of the damp e-stop", lo=0.0)
     estop_latch_file: str = param("", "'' = $ROBOGESTURE_STATE_DIR/estop_latched.json")
-    rt_priority: int = param(0, "SCHED_FIFO priority (1-99) of every thread of the bridge, so the e-stop and the "
-                             "tick preempt the other nodes on a loaded CPU (root or CAP_SYS_NICE); 0 = normal "
-                             "scheduling", lo=0, hi=99)  # fmt: skip
-    vel_scale: float = param(B.vel_scale, "fraction of robot.yaml's velocity caps the limiter allows (from the "
-                             "next control tick)", lo=0.0, hi=1.0, lo_open=True, runtime=True)  # fmt: skip
-    gain_scale: float = param(B.gain_scale, "robot.yaml's kp x this, kd x its square root (the same damping "
-                              "ratio), from the next control tick", lo=0.0, hi=1.0, lo_open=True,
-                              runtime=True)  # fmt: skip
+    rt_priority: int = param(
+        0,
+        "SCHED_FIFO priority (1-99) of every thread of the bridge, so the e-stop and the "
+        "tick preempt the other nodes on a loaded CPU (root or CAP_SYS_NICE); 0 = normal "
+        "scheduling",
+        lo=0,
+        hi=99,
+    )
+    vel_scale: float = param(
+        B.vel_scale,
+        "fraction of robot.yaml's velocity caps the limiter allows (from the next control tick)",
+        lo=0.0,
+        hi=1.0,
+        lo_open=True,
+        runtime=True,
+    )
+    gain_scale: float = param(
+        B.gain_scale,
+        "robot.yaml's kp x this, kd x its square root (the same damping ratio), from the next control tick",
+        lo=0.0,
+        hi=1.0,
+        lo_open=True,
+        runtime=True,
+    )
     max_lead: float = param(B.max_lead, "s: commands stamped further in the future are rejected", lo=0.0)
     gravity_ff: bool = param(True, "sim backend: MotorCommand.tau = gravity torque at the target")
     measured_timeout: float = param(0.5, "s: older /joint_states do not count as a measured pose", lo=0.0)
@@ -101,41 +127,74 @@ class MpcFilterParams:
     """mpc_filter (config/mpc_filter.yaml; docs/GRAPH.md). The filter's own settings are config/filter.yaml's;
     ``dist_th`` and ``activation_margin`` override two of them, also at run time."""
 
-    playout_delay: float = param(1.5, "s added to the audio time of every frame (the initial delay when "
-                                 "adaptive_playout is on)", lo=0.0)  # fmt: skip
-    adaptive_playout: bool = param(True, "set the delay from the measured chain latency (p99 + playout_margin), "
-                                   "from the next utterance on; false = playout_delay fixed")  # fmt: skip
+    playout_delay: float = param(
+        1.5, "s added to the audio time of every frame (the initial delay when adaptive_playout is on)", lo=0.0
+    )
+    adaptive_playout: bool = param(
+        True,
+        "set the delay from the measured chain latency (p99 + playout_margin), "
+        "from the next utterance on; false = playout_delay fixed",
+    )
     playout_margin: float = param(0.3, "s above the p99 of the measured need", lo=0.0)
-    playout_release: int = param(300, "chunks a lower delay must be the target in a row before it is adopted "
-                                 "(a higher one is adopted at once); 0 = follow the target down at once", lo=0)  # fmt: skip
+    playout_release: int = param(
+        300,
+        "chunks a lower delay must be the target in a row before it is adopted "
+        "(a higher one is adopted at once); 0 = follow the target down at once",
+        lo=0,
+    )
     playout_min: float = param(1.0, "s; the adaptive delay's floor (the chunk is 1 s)", lo=0.0)
     playout_max: float = param(5.0, "s; the adaptive delay's ceiling", lo=0.0)
     adapt_after: int = param(5, "chunks measured before the first adaptation", lo=1)
-    playout_stall_s: float = param(1.0, "s above the median need: a stall, learned only if it lasts 10 s or "
-                                   "recurs 3 times a minute", lo=0.0, lo_open=True)  # fmt: skip
-    late_policy: str = param("drop_late_frames", "drop_late_frames: skip a late chunk's past frames | "
-                             "drop_chunk: drop it", choices=LATE_POLICIES)  # fmt: skip
-    max_lag: float = param(1.0 / 30.0, "s: frames of an arriving chunk further past their playout time are "
-                           "skipped (one frame at 30 fps)", lo=0.0)  # fmt: skip
+    playout_stall_s: float = param(
+        1.0,
+        "s above the median need: a stall, learned only if it lasts 10 s or recurs 3 times a minute",
+        lo=0.0,
+        lo_open=True,
+    )
+    late_policy: str = param(
+        "drop_late_frames",
+        "drop_late_frames: skip a late chunk's past frames | drop_chunk: drop it",
+        choices=LATE_POLICIES,
+    )
+    max_lag: float = param(
+        1.0 / 30.0,
+        "s: frames of an arriving chunk further past their playout time are skipped (one frame at 30 fps)",
+        lo=0.0,
+    )
     stale_after: float = param(0.2, "s: a due frame older than this is dropped, not published", lo=0.0)
-    playout_priority: int = param(0, "SCHED_FIFO priority of the playout thread (1-99; CAP_SYS_NICE); 0 = normal",
-                                  lo=0, hi=99)  # fmt: skip
+    playout_priority: int = param(
+        0, "SCHED_FIFO priority of the playout thread (1-99; CAP_SYS_NICE); 0 = normal", lo=0, hi=99
+    )
     max_lead: float = param(30.0, "s: a chunk whose frame 0 would play further ahead is rejected", lo=0.0)
-    reset_pose: str = param("measured", "the filter's start at a new utterance: measured (the queued or measured "
-                            "pose) | rest", choices=RESET_POSES_FILTER)  # fmt: skip
+    reset_pose: str = param(
+        "measured",
+        "the filter's start at a new utterance: measured (the queued or measured pose) | rest",
+        choices=RESET_POSES_FILTER,
+    )
     measured_timeout: float = param(0.5, "s: older /joint_states do not count as a measured pose", lo=0.0)
     count_prevented: bool = param(True, "also run the Col metric on the raw chunk (collision_frames_prevented)")
-    gil_switch_interval: float = param(0.001, "s (sys.setswitchinterval) while filtering; 0 = Python's default",
-                                       lo=0.0)  # fmt: skip
+    gil_switch_interval: float = param(0.001, "s (sys.setswitchinterval) while filtering; 0 = Python's default", lo=0.0)
     robot_config: str = param("", "path of robot.yaml; '' = the project's config/robot.yaml")
     filter_config: str = param("", "path of filter.yaml; '' = the project's config/filter.yaml")
-    velocity_caps: bool = param(True, "bound each frame's step by robot.yaml's gesture caps too (the stream goes "
-                                "to the robot); false = filter.yaml's velocity_caps")  # fmt: skip
-    dist_th: float = param(-1.0, "m: the filter keeps every checked pair this far apart (from the next chunk); "
-                           "< 0 = filter.yaml's dist_th", lo=-1.0, runtime=True)  # fmt: skip
-    activation_margin: float = param(-1.0, "m: pairs closer than this are candidates for a constraint row (from "
-                                     "the next chunk; > dist_th, <= robot.yaml collision.margin); < 0 = "
-                                     "filter.yaml's", lo=-1.0, runtime=True)  # fmt: skip
+    velocity_caps: bool = param(
+        True,
+        "bound each frame's step by robot.yaml's gesture caps too (the stream goes "
+        "to the robot); false = filter.yaml's velocity_caps",
+    )
+    dist_th: float = param(
+        -1.0,
+        "m: the filter keeps every checked pair this far apart (from the next chunk); < 0 = filter.yaml's dist_th",
+        lo=-1.0,
+        runtime=True,
+    )
+    activation_margin: float = param(
+        -1.0,
+        "m: pairs closer than this are candidates for a constraint row (from "
+        "the next chunk; > dist_th, <= robot.yaml collision.margin); < 0 = "
+        "filter.yaml's",
+        lo=-1.0,
+        runtime=True,
+    )
     diagnostics_period: float = param(1.0, "s between /diagnostics reports", lo=0.0, lo_open=True)
 
     def filter_overrides(self) -> dict[str, float]:
@@ -150,31 +209,57 @@ class GeneratorParams:
 
     checkpoint: str = param("models/generator", "generator checkpoint directory (relative: from the project root)")
     steps: int = param(0, "ODE steps per chunk; 0 = the checkpoint's", lo=0)
-    guidance: str = param("", "none | history | history_audio; '' = the checkpoint's (from the next chunk)",
-                          choices=("", *GUIDANCE_MODES), runtime=True)  # fmt: skip
-    history_scale: float = param(-1.0, "history guidance scale (from the next chunk); < 0 = the checkpoint's",
-                                 lo=-1.0, runtime=True)  # fmt: skip
-    audio_scale: float = param(-1.0, "audio guidance scale of history_audio (from the next chunk); < 0 = the "
-                               "checkpoint's", lo=-1.0, runtime=True)  # fmt: skip
+    guidance: str = param(
+        "",
+        "none | history | history_audio; '' = the checkpoint's (from the next chunk)",
+        choices=("", *GUIDANCE_MODES),
+        runtime=True,
+    )
+    history_scale: float = param(
+        -1.0, "history guidance scale (from the next chunk); < 0 = the checkpoint's", lo=-1.0, runtime=True
+    )
+    audio_scale: float = param(
+        -1.0,
+        "audio guidance scale of history_audio (from the next chunk); < 0 = the checkpoint's",
+        lo=-1.0,
+        runtime=True,
+    )
     noise_scale: float = param(0.0, "std of the initial noise; 0 = the checkpoint's", lo=0.0, hi=2.0)
     blend_frames: int = param(-1, "frames cross-faded at a chunk start; < 0 = the checkpoint's", lo=-1)
     seed: int = param(-1, "noise seed (chunk k of utterance u draws from seed, u, k); < 0 = the checkpoint's", lo=-1)
-    noise: str = param("utterance_id", "noise per utterance: utterance_id (a hash of the id: reproducible offline) "
-                       "| counter | entropy | fixed (every utterance the same, v1)", choices=NOISE_MODES)  # fmt: skip
+    noise: str = param(
+        "utterance_id",
+        "noise per utterance: utterance_id (a hash of the id: reproducible offline) "
+        "| counter | entropy | fixed (every utterance the same, v1)",
+        choices=NOISE_MODES,
+    )
     threads: int = param(0, "inference threads; 0 = 1 or 2, whichever is faster here (measured at start)", lo=0, hi=16)
     runtime: str = param("", "onnx | torch; '' = config/model.yaml's inference.runtime", choices=("", *RUNTIMES))
     reset_pose: str = param("rest", "history at a new utterance: rest | last", choices=RESET_POSES_GENERATOR)
     style_topic: str = param("/dialogue/style", "gesture styles by reply id; '' = off")
-    amplitude: float = param(1.0, "the upper body's motion about rest x this (and x the reply's style amplitude), "
-                             "from the next chunk; 0 = no upper-body gestures", lo=0.0, hi=AMPLITUDE_RANGE[1],
-                             runtime=True)  # fmt: skip
+    amplitude: float = param(
+        1.0,
+        "the upper body's motion about rest x this (and x the reply's style amplitude), "
+        "from the next chunk; 0 = no upper-body gestures",
+        lo=0.0,
+        hi=AMPLITUDE_RANGE[1],
+        runtime=True,
+    )
     robot_config: str = param("", "robot.yaml path; '' = the project's")
     diagnostics_period: float = param(1.0, "s between /diagnostics reports", lo=0.0, lo_open=True)
-    playout_delay: float = param(1.5, "s; the mpc_filter's initial playout delay (keep them equal; its adaptive "
-                                 "delay then comes on /pipeline/playout_delay); 0 = never degrade", lo=0.0)  # fmt: skip
+    playout_delay: float = param(
+        1.5,
+        "s; the mpc_filter's initial playout delay (keep them equal; its adaptive "
+        "delay then comes on /pipeline/playout_delay); 0 = never degrade",
+        lo=0.0,
+    )
     deadline_margin: float = param(0.25, "s the filter and transport need before a chunk's first frame", lo=0.0)
-    degrade: str = param("steps,passes", "when a deadline is in danger: steps,passes (fewer ODE steps first, then "
-                         "one guidance pass) | passes,steps | off", choices=(*ORDERS, "off"))  # fmt: skip
+    degrade: str = param(
+        "steps,passes",
+        "when a deadline is in danger: steps,passes (fewer ODE steps first, then "
+        "one guidance pass) | passes,steps | off",
+        choices=(*ORDERS, "off"),
+    )
     degrade_steps: int = param(2, "ODE steps of the degraded levels", lo=1)
 
     def inference_overrides(self) -> dict[str, object]:
@@ -212,15 +297,27 @@ class AlignerParams:
     checkpoint: str = param("models/aligner", "aligner checkpoint directory (relative: from the project root)")
     threads: int = param(0, "inference threads; 0 = 1 or 2, whichever is faster here (measured at start)", lo=0, hi=16)
     runtime: str = param("", "onnx | torch; '' = config/model.yaml's inference.runtime", choices=("", *RUNTIMES))
-    lookahead_s: float = param(-1.0, "s of audio after a chunk's end heard before it is emitted; < 0 = as the "
-                               "aligner was trained", lo=-1.0, hi=2.0)  # fmt: skip
+    lookahead_s: float = param(
+        -1.0,
+        "s of audio after a chunk's end heard before it is emitted; < 0 = as the aligner was trained",
+        lo=-1.0,
+        hi=2.0,
+    )
     topk: int = param(5, "number of top classes in each message", lo=1)
     tokenizer: str = param("", "expected tokenizer name; '' = from the checkpoint / config")
     labels: str = param("", "class names: corpus meta.json, or a JSON/YAML list; '' = auto")
-    max_gap_s: float = param(1.0, "s of missing token frames bridged by holding the last frame; a longer gap "
-                             "ends the utterance and starts a new one", lo=0.0)  # fmt: skip
-    semantics: str = param("audio", "chunk classes from: audio (the semantic head) | text (the known words' "
-                           "trigger phrases) | fused (both); unknown words: audio", choices=SEMANTICS)  # fmt: skip
+    max_gap_s: float = param(
+        1.0,
+        "s of missing token frames bridged by holding the last frame; a longer gap "
+        "ends the utterance and starts a new one",
+        lo=0.0,
+    )
+    semantics: str = param(
+        "audio",
+        "chunk classes from: audio (the semantic head) | text (the known words' "
+        "trigger phrases) | fused (both); unknown words: audio",
+        choices=SEMANTICS,
+    )
     text_weight: float = param(0.8, "fused: weight of the text's class distribution", lo=0.0, hi=1.0)
     text_lead_s: float = param(0.4, "s a gesture starts before its keyword (the corpus' lead)", lo=0.0, hi=2.0)
     diagnostics_period: float = param(1.0, "s between /diagnostics reports", lo=0.0, lo_open=True)
@@ -234,9 +331,17 @@ LISTENER_SOURCES = ("mic", "file", "topic")
 RESPONDER_BACKENDS = ("embedded", "chat_endpoint")
 STORAGES = ("mcap", "sqlite3")
 DEFAULT_TOPICS = (
-    "/audio/chunk", "/audio/tokens", "/gesture/features", "/gesture/motion_raw", "/robot/joint_cmd",
-    "/robot/motor_cmd", "/joint_states", "/robot/estop", "/diagnostics", "/pipeline/timing",
-)  # fmt: skip
+    "/audio/chunk",
+    "/audio/tokens",
+    "/gesture/features",
+    "/gesture/motion_raw",
+    "/robot/joint_cmd",
+    "/robot/motor_cmd",
+    "/joint_states",
+    "/robot/estop",
+    "/diagnostics",
+    "/pipeline/timing",
+)
 __all__ += ["ListenerParams", "RecorderParams", "ResponderParams", "SpeakerParams", "TokenizerParams"]
 C = ChatEndpointConfig  # its field defaults are the chat endpoint's defaults
 MIC_RATES = MESSAGE_RATES  # Hz: a microphone's rate, as an AudioChunk's (the chunker resamples either)
@@ -247,8 +352,9 @@ MAX_CHUNK = "longest audio message accepted (s); longer ones and sample rates ou
 class TokenizerParams:
     """tokenizer (config/tokenizer_node.yaml; docs/GRAPH.md, docs/AUDIO.md). The backend is config/tokenizer.yaml's."""
 
-    source: str = param("topic", "file | tts | mic | topic (topic: idle until audio arrives on input_topic)",
-                        choices=TOKENIZER_SOURCES)  # fmt: skip
+    source: str = param(
+        "topic", "file | tts | mic | topic (topic: idle until audio arrives on input_topic)", choices=TOKENIZER_SOURCES
+    )
     audio_path: StringOrList = param("", "source file: a wav/flac/ogg path, or a list of paths (one utterance each)")
     text: StringOrList = param("", "source tts: a text, or a list of texts (one utterance each)")
     tts_engine: str = param("piper", "piper (bundled voice) | espeak", choices=TTS_ENGINES)
@@ -258,18 +364,23 @@ class TokenizerParams:
     mic_sample_rate: int = param(16000, "source mic: Hz", lo=MIC_RATES[0], hi=MIC_RATES[1])
     mic_channels: int = param(1, "source mic: input channels (mixed to mono)", lo=1, hi=64)
     mic_block_size: int = param(320, "source mic: samples per block", lo=1)
-    realtime: bool = param(True, "file/tts: release each block when the ROS clock reaches its last sample's audio "
-                           "time (like a microphone); false = as fast as possible")  # fmt: skip
+    realtime: bool = param(
+        True,
+        "file/tts: release each block when the ROS clock reaches its last sample's audio "
+        "time (like a microphone); false = as fast as possible",
+    )
     block_s: float = param(0.02, "s per block read from a file / TTS buffer", lo=0.0, lo_open=True)
     start_delay: float = param(1.0, "s after start-up before the first utterance streams", lo=0.0)
-    wait_for_subscribers: int = param(1, "then also wait for this many /audio/tokens subscribers (0 = do not wait)",
-                                      lo=0)  # fmt: skip
+    wait_for_subscribers: int = param(
+        1, "then also wait for this many /audio/tokens subscribers (0 = do not wait)", lo=0
+    )
     wait_timeout: float = param(10.0, "s: stream anyway after this (warns)", lo=0.0)
     utterance_gap: float = param(0.5, "s of audio timeline between consecutive utterances", lo=0.0)
     playback: bool = param(False, "play the audio to a speaker delayed by playout_delay (in sync with the motion)")
     playback_device: str = param("", "sounddevice output name or index; '' = default")
-    playout_delay: float = param(1.5, "s; keep equal to mpc_filter's playout_delay (then its adaptive delay on "
-                                 "/pipeline/playout_delay)", lo=0.0)  # fmt: skip
+    playout_delay: float = param(
+        1.5, "s; keep equal to mpc_filter's playout_delay (then its adaptive delay on /pipeline/playout_delay)", lo=0.0
+    )
     max_chunk_s: float = param(2.0, f"source topic: {MAX_CHUNK}", lo=0.0, lo_open=True)
     tokenizer_config: str = param("", "path of tokenizer.yaml; '' = the project's config/tokenizer.yaml")
     audio_config: str = param("", "path of audio.yaml (chunker section); '' = the project's config/audio.yaml")
@@ -307,13 +418,13 @@ class ListenerParams:
     beam_size: int = param(1, "recognizer beam size", lo=1)
     vad_filter: bool = param(True, "faster-whisper's bundled Silero VAD inside the utterance (rejects noise)")
     vad_threshold: float = param(0.35, "Silero VAD speech threshold inside the utterance", lo=0.0, hi=1.0)
-    min_avg_logprob: float = param(-1.0, "mean log probability of the words below this: unintelligible (asks again)",
-                                   lo=-math.inf, hi=0.0)  # fmt: skip
+    min_avg_logprob: float = param(
+        -1.0, "mean log probability of the words below this: unintelligible (asks again)", lo=-math.inf, hi=0.0
+    )
     max_no_speech_prob: float = param(0.6, "above this with a low confidence: no speech (no reply)", lo=0.0, hi=1.0)
     short_words: int = param(3, "utterances of at most this many words: judged word by word", lo=0)
     min_word_prob: float = param(0.35, "short utterances: every word's probability at least this", lo=0.0, hi=1.0)
-    audio_context_s: float = param(10.0, "encoder window for short utterances (s); 0 = Whisper's 30 s", lo=0.0,
-                                   hi=30.0)  # fmt: skip
+    audio_context_s: float = param(10.0, "encoder window for short utterances (s); 0 = Whisper's 30 s", lo=0.0, hi=30.0)
     diagnostics_period: float = param(1.0, "s between /diagnostics reports", lo=0.0, lo_open=True)
 
     def endpoint_config(self) -> EndpointConfig:
@@ -336,10 +447,10 @@ class RecorderParams:
     storage: str = param("mcap", "mcap | sqlite3", choices=STORAGES)
     bag_version: int = param(9, "rosbag2 metadata version (9: Jazzy; 8: Humble/Iron readers)", lo=8, hi=9)
     depth: int = param(100, "subscription history per topic (keep_last)", lo=1)
-    discovery_period: float = param(0.5, "s between checks for topics that have no publisher yet", lo=0.0,
-                                    lo_open=True)  # fmt: skip
-    flush_period: float = param(1.0, "s between MCAP chunks flushed to disk: what a killed recorder can lose "
-                                "(0 = only at 1 MiB chunks)", lo=0.0)  # fmt: skip
+    discovery_period: float = param(0.5, "s between checks for topics that have no publisher yet", lo=0.0, lo_open=True)
+    flush_period: float = param(
+        1.0, "s between MCAP chunks flushed to disk: what a killed recorder can lose (0 = only at 1 MiB chunks)", lo=0.0
+    )
     split_size_mb: float = param(0.0, "MB of messages per bag before the next part starts (0 = no split)", lo=0.0)
     split_duration_s: float = param(0.0, "s per bag before the next part starts (0 = no split)", lo=0.0)
     diagnostics_period: float = param(1.0, "s between /diagnostics reports", lo=0.0, lo_open=True)
@@ -349,11 +460,16 @@ class RecorderParams:
 class ResponderParams:
     """responder (config/responder.yaml; docs/DIALOGUE.md). ``max_repeat_prompts`` applies from the next utterance."""
 
-    backend: str = param("embedded", "embedded (rules + tagged templates, no service) | chat_endpoint",
-                         choices=RESPONDER_BACKENDS)  # fmt: skip
+    backend: str = param(
+        "embedded", "embedded (rules + tagged templates, no service) | chat_endpoint", choices=RESPONDER_BACKENDS
+    )
     seed: int = param(0, "embedded: the reply choice is deterministic for seed, turn and text", lo=0)
-    max_repeat_prompts: int = param(2, "'say it again' replies to unintelligible speech in a row; then silence "
-                                    "(from the next utterance)", lo=0, runtime=True)  # fmt: skip
+    max_repeat_prompts: int = param(
+        2,
+        "'say it again' replies to unintelligible speech in a row; then silence (from the next utterance)",
+        lo=0,
+        runtime=True,
+    )
     endpoint_url: str = param(C.url, "chat_endpoint: base URL of an OpenAI-compatible server")
     endpoint_model: str = param(C.model, "chat_endpoint: model name")
     endpoint_api_key_env: str = param(C.api_key_env, "environment variable holding a bearer token ('' = none)")
@@ -363,19 +479,32 @@ class ResponderParams:
     history_turns: int = param(C.history_turns, "previous turns sent with each request", lo=0)
     system_prompt: str = param("", "'' = the paper's prompt (robogesture.dialogue.responder.SYSTEM_PROMPT)")
     style_tags: Strings = param(tuple(DEFAULT_STYLES), "reply tags, each with a gesture style (parallel lists)")
-    style_amplitude: Floats = param(tuple(a for a, _ in DEFAULT_STYLES.values()), "motion scale per tag",
-                                    lo=AMPLITUDE_RANGE[0], hi=AMPLITUDE_RANGE[1], lo_open=True)  # fmt: skip
-    style_tempo: Floats = param(tuple(t for _, t in DEFAULT_STYLES.values()), "speed factor per tag (the speaker "
-                                "speaks at it too)", lo=TEMPO_RANGE[0], hi=TEMPO_RANGE[1])  # fmt: skip
+    style_amplitude: Floats = param(
+        tuple(a for a, _ in DEFAULT_STYLES.values()),
+        "motion scale per tag",
+        lo=AMPLITUDE_RANGE[0],
+        hi=AMPLITUDE_RANGE[1],
+        lo_open=True,
+    )
+    style_tempo: Floats = param(
+        tuple(t for _, t in DEFAULT_STYLES.values()),
+        "speed factor per tag (the speaker speaks at it too)",
+        lo=TEMPO_RANGE[0],
+        hi=TEMPO_RANGE[1],
+    )
     diagnostics_period: float = param(1.0, "s between /diagnostics reports", lo=0.0, lo_open=True)
 
     def endpoint_config(self) -> ChatEndpointConfig:
         return ChatEndpointConfig(
-            url=self.endpoint_url, model=self.endpoint_model, system_prompt=self.system_prompt or SYSTEM_PROMPT,
-            api_key_env=self.endpoint_api_key_env, timeout_s=self.endpoint_timeout,
-            max_tokens=self.endpoint_max_tokens, temperature=self.endpoint_temperature,
+            url=self.endpoint_url,
+            model=self.endpoint_model,
+            system_prompt=self.system_prompt or SYSTEM_PROMPT,
+            api_key_env=self.endpoint_api_key_env,
+            timeout_s=self.endpoint_timeout,
+            max_tokens=self.endpoint_max_tokens,
+            temperature=self.endpoint_temperature,
             history_turns=self.history_turns,
-        )  # fmt: skip
+        )
 
 
 @dataclass(frozen=True)
@@ -388,12 +517,10 @@ class SpeakerParams:
     output_topic: str = param("/audio/input", "the tokenizer's input_topic")
     block_s: float = param(0.02, "s of audio per AudioChunk", lo=0.0, lo_open=True)
     lead_s: float = param(0.1, "s a block of synthesized audio is released before its audio time", lo=0.0)
-    fill_lead_s: float = param(0.1, "s before its audio time a missing next sentence starts the silence fill",
-                               lo=0.0)  # fmt: skip
+    fill_lead_s: float = param(0.1, "s before its audio time a missing next sentence starts the silence fill", lo=0.0)
     sentence_gap: float = param(0.15, "s of silence between sentences", lo=0.0)
     playout_delay: float = param(1.5, "s; keep equal to mpc_filter's and the tokenizer's (speaking_until)", lo=0.0)
     max_queue: int = param(2, "replies waiting while one is spoken (oldest dropped; 0 counts as 1)", lo=0)
     interrupt: bool = param(False, "true: a new reply cuts the one being spoken")
     seed: int = param(0, "Piper noise seed", lo=0)
     diagnostics_period: float = param(1.0, "s between /diagnostics reports", lo=0.0, lo_open=True)
-

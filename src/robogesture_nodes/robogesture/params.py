@@ -43,17 +43,30 @@ _ELEMENT = {Strings: str, Floats: float, StringOrList: str}  # the element type 
 _WORDS = {Strings: "a list of strings", Floats: "a list of floats", StringOrList: "a string or a list of strings"}
 
 
-def param(default: bool | int | float | str | tuple, description: str, *, lo: float | None = None,
-          hi: float | None = None, lo_open: bool = False, choices: tuple[str, ...] = (),
-          runtime: bool = False) -> Any:  # fmt: skip
+def param(
+    default: bool | int | float | str | tuple,
+    description: str,
+    *,
+    lo: float | None = None,
+    hi: float | None = None,
+    lo_open: bool = False,
+    choices: tuple[str, ...] = (),
+    runtime: bool = False,
+) -> Any:
     """A dataclass field describing one parameter.
 
     ``lo`` / ``hi``: the inclusive range of a number, or of every element of a ``Floats`` list
     (``lo_open``: ``lo`` itself excluded); ``choices``: the values a string may take; ``runtime``: the node applies changes while it runs
     (otherwise the parameter is read-only: read once at start).
     """
-    meta = {"description": description, "lo": lo, "hi": hi, "lo_open": lo_open, "choices": tuple(choices),
-            "runtime": runtime}  # fmt: skip
+    meta = {
+        "description": description,
+        "lo": lo,
+        "hi": hi,
+        "lo_open": lo_open,
+        "choices": tuple(choices),
+        "runtime": runtime,
+    }
     return dataclasses.field(default=default, metadata={"param": meta})
 
 
@@ -151,8 +164,11 @@ class ParamSpec:
                     v = float(v)
                 if not isinstance(v, self.element) or isinstance(v, bool):
                     raise ValueError(f"parameter {self.name} must be {self.kind}, got {value!r}")
-                if self.element is float and not math.isnan(v) and (
-                        (self.lo is not None and v < self.lo) or (self.hi is not None and v > self.hi)):  # fmt: skip
+                if (
+                    self.element is float
+                    and not math.isnan(v)
+                    and ((self.lo is not None and v < self.lo) or (self.hi is not None and v > self.hi))
+                ):
                     raise ValueError(f"parameter {self.name} must be {self.kind} in {self.range}, got {value!r}")
                 items.append(v)
             out = tuple(items)
@@ -220,8 +236,7 @@ def _flatten(mapping: dict, prefix: str = "") -> dict[str, Any]:
     return out
 
 
-def load_params(cls: type[T], node: str, path: str | Path | None = None,
-                overrides: dict[str, Any] | None = None) -> T:  # fmt: skip
+def load_params(cls: type[T], node: str, path: str | Path | None = None, overrides: dict[str, Any] | None = None) -> T:
     """``cls`` filled from the ``node: ros__parameters:`` section of a ROS params file.
 
     ``path`` defaults to ``config/<node>.yaml``; ``overrides`` (``{dotted name: value}``, like

@@ -145,10 +145,20 @@ class PlayoutScheduler:
         self._last_emitted: PlayoutFrame | None = None
         self.lateness_ms = RollingStats(200)  # lateness of the late chunks
         self.stats: dict[str, float] = {
-            "chunks": 0, "frames_in": 0, "frames_queued": 0, "frames_emitted": 0, "late_chunks": 0,
-            "late_frames": 0, "dropped_chunks": 0, "overlap_frames": 0, "preempted_frames": 0,
-            "stale_frames": 0, "utterances": 0, "max_lateness_ms": 0.0, "last_lateness_ms": 0.0,
-        }  # fmt: skip
+            "chunks": 0,
+            "frames_in": 0,
+            "frames_queued": 0,
+            "frames_emitted": 0,
+            "late_chunks": 0,
+            "late_frames": 0,
+            "dropped_chunks": 0,
+            "overlap_frames": 0,
+            "preempted_frames": 0,
+            "stale_frames": 0,
+            "utterances": 0,
+            "max_lateness_ms": 0.0,
+            "last_lateness_ms": 0.0,
+        }
 
     # ------------------------------------------------------------------ time
     def playout_time(self, audio_stamp: float, k: int | np.ndarray = 0):
@@ -236,8 +246,9 @@ class PlayoutScheduler:
         s["overlap_frames"] += overlap
         if n and not idx.size:
             s["dropped_chunks"] += 1
-        return PushResult(int(seq), utterance_id, n, first, lateness, int(idx.size), late_frames, overlap,
-                          preempted, new)  # fmt: skip
+        return PushResult(
+            int(seq), utterance_id, n, first, lateness, int(idx.size), late_frames, overlap, preempted, new
+        )
 
     def _floor(self, preempt_at: float | None = None) -> float:
         """The last stamp queued or emitted (as it will be once a new utterance preempted the queue
@@ -255,7 +266,7 @@ class PlayoutScheduler:
         start from the frame before (``_start_pose``) and go on to the first frame that plays."""
         if n <= 0:
             return 0
-        offset = (delay if delay is not None and self.is_new_utterance(utterance_id) else self.playout_delay)
+        offset = delay if delay is not None and self.is_new_utterance(utterance_id) else self.playout_delay
         stamps = audio_stamp + np.arange(n) * self.dt + offset
         floor = self._floor(stamps[0] if self.is_new_utterance(utterance_id) else None)
         return int(np.sum(stamps < floor + self.dt - OVERLAP_TOL))
@@ -383,10 +394,21 @@ class DelayAdapter:
     come down); ``release = 0`` follows the target both ways.
     """
 
-    def __init__(self, margin: float = 0.2, minimum: float = 1.0, maximum: float = 5.0, min_chunks: int = 5,
-                 window: int = 100, step: float = 0.05, stall_s: float = 1.0, stall_persist_s: float = 10.0,
-                 stall_recur: int = 3, stall_recur_s: float = 60.0, reference: float | None = None,
-                 release: int = 0) -> None:  # fmt: skip
+    def __init__(
+        self,
+        margin: float = 0.2,
+        minimum: float = 1.0,
+        maximum: float = 5.0,
+        min_chunks: int = 5,
+        window: int = 100,
+        step: float = 0.05,
+        stall_s: float = 1.0,
+        stall_persist_s: float = 10.0,
+        stall_recur: int = 3,
+        stall_recur_s: float = 60.0,
+        reference: float | None = None,
+        release: int = 0,
+    ) -> None:
         if not (0 <= margin and 0 <= minimum <= maximum and min_chunks >= 1 and window >= min_chunks and step >= 0):
             raise ValueError("DelayAdapter: margin >= 0, 0 <= minimum <= maximum, 1 <= min_chunks <= window, step >= 0")
         if not (stall_s > 0 and stall_persist_s >= 0 and stall_recur >= 1 and stall_recur_s >= 0):

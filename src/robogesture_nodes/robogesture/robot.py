@@ -37,7 +37,9 @@ def _caps(raw, groups: list[str]) -> tuple[list[float] | None, list[float] | Non
     if raw is None:
         return None, None
     if not isinstance(raw, dict) or set(raw) != set(CAP_KINDS):
-        raise RobotConfigError(f"caps: need exactly the kinds {CAP_KINDS}, got {sorted(raw) if isinstance(raw, dict) else raw!r}")
+        raise RobotConfigError(
+            f"caps: need exactly the kinds {CAP_KINDS}, got {sorted(raw) if isinstance(raw, dict) else raw!r}"
+        )
     try:
         vel = {k: float(v["velocity"]) for k, v in raw.items()}
         acc = {k: float(v["acceleration"]) for k, v in raw.items()}

@@ -100,8 +100,10 @@ class AlignerNode(Node):
             f"semantics {p.semantics}"
         )
         if not self.lookahead_trained:
-            warn(f"lookahead_s {stage.lookahead_s:g} but the aligner was trained with {c.lookahead_s:g}: "
-                 "its features are off its training distribution")  # fmt: skip
+            warn(
+                f"lookahead_s {stage.lookahead_s:g} but the aligner was trained with {c.lookahead_s:g}: "
+                "its features are off its training distribution"
+            )
 
     # ------------------------------------------------------------------ input
     def _on_speech(self, msg: String) -> None:
@@ -133,8 +135,9 @@ class AlignerNode(Node):
     def _on_tokens(self, msg: AudioTokens) -> None:
         self.stats["messages"] += 1
         try:
-            codes = token_codes(self.cfg, self.tokenizer_name, msg.tokenizer, msg.num_codebooks, msg.frame_rate,
-                                msg.frames, msg.codes)  # fmt: skip
+            codes = token_codes(
+                self.cfg, self.tokenizer_name, msg.tokenizer, msg.num_codebooks, msg.frame_rate, msg.frames, msg.codes
+            )
         except InputRejected as exc:
             self._reject(exc.reason, str(exc), msg)
             return
@@ -163,25 +166,44 @@ class AlignerNode(Node):
     # ------------------------------------------------------------------ diagnostics
     def _status(self):
         st = self.stream
-        s = {**self.stats, **st.stats, "utterances": st.utterances, **(self.steering.stats if self.steering else
-             {"text_chunks": 0, "text_gesture_chunks": 0})}  # fmt: skip
+        s = {
+            **self.stats,
+            **st.stats,
+            "utterances": st.utterances,
+            **(self.steering.stats if self.steering else {"text_chunks": 0, "text_gesture_chunks": 0}),
+        }
         spec = sum(self.rejected_by.get(r, 0) for r in SPEC_REASONS)
         ms, lag = st.aligner_ms.summary(), self.audio_lag_ms.summary()
         values: dict[str, object] = {
-            **s, "joined_utterances": st.tracker.joins, "last_reject": self.last_reject,
+            **s,
+            "joined_utterances": st.tracker.joins,
+            "last_reject": self.last_reject,
             "rejected_by_reason": ",".join(f"{k}:{v}" for k, v in sorted(self.rejected_by.items())),
-            "aligner_ms_median": ms["median"], "aligner_ms_p99": ms["p99"],
-            "audio_lag_ms_median": lag["median"], "audio_lag_ms_p99": lag["p99"],
-            "utterance_id": st.tracker.utterance_id or "", "checkpoint": str(self.checkpoint),
-            "checkpoint_sha256": self.checkpoint_sha, "tokenizer_expected": self.tokenizer_name or "?",
-            "num_codebooks": self.cfg.num_codebooks, "frame_rate": self.cfg.frame_rate,
-            "lookahead_s": st.stage.lookahead_s, "runtime": st.stage.runtime, "threads": st.stage.num_threads,
-            "threads_choice": thread_choice(self.threads_measured_ms), "lookahead_trained": self.lookahead_trained,
-            "labels_source": self.labels_source, "semantics": self.params.values.semantics,
-        }  # fmt: skip
+            "aligner_ms_median": ms["median"],
+            "aligner_ms_p99": ms["p99"],
+            "audio_lag_ms_median": lag["median"],
+            "audio_lag_ms_p99": lag["p99"],
+            "utterance_id": st.tracker.utterance_id or "",
+            "checkpoint": str(self.checkpoint),
+            "checkpoint_sha256": self.checkpoint_sha,
+            "tokenizer_expected": self.tokenizer_name or "?",
+            "num_codebooks": self.cfg.num_codebooks,
+            "frame_rate": self.cfg.frame_rate,
+            "lookahead_s": st.stage.lookahead_s,
+            "runtime": st.stage.runtime,
+            "threads": st.stage.num_threads,
+            "threads_choice": thread_choice(self.threads_measured_ms),
+            "lookahead_trained": self.lookahead_trained,
+            "labels_source": self.labels_source,
+            "semantics": self.params.values.semantics,
+        }
         prev = self._prev
-        self._prev = {"rejected": s["rejected"], "spec": spec, "gap_frames": s["gap_frames"],
-                      "processing_errors": s["processing_errors"]}  # fmt: skip
+        self._prev = {
+            "rejected": s["rejected"],
+            "spec": spec,
+            "gap_frames": s["gap_frames"],
+            "processing_errors": s["processing_errors"],
+        }
         if spec > prev["spec"]:
             return ERROR, f"{spec - prev['spec']} AudioTokens ignored: tokenizer does not fit the aligner", values
         if s["processing_errors"] > prev["processing_errors"]:

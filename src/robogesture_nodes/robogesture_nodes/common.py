@@ -119,8 +119,10 @@ def now_sec(node: Node) -> float:
 
 
 # ---------------------------------------------------------------------------------------------- diagnostics
-OK, WARN, ERROR, STALE = (int.from_bytes(v, "little") for v in (
-    DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR, DiagnosticStatus.STALE))  # fmt: skip
+OK, WARN, ERROR, STALE = (
+    int.from_bytes(v, "little")
+    for v in (DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR, DiagnosticStatus.STALE)
+)
 
 StatusFn = Callable[[], tuple[int, str, dict[str, object]]]
 
@@ -221,6 +223,7 @@ class GraphHearing:
             result = publish(*args, **kwargs)
             self.published[topic] = self.published.get(topic, 0) + 1
             return result
+
         return counted
 
     def _stamping(self, callback, topic: str):
@@ -228,6 +231,7 @@ class GraphHearing:
         def stamped(*args, **kwargs):
             self.received[topic] = time.time()
             return callback(*args, **kwargs)
+
         return stamped
 
     def _topics(self) -> tuple[dict[str, Topic], dict[str, Topic]]:
@@ -301,7 +305,9 @@ def read_peers(ready_dir: Path, fresh_s: float) -> dict[str, Peer]:
                     received[topic] = float(stamp)
             except ValueError:  # a line this version does not know: skip it
                 continue
-        peers[path.name[: -len(".alive")]] = Peer(now - written <= fresh_s, frozenset(hears), published, received, written)
+        peers[path.name[: -len(".alive")]] = Peer(
+            now - written <= fresh_s, frozenset(hears), published, received, written
+        )
     return peers
 
 
@@ -421,9 +427,12 @@ class JointStateConverter:
             return None
 
     def to_msg(
-        self, q: np.ndarray, dq: np.ndarray | None = None, effort: np.ndarray | None = None,
+        self,
+        q: np.ndarray,
+        dq: np.ndarray | None = None,
+        effort: np.ndarray | None = None,
         stamp: Time | None = None,
-    ) -> JointState:  # fmt: skip
+    ) -> JointState:
         msg = JointState()
         if stamp is not None:
             msg.header.stamp = stamp

@@ -59,8 +59,9 @@ def publish_robot_description(node: Node) -> Publisher:
         if status.current_count_change > 0:
             pub.publish(msg)
 
-    pub = node.create_publisher(String, TOPIC, QOS_ROBOT_DESCRIPTION,
-                                event_callbacks=PublisherEventCallbacks(matched=on_matched))  # fmt: skip
+    pub = node.create_publisher(
+        String, TOPIC, QOS_ROBOT_DESCRIPTION, event_callbacks=PublisherEventCallbacks(matched=on_matched)
+    )
     pub.publish(msg)
     node.get_logger().info(f"{TOPIC}: {path} ({len(msg.data)} bytes, latched, and again to each new reader)")
     return pub

@@ -24,8 +24,12 @@ UTTERANCE = "/dialogue/utterance"
 REPLY = "/dialogue/reply"
 STYLE = "/dialogue/style"
 SPEECH = "/dialogue/speech"
-QOS_DIALOGUE = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE,
-                          durability=DurabilityPolicy.VOLATILE)  # fmt: skip
+QOS_DIALOGUE = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=10,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
 
 
 def _clean(value):

@@ -208,8 +208,14 @@ def inject(judge: Judge, run: Path, fault: str, hang_s: float, log) -> dict:
         os.kill(pid, signal.SIGKILL)
         if judge.pump(10.0, until=lambda: _state(run, node) == "backoff" or _restarts(run, node) > restarts0):
             sup_t = time.monotonic()  # the supervisor noticed the death
-        judge.pump(60.0, until=lambda: _restarts(run, node) > restarts0
-                   and (run / "ready" / f"{node}.ready").is_file() and _pid(run, node) != pid)  # fmt: skip
+        judge.pump(
+            60.0,
+            until=lambda: (
+                _restarts(run, node) > restarts0
+                and (run / "ready" / f"{node}.ready").is_file()
+                and _pid(run, node) != pid
+            ),
+        )
         t_back = time.monotonic()
     else:  # hang
         pid = _pid(run, node)
@@ -218,8 +224,14 @@ def inject(judge: Judge, run: Path, fault: str, hang_s: float, log) -> dict:
         os.kill(pid, signal.SIGSTOP)
         if judge.pump(hang_s, until=hung.is_file):  # the supervisor noticed the silence and killed it
             sup_t = time.monotonic()
-            judge.pump(60.0, until=lambda: _restarts(run, node) > restarts0
-                       and (run / "ready" / f"{node}.ready").is_file() and _pid(run, node) != pid)  # fmt: skip
+            judge.pump(
+                60.0,
+                until=lambda: (
+                    _restarts(run, node) > restarts0
+                    and (run / "ready" / f"{node}.ready").is_file()
+                    and _pid(run, node) != pid
+                ),
+            )
         else:
             try:
                 os.kill(pid, signal.SIGCONT)
@@ -254,9 +266,15 @@ def inject(judge: Judge, run: Path, fault: str, hang_s: float, log) -> dict:
         "limit_violations": viol,
         "held": hold_t is not None,
     }
-    entry["ok"] = bool(first is not None and viol == 0 and vmax <= 1.0 + 1e-3 and amax <= 1.0 + 1e-3
-                       and entry["recovered_s"] is not None and entry["recovered_s"] <= RECOVERY_S
-                       and (fault != "estop" or entry["held"]))  # fmt: skip
+    entry["ok"] = bool(
+        first is not None
+        and viol == 0
+        and vmax <= 1.0 + 1e-3
+        and amax <= 1.0 + 1e-3
+        and entry["recovered_s"] is not None
+        and entry["recovered_s"] <= RECOVERY_S
+        and (fault != "estop" or entry["held"])
+    )
     log(f"faults: {fault}: {entry}")
     return entry
 
@@ -295,9 +313,13 @@ def main(argv: list[str] | None = None) -> int:
         judge.destroy_node()
         rclpy.try_shutdown()
     if args.dump:  # every motor command the judge saw, for a closer look (receipt, stamp, hold, q)
-        np.savez_compressed(args.out.with_suffix(".npz"), recv=np.array([m[0] for m in judge.mc]),
-                            stamp=np.array([m[1] for m in judge.mc]), hold=np.array([m[2] for m in judge.mc]),
-                            q=np.array([m[3] for m in judge.mc]))  # fmt: skip
+        np.savez_compressed(
+            args.out.with_suffix(".npz"),
+            recv=np.array([m[0] for m in judge.mc]),
+            stamp=np.array([m[1] for m in judge.mc]),
+            hold=np.array([m[2] for m in judge.mc]),
+            q=np.array([m[3] for m in judge.mc]),
+        )
     result = {"faults": entries, "all_ok": all(e["ok"] for e in entries)}
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(result, indent=2) + "\n")

@@ -61,10 +61,16 @@ class FoxgloveNode(Node):
         port = declare(self, "port", 8765, "TCP port on 127.0.0.1 (0 = any free port)")
         if not 0 <= port <= 65535:
             raise ValueError(f"parameter port must be in [0, 65535], got {port}")
-        self.pose_topic = declare(self, "pose_topic", lv.JOINT_STATES, "JointState topic the 3D pose follows "
-                                  "(/joint_states: measured; /robot/joint_cmd: commanded)")  # fmt: skip
+        self.pose_topic = declare(
+            self,
+            "pose_topic",
+            lv.JOINT_STATES,
+            "JointState topic the 3D pose follows (/joint_states: measured; /robot/joint_cmd: commanded)",
+        )
         if self.pose_topic not in (lv.JOINT_STATES, lv.JOINT_CMD):
-            raise ValueError(f"parameter pose_topic must be {lv.JOINT_STATES} or {lv.JOINT_CMD}, got {self.pose_topic!r}")
+            raise ValueError(
+                f"parameter pose_topic must be {lv.JOINT_STATES} or {lv.JOINT_CMD}, got {self.pose_topic!r}"
+            )
         tf_rate = declare(self, "tf_rate", 30.0, "Hz, most /tf messages per second")
         if not tf_rate > 0:
             raise ValueError(f"parameter tf_rate must be positive, got {tf_rate}")
@@ -72,9 +78,12 @@ class FoxgloveNode(Node):
         self.cfg = RobotConfig.load()
         self.fps = float(self.cfg.fps)
         root = self.cfg.description["bodies"][0]  # the MJCF's placement of the pelvis in the world
-        self.root_placement = dict(root_frame=root_frame, root_xyz=root.get("pos", (0, 0, 0)),
-                                   root_rotation=_xyzw(root.get("quat", (1, 0, 0, 0))),
-                                   suffix=self.cfg.ros_joint_suffix)  # fmt: skip
+        self.root_placement = dict(
+            root_frame=root_frame,
+            root_xyz=root.get("pos", (0, 0, 0)),
+            root_rotation=_xyzw(root.get("quat", (1, 0, 0, 0))),
+            suffix=self.cfg.ros_joint_suffix,
+        )
         self.urdf_source = str(robot_description_path())
         self._set_description(robot_description_path().read_text())
 
@@ -89,8 +98,9 @@ class FoxgloveNode(Node):
                 self.channels[topic] = getattr(fox_channels, f"{schema}Channel")(topic)
             else:
                 self.channels[topic] = foxglove.Channel(topic, schema=schema)
-        self.server = foxglove.start_server(name="robogesture", host=HOST, port=port, server_listener=self,
-                                            asset_handler=self._asset, capabilities=[])  # fmt: skip
+        self.server = foxglove.start_server(
+            name="robogesture", host=HOST, port=port, server_listener=self, asset_handler=self._asset, capabilities=[]
+        )
         self.port = self.server.port
 
         self._pose: JointState | bytes | None = None  # the latest message of pose_topic (raw: /joint_states)
@@ -103,16 +113,28 @@ class FoxgloveNode(Node):
         # per message cost 20 % of a core here; its reader keeps the newest sample only and each tick takes
         # that (as rclpy.wait_for_message does), on a node of its own that no executor spins
         pose_feeds = (lv.TF,)
-        self._reader = Node(f"{self.get_name()}_joint_states_reader", use_global_arguments=False)  # not renamed by -r __node:=
+        self._reader = Node(
+            f"{self.get_name()}_joint_states_reader", use_global_arguments=False
+        )  # not renamed by -r __node:=
         self.inputs = {
-            lv.JOINT_STATES: (JointState, QOS_NEWEST, None, True,
-                              (lv.JOINT_STATES, *(pose_feeds if self.pose_topic == lv.JOINT_STATES else ()))),
-            lv.JOINT_CMD: (JointState, sub_qos(lv.JOINT_CMD), self._on_joint_cmd, False,
-                           (lv.JOINT_CMD, *(pose_feeds if self.pose_topic == lv.JOINT_CMD else ()))),
+            lv.JOINT_STATES: (
+                JointState,
+                QOS_NEWEST,
+                None,
+                True,
+                (lv.JOINT_STATES, *(pose_feeds if self.pose_topic == lv.JOINT_STATES else ())),
+            ),
+            lv.JOINT_CMD: (
+                JointState,
+                sub_qos(lv.JOINT_CMD),
+                self._on_joint_cmd,
+                False,
+                (lv.JOINT_CMD, *(pose_feeds if self.pose_topic == lv.JOINT_CMD else ())),
+            ),
             lv.AUDIO: (AudioChunk, sub_qos(lv.AUDIO), self._on_audio, False, (lv.AUDIO, lv.AUDIO_LEVEL)),
             FEATURES: (AlignerFeatures, sub_qos(FEATURES), self._on_features, False, (lv.GESTURE_CLASS, lv.BEAT)),
             lv.DIAGNOSTICS: (DiagnosticArray, sub_qos(lv.DIAGNOSTICS), self._on_diagnostics, False, (lv.DIAGNOSTICS,)),
-        }  # fmt: skip
+        }
         self.ros_subs: dict[str, object] = {}
         self._retired_subs: list[object] = []
         self.create_timer(FOLLOW_PERIOD, self._follow_viewers)
@@ -256,13 +278,17 @@ class FoxgloveNode(Node):
     # ------------------------------------------------------------------ diagnostics / shutdown
     def _status(self):
         values: dict[str, object] = {
-            "url": f"ws://{HOST}:{self.port}", "port": self.port, "pose_topic": self.pose_topic,
-            "urdf": self.urdf_source, "subscriptions": self.subscriptions_active,
+            "url": f"ws://{HOST}:{self.port}",
+            "port": self.port,
+            "pose_topic": self.pose_topic,
+            "urdf": self.urdf_source,
+            "subscriptions": self.subscriptions_active,
             "ros_inputs": ",".join(sorted(self.ros_subs)),
-            "unknown_joints": ",".join(sorted(self.unknown_joints)), "last_error": self.last_error,
+            "unknown_joints": ",".join(sorted(self.unknown_joints)),
+            "last_error": self.last_error,
             **{f"sent{t.replace('/', '_')}": n for t, n in self.counts.items()},
             **{f"errors{t.replace('/', '_')}": n for t, n in self.errors.items()},
-        }  # fmt: skip
+        }
         if self.errors:
             return WARN, f"{sum(self.errors.values())} message(s) not converted ({self.last_error})", values
         return OK, f"serving ws://{HOST}:{self.port}, {self.subscriptions_active} subscription(s)", values

@@ -199,8 +199,12 @@ class G1BridgeNode(Node):
         u, b = self.unitree, self.bridge
         if u.releasing or not b.initialized:
             return ""
-        idle = (self.release_on_idle and b.state is State.HOLD and b.watchdog.last_command is not None
-                and now - (b.watchdog.since or now) >= self.bridge_config.hold_duration)  # fmt: skip
+        idle = (
+            self.release_on_idle
+            and b.state is State.HOLD
+            and b.watchdog.last_command is not None
+            and now - (b.watchdog.since or now) >= self.bridge_config.hold_duration
+        )
         why = "rt/lowstate is stale" if not u.lowstate_fresh(now) else ("the stream stopped" if idle else "")
         if not why and not u.owned and measured is not None:
             b.resync(now, measured)  # the arms moved while they were Unitree's: start from where they are
@@ -209,8 +213,9 @@ class G1BridgeNode(Node):
         elif why and u.owned:
             self._release_hold = b.last
             u.set_owned(False)
-            self.get_logger().warn(f"{why}: handing the arms back (blend weight -> 0 over "
-                                   f"{u.settings.release_duration} s)")  # fmt: skip
+            self.get_logger().warn(
+                f"{why}: handing the arms back (blend weight -> 0 over {u.settings.release_duration} s)"
+            )
         return why
 
     def _tick(self, now: float) -> None:
@@ -290,7 +295,11 @@ class G1BridgeNode(Node):
         if self.unitree is not None and not self.unitree.lowstate_fresh(now):
             return WARN, "rt/lowstate is stale: commanding without a fresh measured pose", values
         if b.state is State.ESTOP:
-            step = "call /robot/rearm" if b.watchdog.estop_topic_clear else "publish /robot/estop false, then call /robot/rearm"
+            step = (
+                "call /robot/rearm"
+                if b.watchdog.estop_topic_clear
+                else "publish /robot/estop false, then call /robot/rearm"
+            )
             return WARN, f"e-stop latched: {step}", values
         if b.state is not State.ACTIVE:
             return OK, f"no commands: {b.state.value}", values

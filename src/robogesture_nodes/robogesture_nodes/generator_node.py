@@ -58,8 +58,18 @@ class GeneratorNode(Node):
         self.threads_measured_ms: dict[int, float] = stage.calibrate_threads() if p.threads == 0 else {}
         self.delays = PlayoutDelayFollower(self, p.playout_delay, follow=p.playout_delay > 0)
         degrader = Degrader(degrade_levels(stage, p.degrade, p.degrade_steps, p.playout_delay))
-        self.stream = GeneratorStream(stage, robot, degrader, lambda: now_sec(self), self.delays.for_utterance,
-                                      p.playout_delay, p.deadline_margin, p.reset_pose, p.noise, p.amplitude)  # fmt: skip
+        self.stream = GeneratorStream(
+            stage,
+            robot,
+            degrader,
+            lambda: now_sec(self),
+            self.delays.for_utterance,
+            p.playout_delay,
+            p.deadline_margin,
+            p.reset_pose,
+            p.noise,
+            p.amplitude,
+        )
         # say so before the stream starts if this machine cannot keep time at full quality
         chunk_s = stage.model.cfg.chunk_frames / robot.fps
         self.budget_ms = (p.playout_delay - chunk_s - p.deadline_margin) * 1e3
@@ -70,7 +80,7 @@ class GeneratorNode(Node):
                 f"{self.budget_ms:.0f} ms a chunk has after its audio (playout_delay {p.playout_delay:g} s - "
                 f"{chunk_s:g} s chunk - margin {p.deadline_margin:g} s) with a 1.25 safety factor: chunks will be "
                 f"degraded ({degrader.levels[-1].steps} steps x {degrader.levels[-1].passes} pass(es) at worst)"
-            )  # fmt: skip
+            )
         self.checkpoint, self.aligner_sha = ckpt, str(data.get("aligner_sha256") or "")[:16]
         self.T, self.fps, self.joint_names = stage.model.cfg.chunk_frames, float(robot.fps), list(stage.joints.names)
         self.stats = {"features_received": 0, "rejected": 0, "styles_received": 0, "styles_rejected": 0}
@@ -80,8 +90,9 @@ class GeneratorNode(Node):
         self._prev = {"rejected": 0, "invalid_outputs": 0, "generation_errors": 0}
 
         self.pub = self.create_publisher(MotionChunk, "/gesture/motion_raw", pub_qos("/gesture/motion_raw"))
-        self.sub = self.create_subscription(AlignerFeatures, "/gesture/features", self._on_features,
-                                            sub_qos("/gesture/features"))  # fmt: skip
+        self.sub = self.create_subscription(
+            AlignerFeatures, "/gesture/features", self._on_features, sub_qos("/gesture/features")
+        )
         if p.style_topic:
             self.create_subscription(String, p.style_topic, self._on_style, dt.QOS_DIALOGUE)
         self.diagnostics = DiagnosticsPublisher(self, self._status, p.diagnostics_period)
@@ -129,13 +140,28 @@ class GeneratorNode(Node):
             arrival = self.stream.arrive(str(msg.utterance_id), int(msg.chunk_seq))  # joining one in flight: a new id
             marker = int(msg.frames) == 0 and msg.end_of_utterance
             arrays = {n: (getattr(msg, n), getattr(msg, f"{n}_shape")) for n in FEATURE_ARRAYS}
-            feats = None if marker else stage_features(
-                self.T, msg.chunk_seq, msg.frames, arrays, msg.beat, msg.global_semantic, msg.semantic_class,
-                msg.semantic_confidence, msg.topk_ids, msg.topk_probs, msg.end_of_utterance)  # fmt: skip
+            feats = (
+                None
+                if marker
+                else stage_features(
+                    self.T,
+                    msg.chunk_seq,
+                    msg.frames,
+                    arrays,
+                    msg.beat,
+                    msg.global_semantic,
+                    msg.semantic_class,
+                    msg.semantic_confidence,
+                    msg.topk_ids,
+                    msg.topk_probs,
+                    msg.end_of_utterance,
+                )
+            )
             out = self.stream.step(arrival, feats, to_sec(msg.header.stamp), bool(msg.end_of_utterance))
             if out is not None and not out.valid:
-                self.get_logger().error(f"chunk_seq {msg.chunk_seq} ({arrival.utterance_id!r}): non-finite network "
-                                        "output, last pose held")  # fmt: skip
+                self.get_logger().error(
+                    f"chunk_seq {msg.chunk_seq} ({arrival.utterance_id!r}): non-finite network output, last pose held"
+                )
             if out is not None:
                 self._publish(msg, out.positions)
         except InputRejected as exc:
@@ -147,8 +173,13 @@ class GeneratorNode(Node):
 
     # ------------------------------------------------------------------ output
     def _publish(self, src: AlignerFeatures, positions: np.ndarray | None) -> None:
-        out = MotionChunk(seq=int(src.chunk_seq), utterance_id=src.utterance_id, fps=self.fps,
-                          joint_names=self.joint_names, end_of_utterance=bool(src.end_of_utterance))  # fmt: skip
+        out = MotionChunk(
+            seq=int(src.chunk_seq),
+            utterance_id=src.utterance_id,
+            fps=self.fps,
+            joint_names=self.joint_names,
+            end_of_utterance=bool(src.end_of_utterance),
+        )
         out.header.stamp = src.header.stamp
         if positions is not None:
             out.frames = int(positions.shape[0])
@@ -162,26 +193,46 @@ class GeneratorNode(Node):
         s = {**self.stats, **st.stats}
         ms, lag, inf, dg = st.gen_ms.summary(), self.audio_lag_ms.summary(), st.stage.cfg, st.degrader
         values: dict[str, object] = {
-            **s, "joined_utterances": st.tracker.joins, "last_limit_violations": st.last_violations,
+            **s,
+            "joined_utterances": st.tracker.joins,
+            "last_limit_violations": st.last_violations,
             "rejected_by_reason": ",".join(f"{k}:{v}" for k, v in sorted(self.rejected_by.items())),
-            "last_reject": self.last_reject, "generation_ms_median": ms["median"], "generation_ms_p99": ms["p99"],
-            "generation_ms_n": ms["n"], "audio_lag_ms_median": lag["median"], "audio_lag_ms_p99": lag["p99"],
-            "utterance_id": st.tracker.utterance_id or "", "style_tag": st.style.tag if st.style_announced else "",
-            "style_amplitude": st.style.amplitude, "amplitude": st.amplitude, "parameter_changes": self.params.changes,
-            "template_input": bool(st.stage.templates is not None), "template_class": st.template_class,
+            "last_reject": self.last_reject,
+            "generation_ms_median": ms["median"],
+            "generation_ms_p99": ms["p99"],
+            "generation_ms_n": ms["n"],
+            "audio_lag_ms_median": lag["median"],
+            "audio_lag_ms_p99": lag["p99"],
+            "utterance_id": st.tracker.utterance_id or "",
+            "style_tag": st.style.tag if st.style_announced else "",
+            "style_amplitude": st.style.amplitude,
+            "amplitude": st.amplitude,
+            "parameter_changes": self.params.changes,
+            "template_input": bool(st.stage.templates is not None),
+            "template_class": st.template_class,
             "features_publishers": self.sub.get_publisher_count(),  # matched (DDS) endpoints: the wiring
             "motion_subscribers": self.pub.get_subscription_count(),
-            "steps": inf.steps, "solver": inf.solver, "guidance": st.stage.guidance.mode,
-            "history_scale": inf.history_scale, "audio_scale": inf.audio_scale, "noise_scale": inf.noise_scale,
-            "seed": inf.seed, "threads": inf.num_threads, "runtime": st.stage.runtime,
-            "threads_choice": thread_choice(self.threads_measured_ms), "degrade_level": dg.level,
+            "steps": inf.steps,
+            "solver": inf.solver,
+            "guidance": st.stage.guidance.mode,
+            "history_scale": inf.history_scale,
+            "audio_scale": inf.audio_scale,
+            "noise_scale": inf.noise_scale,
+            "seed": inf.seed,
+            "threads": inf.num_threads,
+            "runtime": st.stage.runtime,
+            "threads_choice": thread_choice(self.threads_measured_ms),
+            "degrade_level": dg.level,
             "degrade_levels": ",".join(f"{lv.steps}x{lv.passes}" for lv in dg.levels),
-            "chunks_per_level": ",".join(str(c) for c in dg.counts), "degraded_chunks": dg.degraded,
+            "chunks_per_level": ",".join(str(c) for c in dg.counts),
+            "degraded_chunks": dg.degraded,
             "degrade_changes": dg.changes,
             "time_left_ms_last": "" if st.time_left_ms is None else round(st.time_left_ms, 1),
-            "playout_delay_s": st.utt_delay, "chunk_budget_ms": round(self.budget_ms, 1),
-            "checkpoint": str(self.checkpoint), "aligner_sha256_expected": self.aligner_sha,
-        }  # fmt: skip
+            "playout_delay_s": st.utt_delay,
+            "chunk_budget_ms": round(self.budget_ms, 1),
+            "checkpoint": str(self.checkpoint),
+            "aligner_sha256_expected": self.aligner_sha,
+        }
         prev = self._prev
         self._prev = {k: s[k] for k in prev}
         if s["generation_errors"] > prev["generation_errors"] or s["invalid_outputs"] > prev["invalid_outputs"]:

@@ -31,19 +31,35 @@ from robogesture_nodes.common import QOS_DIAGNOSTICS, diagnostic_values
 
 def played_out(last: dict[str, dict], now: float, speaking_until: float) -> tuple[bool, str]:
     tok, mpc = last.get("tokenizer", {}), last.get("mpc_filter", {})
-    done = (tok.get("state") in ("done", "error") and int(mpc.get("frames_published", 0)) > 0
-            and int(mpc.get("pending_frames", 1)) == 0)  # fmt: skip
-    return done, f"tokenizer {tok.get('state')}, mpc_filter {mpc.get('frames_published')} frames published, " \
-                 f"{mpc.get('pending_frames')} pending"  # fmt: skip
+    done = (
+        tok.get("state") in ("done", "error")
+        and int(mpc.get("frames_published", 0)) > 0
+        and int(mpc.get("pending_frames", 1)) == 0
+    )
+    return (
+        done,
+        f"tokenizer {tok.get('state')}, mpc_filter {mpc.get('frames_published')} frames published, "
+        f"{mpc.get('pending_frames')} pending",
+    )
 
 
 def conversed(last: dict[str, dict], now: float, speaking_until: float) -> tuple[bool, str]:
     lst, rsp, spk, mpc = (last.get(n, {}) for n in ("listener", "responder", "speaker", "mpc_filter"))
-    done = (lst.get("state") in ("done", "error") and lst.get("recognizing") == "false" and lst.get("queued") == "0"
-            and rsp.get("queued") == "0" and spk.get("state") == "idle" and spk.get("queued") == "0"
-            and int(mpc.get("pending_frames", 1)) == 0 and now > speaking_until)  # fmt: skip
-    return done, f"listener {lst.get('state')} ({lst.get('published')} utterances), speaker {spk.get('state')}, " \
-                 f"mpc_filter {mpc.get('frames_published')} frames published"  # fmt: skip
+    done = (
+        lst.get("state") in ("done", "error")
+        and lst.get("recognizing") == "false"
+        and lst.get("queued") == "0"
+        and rsp.get("queued") == "0"
+        and spk.get("state") == "idle"
+        and spk.get("queued") == "0"
+        and int(mpc.get("pending_frames", 1)) == 0
+        and now > speaking_until
+    )
+    return (
+        done,
+        f"listener {lst.get('state')} ({lst.get('published')} utterances), speaker {spk.get('state')}, "
+        f"mpc_filter {mpc.get('frames_published')} frames published",
+    )
 
 
 CONDITIONS = {"played_out": (played_out, 1.5), "conversed": (conversed, 3.0)}
@@ -67,8 +83,12 @@ def main(argv: list[str] | None = None) -> int:
         except (ValueError, TypeError, AttributeError):
             pass
 
-    node.create_subscription(DiagnosticArray, "/diagnostics",
-                             lambda m: last.update({s.name: diagnostic_values(s) for s in m.status}), QOS_DIAGNOSTICS)  # fmt: skip
+    node.create_subscription(
+        DiagnosticArray,
+        "/diagnostics",
+        lambda m: last.update({s.name: diagnostic_values(s) for s in m.status}),
+        QOS_DIAGNOSTICS,
+    )
     node.create_subscription(String, dt.SPEECH, on_speech, dt.QOS_DIALOGUE)
     deadline, done_since, what = time.monotonic() + timeout, None, ""
     try:

@@ -57,8 +57,9 @@ class ListenerNode(Node):
         self.endpointer = Endpointer(ecfg)
         self.speaking_until = 0.0  # the robot's own reply plays until then (/dialogue/speech)
         mute = prm.ignore_own_speech and self.source != "file"  # the robot's own voice is not a user
-        self.stream = StreamEndpointer(self.endpointer, lambda: now_sec(self),
-                                       muted=(lambda t0: t0 < self.speaking_until) if mute else None)  # fmt: skip
+        self.stream = StreamEndpointer(
+            self.endpointer, lambda: now_sec(self), muted=(lambda t0: t0 < self.speaking_until) if mute else None
+        )
         try:
             self.asr = SpeechRecognizer(acfg)
         except RuntimeError as exc:  # weights missing: a setup error, not a crash loop
@@ -67,8 +68,14 @@ class ListenerNode(Node):
         self.create_subscription(String, dt.SPEECH, self._on_speech, dt.QOS_DIALOGUE)
 
         self.lock = threading.Lock()  # the endpointer is fed from the source thread or the executor
-        self.counts = {"published": 0, "unintelligible": 0, "no_speech": 0, "asr_errors": 0, "dropped_segments": 0,
-                       "failed_chunks": 0}  # fmt: skip
+        self.counts = {
+            "published": 0,
+            "unintelligible": 0,
+            "no_speech": 0,
+            "asr_errors": 0,
+            "dropped_segments": 0,
+            "failed_chunks": 0,
+        }
         self.asr_ms: deque[float] = deque(maxlen=200)
         self.last_text = ""
         self.recognizing = False  # the worker is transcribing an utterance
@@ -82,15 +89,31 @@ class ListenerNode(Node):
         if self.source == "topic":
             self.create_subscription(AudioChunk, prm.input_topic, self._on_chunk, sub_qos("/audio/chunk"))
         else:
-            mic = None if self.source != "mic" else MicrophoneSource(
-                prm.mic_device or None, prm.mic_sample_rate, 1, prm.mic_block_size, clock=lambda: now_sec(self),
-                utterance_id="mic")  # fmt: skip
+            mic = (
+                None
+                if self.source != "mic"
+                else MicrophoneSource(
+                    prm.mic_device or None,
+                    prm.mic_sample_rate,
+                    1,
+                    prm.mic_block_size,
+                    clock=lambda: now_sec(self),
+                    utterance_id="mic",
+                )
+            )
             self.runner = SourceRunner(
-                self._on_block, SourceClock(lambda: now_sec(self)), utterances=utterances, live=mic,
-                realtime=prm.realtime, start_delay=prm.start_delay, wait_for_subscribers=prm.wait_for_subscribers,
-                wait_timeout=prm.wait_timeout, subscribers=self.pub.get_subscription_count, topic=dt.UTTERANCE,
+                self._on_block,
+                SourceClock(lambda: now_sec(self)),
+                utterances=utterances,
+                live=mic,
+                realtime=prm.realtime,
+                start_delay=prm.start_delay,
+                wait_for_subscribers=prm.wait_for_subscribers,
+                wait_timeout=prm.wait_timeout,
+                subscribers=self.pub.get_subscription_count,
+                topic=dt.UTTERANCE,
                 logger=self.get_logger(),
-            )  # fmt: skip
+            )
         self.diagnostics = DiagnosticsPublisher(self, self._status, prm.diagnostics_period)
         if self.runner is not None:
             self.runner.start(self.source)
@@ -121,8 +144,14 @@ class ListenerNode(Node):
 
     def _on_chunk(self, msg: AudioChunk) -> None:
         try:
-            _, t0 = self.intake.admit(len(msg.samples), msg.sample_rate, str(msg.utterance_id), int(msg.seq),
-                                      to_sec(msg.header.stamp), bool(msg.end_of_utterance))  # fmt: skip
+            _, t0 = self.intake.admit(
+                len(msg.samples),
+                msg.sample_rate,
+                str(msg.utterance_id),
+                int(msg.seq),
+                to_sec(msg.header.stamp),
+                bool(msg.end_of_utterance),
+            )
         except ChunkRejected as exc:  # dropped before any copy; the utterance in progress is untouched
             self.get_logger().warn(f"audio chunk seq {msg.seq} dropped: {exc}", throttle_duration_sec=1.0)
             return
@@ -163,21 +192,35 @@ class ListenerNode(Node):
         uid = f"user#{self._n_utt}"
         if tr.status == "no_speech":
             self.counts["no_speech"] += 1
-            self.get_logger().info(f"{uid}: {seg.voiced_s:.2f} s of sound, no speech recognized "
-                                   f"(no_speech_prob {tr.no_speech_prob:.2f}): no reply")  # fmt: skip
+            self.get_logger().info(
+                f"{uid}: {seg.voiced_s:.2f} s of sound, no speech recognized "
+                f"(no_speech_prob {tr.no_speech_prob:.2f}): no reply"
+            )
             return
         self.counts["unintelligible" if tr.status == "unintelligible" else "published"] += 1
         self.last_text = tr.text
         now = now_sec(self)
         payload = {
-            "utterance_id": uid, "text": tr.text, "status": tr.status, "t_speech_start": seg.t_speech_start,
-            "t_speech_end": seg.t_speech_end, "t_endpoint": seg.t_endpoint, "t_asr_start": t_start,
-            "t_published": now, "audio_s": seg.seconds, "voiced_s": seg.voiced_s, "asr_s": tr.compute_s,
-            "avg_logprob": tr.avg_logprob, "no_speech_prob": tr.no_speech_prob, "endpoint_reason": seg.reason,
-        }  # fmt: skip
+            "utterance_id": uid,
+            "text": tr.text,
+            "status": tr.status,
+            "t_speech_start": seg.t_speech_start,
+            "t_speech_end": seg.t_speech_end,
+            "t_endpoint": seg.t_endpoint,
+            "t_asr_start": t_start,
+            "t_published": now,
+            "audio_s": seg.seconds,
+            "voiced_s": seg.voiced_s,
+            "asr_s": tr.compute_s,
+            "avg_logprob": tr.avg_logprob,
+            "no_speech_prob": tr.no_speech_prob,
+            "endpoint_reason": seg.reason,
+        }
         self.pub.publish(dt.to_msg(payload))
-        self.get_logger().info(f"{uid} ({tr.status}, {now - seg.t_speech_end:.2f} s after the speech ended, "
-                               f"ASR {tr.compute_s:.2f} s): {tr.text!r}")  # fmt: skip
+        self.get_logger().info(
+            f"{uid} ({tr.status}, {now - seg.t_speech_end:.2f} s after the speech ended, "
+            f"ASR {tr.compute_s:.2f} s): {tr.text!r}"
+        )
 
     # ------------------------------------------------------------------ diagnostics
     def _status(self):
@@ -185,12 +228,23 @@ class ListenerNode(Node):
         r = self.runner
         state = "listening" if r is None or (self.source == "mic" and r.state == "streaming") else r.state
         rejected = self.intake.rejected
-        values = {"source": self.source, "state": state, **self.counts, "muted_blocks": self.stream.muted_blocks,
-                  "rejected_chunks": self.stream.rejected + sum(rejected.values()) + self.counts["failed_chunks"],
-                  **{f"rejected_{k}": v for k, v in rejected.items()}, **self.endpointer.stats,
-                  "noise_floor_dbfs": round(self.endpointer.noise_dbfs, 1), "in_speech": self.endpointer.in_speech,
-                  "asr_ms_median": asr["median"], "asr_ms_p99": asr["p99"], "queued": self._segments.qsize(),
-                  "recognizing": self.recognizing, "file_t0": r.t0 if r else 0.0, "last_text": self.last_text[:120]}  # fmt: skip
+        values = {
+            "source": self.source,
+            "state": state,
+            **self.counts,
+            "muted_blocks": self.stream.muted_blocks,
+            "rejected_chunks": self.stream.rejected + sum(rejected.values()) + self.counts["failed_chunks"],
+            **{f"rejected_{k}": v for k, v in rejected.items()},
+            **self.endpointer.stats,
+            "noise_floor_dbfs": round(self.endpointer.noise_dbfs, 1),
+            "in_speech": self.endpointer.in_speech,
+            "asr_ms_median": asr["median"],
+            "asr_ms_p99": asr["p99"],
+            "queued": self._segments.qsize(),
+            "recognizing": self.recognizing,
+            "file_t0": r.t0 if r else 0.0,
+            "last_text": self.last_text[:120],
+        }
         if r is not None and r.error:
             return ERROR, f"audio source failed: {r.error}", values
         if self.counts["asr_errors"] or self.counts["dropped_segments"]:

@@ -74,9 +74,16 @@ class MpcFilterNode(Node):
         self.diagnostics = DiagnosticsPublisher(self, self._status, p.diagnostics_period)
 
         # with sim time the ROS clock may run at any pace: re-read it at least every 10 ms
-        self.playout = PlayoutThread(self.stream.sched, self.stream.lock, lambda: now_sec(self), self._frame_msg,
-                                     self.cmd_pub.publish, 0.01 if use_sim_time else 0.5, p.playout_priority,
-                                     self.get_logger().warn)  # fmt: skip
+        self.playout = PlayoutThread(
+            self.stream.sched,
+            self.stream.lock,
+            lambda: now_sec(self),
+            self._frame_msg,
+            self.cmd_pub.publish,
+            0.01 if use_sim_time else 0.5,
+            p.playout_priority,
+            self.get_logger().warn,
+        )
         self.stream.on_queued = self.playout.wake
         self.playout.start()
         self.get_logger().info(
@@ -102,8 +109,10 @@ class MpcFilterNode(Node):
         """Adaptive playout: a new delay from the next utterance that starts after ``effective_from``."""
         self.delay_pub.publish(delay_msg(delay, effective_from))
         a = self.stream.adapter
-        self.get_logger().info(f"playout delay {delay:.2f} s from the next utterance on (need p99 "
-                               f"{a.need_p99:.3f} s over {len(a.need)} chunks)")  # fmt: skip
+        self.get_logger().info(
+            f"playout delay {delay:.2f} s from the next utterance on (need p99 "
+            f"{a.need_p99:.3f} s over {len(a.need)} chunks)"
+        )
 
     def _reject(self, reason: str, detail: str, msg: MotionChunk) -> None:
         self.stats["rejected_chunks"] += 1
@@ -115,8 +124,9 @@ class MpcFilterNode(Node):
         self.stats["chunks_received"] += 1
         now, stamp, utt, seq = now_sec(self), to_sec(msg.header.stamp), str(msg.utterance_id), int(msg.seq)
         try:
-            Q = self.stream.frames_of(msg.fps, msg.joint_names, msg.positions, msg.frames, msg.end_of_utterance,
-                                      stamp, now)  # fmt: skip
+            Q = self.stream.frames_of(
+                msg.fps, msg.joint_names, msg.positions, msg.frames, msg.end_of_utterance, stamp, now
+            )
             res = self.stream.push(utt, seq, Q, stamp, bool(msg.end_of_utterance), now).playout
         except InputRejected as exc:
             self._reject(exc.reason, str(exc), msg)
@@ -137,13 +147,18 @@ class MpcFilterNode(Node):
         values = self.stream.diagnostics()
         lag = self.playout.lag_summary()
         values.update(
-            self.stats, frames_published=self.playout.frames_published, joint_cmd_rate_hz=self.playout.rate_hz(),
-            publish_lag_ms_min=lag["min"], publish_lag_ms_median=lag["median"], publish_lag_ms_p99=lag["p99"],
+            self.stats,
+            frames_published=self.playout.frames_published,
+            joint_cmd_rate_hz=self.playout.rate_hz(),
+            publish_lag_ms_min=lag["min"],
+            publish_lag_ms_median=lag["median"],
+            publish_lag_ms_p99=lag["p99"],
             publish_lag_ms_max=lag["max"],
             rejected_by_reason=",".join(f"{k}:{v}" for k, v in sorted(self.rejected_by.items())),
-            last_reject=self.last_reject, parameter_changes=self.params.changes,
+            last_reject=self.last_reject,
+            parameter_changes=self.params.changes,
             playout_priority=self.playout.priority if not self.playout.priority_error else 0,
-        )  # fmt: skip
+        )
         prev = self._prev_status
         self._prev_status = {k: values[k] for k in prev}
         if values["filter_errors"] > prev["filter_errors"]:

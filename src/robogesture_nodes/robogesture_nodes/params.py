@@ -38,17 +38,26 @@ from robogesture.params import SCALARS, Floats, ParamSpec, Strings, build, flat,
 T = TypeVar("T")
 Apply = Callable[[T, frozenset[str]], str | None]  # (new values, changed names) -> why not, or None
 
-ROS_TYPES = {bool: ParameterType.PARAMETER_BOOL, int: ParameterType.PARAMETER_INTEGER,
-             float: ParameterType.PARAMETER_DOUBLE, str: ParameterType.PARAMETER_STRING,
-             Strings: ParameterType.PARAMETER_STRING_ARRAY, Floats: ParameterType.PARAMETER_DOUBLE_ARRAY}  # fmt: skip
+ROS_TYPES = {
+    bool: ParameterType.PARAMETER_BOOL,
+    int: ParameterType.PARAMETER_INTEGER,
+    float: ParameterType.PARAMETER_DOUBLE,
+    str: ParameterType.PARAMETER_STRING,
+    Strings: ParameterType.PARAMETER_STRING_ARRAY,
+    Floats: ParameterType.PARAMETER_DOUBLE_ARRAY,
+}
 # the others (StringOrList) are declared with dynamic typing: no one ROS type is all they may be
 INT64 = (-(2**63), 2**63 - 1)
 
 
 def descriptor(spec: ParamSpec) -> ParameterDescriptor:
     """The ROS descriptor of one parameter (static type, range, read-only, description)."""
-    d = ParameterDescriptor(name=spec.name, description=spec.description,
-                            additional_constraints=spec.constraints(), read_only=spec.read_only)  # fmt: skip
+    d = ParameterDescriptor(
+        name=spec.name,
+        description=spec.description,
+        additional_constraints=spec.constraints(),
+        read_only=spec.read_only,
+    )
     if spec.type not in ROS_TYPES:
         d.dynamic_typing = True
         return d

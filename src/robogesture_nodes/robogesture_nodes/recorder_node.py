@@ -86,11 +86,16 @@ def _qos_time(d: Duration) -> QosTime:
 def to_bag_qos(q: QoSProfile) -> Qos:
     """An rclpy QoS profile as rosbags' metadata Qos."""
     return Qos(
-        QosHistory[q.history.name], int(q.depth), QosReliability[q.reliability.name],
-        QosDurability[q.durability.name], _qos_time(q.deadline), _qos_time(q.lifespan),
-        QosLiveliness[q.liveliness.name], _qos_time(q.liveliness_lease_duration),
+        QosHistory[q.history.name],
+        int(q.depth),
+        QosReliability[q.reliability.name],
+        QosDurability[q.durability.name],
+        _qos_time(q.deadline),
+        _qos_time(q.lifespan),
+        QosLiveliness[q.liveliness.name],
+        _qos_time(q.liveliness_lease_duration),
         bool(q.avoid_ros_namespace_conventions),
-    )  # fmt: skip
+    )
 
 
 class RecorderNode(Node):
@@ -175,8 +180,9 @@ class RecorderNode(Node):
             durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE,
         )
         self._topics[topic] = (msgtype, [to_bag_qos(q) for q in offered])
-        self._conns[topic] = self.writer.add_connection(topic, msgtype, typestore=self.typestore,
-                                                        offered_qos_profiles=self._topics[topic][1])  # fmt: skip
+        self._conns[topic] = self.writer.add_connection(
+            topic, msgtype, typestore=self.typestore, offered_qos_profiles=self._topics[topic][1]
+        )
         self.counts[topic] = 0
 
         def write(data: bytes, topic=topic, latched=latched) -> None:
@@ -214,8 +220,10 @@ class RecorderNode(Node):
         if self.part_started is None:
             self.part_started = now
             return False
-        return bool((self.split_bytes and self.part_bytes >= self.split_bytes)
-                    or (self.split_s and (now - self.part_started) * 1e-9 >= self.split_s))  # fmt: skip
+        return bool(
+            (self.split_bytes and self.part_bytes >= self.split_bytes)
+            or (self.split_s and (now - self.part_started) * 1e-9 >= self.split_s)
+        )
 
     def _next_part(self, now: int) -> None:
         """Close this bag and go on in ``<first>_part<N>``: each part a complete rosbag2; the latched
@@ -229,8 +237,9 @@ class RecorderNode(Node):
         self._open_part()
         self.part_started = now
         for topic, (msgtype, qos) in self._topics.items():
-            self._conns[topic] = self.writer.add_connection(topic, msgtype, typestore=self.typestore,
-                                                            offered_qos_profiles=qos)  # fmt: skip
+            self._conns[topic] = self.writer.add_connection(
+                topic, msgtype, typestore=self.typestore, offered_qos_profiles=qos
+            )
         for topic, data in self._latched.items():
             self.writer.write(self._conns[topic], now, data)
         self.get_logger().info(f"bag part {self.parts}: {self.path}")

@@ -57,9 +57,14 @@ class ResponderNode(Node):
         self._thread = threading.Thread(target=self._run, name="responder", daemon=True)
         self._thread.start()
         self.diagnostics = DiagnosticsPublisher(self, self._status, prm.diagnostics_period)
-        self.get_logger().info(f"responder: backend {self.backend}"
-                               + (f" ({endpoint.url}, model {endpoint.model}, timeout {endpoint.timeout_s} s)"
-                                  if self.backend == "chat_endpoint" else ""))  # fmt: skip
+        self.get_logger().info(
+            f"responder: backend {self.backend}"
+            + (
+                f" ({endpoint.url}, model {endpoint.model}, timeout {endpoint.timeout_s} s)"
+                if self.backend == "chat_endpoint"
+                else ""
+            )
+        )
 
     def _apply(self, new: ResponderParams, changed: frozenset[str]) -> str | None:
         """A run-time change (``max_repeat_prompts``): from the next utterance on."""
@@ -125,24 +130,43 @@ class ResponderNode(Node):
         rid = f"reply#{self._n}"
         now = now_sec(self)
         payload = {
-            "reply_id": rid, "utterance_id": u.get("utterance_id", ""), "user_text": text, "tag": r.tag,
-            "text": r.text, "tagged": r.tagged, "intent": r.intent, "backend": r.backend, "fallback": r.fallback,
-            "amplitude": amp, "tempo": tempo, "responder_s": compute, "t_received": received,
-            "t_speech_end": u.get("t_speech_end"), "t_published": now,
-        }  # fmt: skip
+            "reply_id": rid,
+            "utterance_id": u.get("utterance_id", ""),
+            "user_text": text,
+            "tag": r.tag,
+            "text": r.text,
+            "tagged": r.tagged,
+            "intent": r.intent,
+            "backend": r.backend,
+            "fallback": r.fallback,
+            "amplitude": amp,
+            "tempo": tempo,
+            "responder_s": compute,
+            "t_received": received,
+            "t_speech_end": u.get("t_speech_end"),
+            "t_published": now,
+        }
         self.reply_pub.publish(dt.to_msg(payload))
         self.style_pub.publish(dt.to_msg({"reply_id": rid, "tag": r.tag, "amplitude": amp, "tempo": tempo}))
         self.counts["replies"] += 1
         self.last_reply = r.tagged
-        self.get_logger().info(f"{rid} to {u.get('utterance_id')} ({r.intent}, {r.backend}, "
-                               f"{compute * 1e3:.1f} ms): {r.tagged}")  # fmt: skip
+        self.get_logger().info(
+            f"{rid} to {u.get('utterance_id')} ({r.intent}, {r.backend}, {compute * 1e3:.1f} ms): {r.tagged}"
+        )
 
     def _status(self):
         c = summarize_ms(list(self.compute_ms))
-        values = {"backend": self.backend, **self.counts, "max_repeat_prompts": self.max_repeat_prompts,
-                  "parameter_changes": self.params.changes, "reply_ms_median": c["median"], "reply_ms_p99": c["p99"],
-                  "queued": self._queue.qsize(), "last_fallback": self.last_fallback,
-                  "last_reply": self.last_reply[:120]}  # fmt: skip
+        values = {
+            "backend": self.backend,
+            **self.counts,
+            "max_repeat_prompts": self.max_repeat_prompts,
+            "parameter_changes": self.params.changes,
+            "reply_ms_median": c["median"],
+            "reply_ms_p99": c["p99"],
+            "queued": self._queue.qsize(),
+            "last_fallback": self.last_fallback,
+            "last_reply": self.last_reply[:120],
+        }
         if self.backend == "chat_endpoint" and self.last_fallback:
             return WARN, f"chat endpoint failing, embedded replies: {self.last_fallback}", values
         return OK, f"{self.backend}: {self.counts['replies']} replies", values

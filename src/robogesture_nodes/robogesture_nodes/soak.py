@@ -91,9 +91,13 @@ def node_figures(samples: list[tuple[float, dict]]) -> dict[str, dict]:
         slope = float(np.polyfit(t[late], rss[late], 1)[0] * 600.0) if late.sum() >= 3 else None
         span = t[-1] - t[0]
         cpu = 100.0 * (series[-1][1]["cpu_s"] - series[0][1]["cpu_s"]) / span if span > 0 else None
-        out[name] = {"rss_start_mb": round(float(rss[0]), 1), "rss_end_mb": round(float(rss[-1]), 1),
-                     "rss_slope_mb_per_10min": None if slope is None else round(slope, 3),
-                     "cpu_percent": None if cpu is None else round(cpu, 1), "restarted": restarted}  # fmt: skip
+        out[name] = {
+            "rss_start_mb": round(float(rss[0]), 1),
+            "rss_end_mb": round(float(rss[-1]), 1),
+            "rss_slope_mb_per_10min": None if slope is None else round(slope, 3),
+            "cpu_percent": None if cpu is None else round(cpu, 1),
+            "restarted": restarted,
+        }
     return out
 
 

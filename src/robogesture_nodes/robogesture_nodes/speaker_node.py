@@ -59,8 +59,18 @@ class SpeakerNode(Node):
         self.audio_pub = self.create_publisher(AudioChunk, self.output_topic, pub_qos("/audio/chunk"))
         self.event_pub = self.create_publisher(String, dt.SPEECH, dt.QOS_DIALOGUE)
         self.create_subscription(String, dt.REPLY, self._on_reply, dt.QOS_DIALOGUE)
-        self.counts = {"replies": 0, "spoken": 0, "sentences": 0, "tts_errors": 0, "dropped": 0, "interrupted": 0,
-                       "late_sentences": 0, "silence_fill_s": 0.0, "bad_input": 0, "blocks": 0}  # fmt: skip
+        self.counts = {
+            "replies": 0,
+            "spoken": 0,
+            "sentences": 0,
+            "tts_errors": 0,
+            "dropped": 0,
+            "interrupted": 0,
+            "late_sentences": 0,
+            "silence_fill_s": 0.0,
+            "bad_input": 0,
+            "blocks": 0,
+        }
         self.first_audio_ms: deque[float] = deque(maxlen=200)
         self.state = "idle"
         self.last_error = ""
@@ -120,8 +130,17 @@ class SpeakerNode(Node):
             self.state = "idle"
 
     def _event(self, r: dict, uid: str, event: str, **extra) -> None:
-        self.event_pub.publish(dt.to_msg({"reply_id": r.get("reply_id", ""), "audio_utterance_id": uid,
-                                          "event": event, "t_published": now_sec(self), **extra}))  # fmt: skip
+        self.event_pub.publish(
+            dt.to_msg(
+                {
+                    "reply_id": r.get("reply_id", ""),
+                    "audio_utterance_id": uid,
+                    "event": event,
+                    "t_published": now_sec(self),
+                    **extra,
+                }
+            )
+        )
 
     def _wait_until(self, t: float) -> bool:
         while not self._stop.is_set():
@@ -177,9 +196,19 @@ class SpeakerNode(Node):
                 dur, sr = s.samples.size / s.sample_rate, s.sample_rate
                 until = t_next + dur + self.delays.for_utterance(t0) + 0.3
                 words = [[w, round(t_next + a, 4), round(t_next + b, 4)] for w, a, b in s.words]  # on the timeline
-                self._event(r, uid, "start" if s.index == 0 or seq == 0 else "sentence", sentence=s.index,
-                            text=s.text, t_audio_start=t_next, tts_s=s.synth_s, t_reply_received=recv_ros,
-                            tts_first_audio_s=tts_first, speaking_until=until, words=words)  # fmt: skip
+                self._event(
+                    r,
+                    uid,
+                    "start" if s.index == 0 or seq == 0 else "sentence",
+                    sentence=s.index,
+                    text=s.text,
+                    t_audio_start=t_next,
+                    tts_s=s.synth_s,
+                    t_reply_received=recv_ros,
+                    tts_first_audio_s=tts_first,
+                    speaking_until=until,
+                    words=words,
+                )
                 n = max(1, int(round(self.block_s * s.sample_rate)))
                 k = 0
                 while k < s.samples.size:
@@ -210,8 +239,14 @@ class SpeakerNode(Node):
                 self._publish(np.zeros(0, np.float32), 22050, 0.0, seq, uid, True)
             if seq:
                 self.counts["spoken"] += 1
-                self._event(r, uid, "end", t_audio_start=t0, t_audio_end=t_end,
-                            speaking_until=(t_end or now_sec(self)) + self.delays.for_utterance(t0) + 0.3)  # fmt: skip
+                self._event(
+                    r,
+                    uid,
+                    "end",
+                    t_audio_start=t0,
+                    t_audio_end=t_end,
+                    speaking_until=(t_end or now_sec(self)) + self.delays.for_utterance(t0) + 0.3,
+                )
                 self.get_logger().info(f"{uid} spoken: {seq} blocks from t={t0:.3f}")
 
     def _catch_up_samples(self, t: float, block: int, sr: int) -> int:
@@ -246,8 +281,15 @@ class SpeakerNode(Node):
 
     def _status(self):
         f = summarize_ms(list(self.first_audio_ms))
-        values = {"engine": self.engine, "state": self.state, **self.counts, "tts_first_audio_ms_median": f["median"],
-                  "tts_first_audio_ms_p99": f["p99"], "queued": self._queue.qsize(), "last_error": self.last_error}  # fmt: skip
+        values = {
+            "engine": self.engine,
+            "state": self.state,
+            **self.counts,
+            "tts_first_audio_ms_median": f["median"],
+            "tts_first_audio_ms_p99": f["p99"],
+            "queued": self._queue.qsize(),
+            "last_error": self.last_error,
+        }
         if self.last_error and not self.counts["spoken"]:
             return ERROR, self.last_error, values
         if self.counts["tts_errors"]:

@@ -30,14 +30,32 @@ from std_msgs.msg import Header
 
 from robogesture import paths
 from robogesture.audio.frontend import AudioFrontEnd, TokenFrame
-from robogesture.audio.source_runner import ChunkRejected, SourceClock, SourceRunner, TopicIntake, file_utterances, tts_utterances
+from robogesture.audio.source_runner import (
+    ChunkRejected,
+    SourceClock,
+    SourceRunner,
+    TopicIntake,
+    file_utterances,
+    tts_utterances,
+)
 from robogesture.audio.sources import AudioBlock, MicrophoneSource
 from robogesture.audio.tokenizer import make_tokenizer
 from robogesture.node_params import TokenizerParams
 from robogesture.params import string_list
 from robogesture.timing import summarize_ms
 from robogesture_msgs.msg import AudioChunk, AudioTokens
-from robogesture_nodes.common import ERROR, OK, WARN, DiagnosticsPublisher, now_sec, pub_qos, run_node, sub_qos, to_sec, to_stamp
+from robogesture_nodes.common import (
+    ERROR,
+    OK,
+    WARN,
+    DiagnosticsPublisher,
+    now_sec,
+    pub_qos,
+    run_node,
+    sub_qos,
+    to_sec,
+    to_stamp,
+)
 from robogesture_nodes.params import NodeParams
 from robogesture_nodes.pipeline_timing import QOS_TIMING, PlayoutDelayFollower
 from robogesture_nodes.pipeline_timing import TOPIC as TIMING_TOPIC
@@ -85,8 +103,9 @@ class TokenizerNode(Node):
         if prm.playback:
             from robogesture.audio.playback import SpeakerPlayback
 
-            self.playback = SpeakerPlayback(prm.playout_delay, self.tokenizer.sample_rate,
-                                            prm.playback_device or None, clock=time.time)  # fmt: skip
+            self.playback = SpeakerPlayback(
+                prm.playout_delay, self.tokenizer.sample_rate, prm.playback_device or None, clock=time.time
+            )
             if not self.playback.start():
                 self.playback_error = self.playback.error or "speaker playback unavailable"
                 self.get_logger().warn(self.playback_error)
@@ -96,15 +115,32 @@ class TokenizerNode(Node):
         if self.source == "topic":
             self.create_subscription(AudioChunk, prm.input_topic, self._on_input, sub_qos("/audio/chunk"))
         else:
-            mic = None if self.source != "mic" else MicrophoneSource(
-                prm.mic_device or None, prm.mic_sample_rate, prm.mic_channels, prm.mic_block_size,
-                clock=lambda: now_sec(self), utterance_id="mic#0")  # fmt: skip
+            mic = (
+                None
+                if self.source != "mic"
+                else MicrophoneSource(
+                    prm.mic_device or None,
+                    prm.mic_sample_rate,
+                    prm.mic_channels,
+                    prm.mic_block_size,
+                    clock=lambda: now_sec(self),
+                    utterance_id="mic#0",
+                )
+            )
             self.runner = SourceRunner(
-                self._process, SourceClock(lambda: now_sec(self)), utterances=utterances, live=mic,
-                realtime=prm.realtime, start_delay=prm.start_delay, utterance_gap=prm.utterance_gap,
-                wait_for_subscribers=prm.wait_for_subscribers, wait_timeout=prm.wait_timeout,
-                subscribers=self.tokens_pub.get_subscription_count, topic="/audio/tokens", logger=self.get_logger(),
-            ).start(self.source)  # fmt: skip
+                self._process,
+                SourceClock(lambda: now_sec(self)),
+                utterances=utterances,
+                live=mic,
+                realtime=prm.realtime,
+                start_delay=prm.start_delay,
+                utterance_gap=prm.utterance_gap,
+                wait_for_subscribers=prm.wait_for_subscribers,
+                wait_timeout=prm.wait_timeout,
+                subscribers=self.tokens_pub.get_subscription_count,
+                topic="/audio/tokens",
+                logger=self.get_logger(),
+            ).start(self.source)
         self.get_logger().info(
             f"tokenizer: source {self.source}, backend {self.tokenizer.name} ({self.tokenizer.sample_rate} Hz, "
             f"{self.frame_s * 1e3:.0f} ms frames, {self.tokenizer.num_codebooks} codebooks), realtime {prm.realtime}"
@@ -127,21 +163,36 @@ class TokenizerNode(Node):
 
     def _publish(self, tf: TokenFrame, received_wall: float) -> None:
         f, tok = tf.frame, self.tokenizer
-        self.chunk_pub.publish(AudioChunk(
-            header=_header(f.stamp), seq=f.index, utterance_id=f.utterance_id, sample_rate=f.sample_rate,
-            samples=np.ascontiguousarray(f.samples[: f.valid], dtype=np.float32), end_of_utterance=f.end_of_utterance,
-        ))  # fmt: skip
+        self.chunk_pub.publish(
+            AudioChunk(
+                header=_header(f.stamp),
+                seq=f.index,
+                utterance_id=f.utterance_id,
+                sample_rate=f.sample_rate,
+                samples=np.ascontiguousarray(f.samples[: f.valid], dtype=np.float32),
+                end_of_utterance=f.end_of_utterance,
+            )
+        )
         if len(tf.codes) or f.end_of_utterance:  # a block tokenizer completes codes once per block
-            self.tokens_pub.publish(AudioTokens(
-                header=_header(tf.codes_stamp), first_frame_stamp=to_stamp(tf.codes_stamp), seq=tf.codes_seq,
-                utterance_id=f.utterance_id, tokenizer=tok.name, frame_rate=float(tok.frame_rate),
-                num_codebooks=tok.num_codebooks, frames=int(tf.codes.shape[0]),
-                codes=np.ascontiguousarray(tf.codes, dtype=np.int32).ravel(), end_of_utterance=f.end_of_utterance,
-            ))  # fmt: skip
+            self.tokens_pub.publish(
+                AudioTokens(
+                    header=_header(tf.codes_stamp),
+                    first_frame_stamp=to_stamp(tf.codes_stamp),
+                    seq=tf.codes_seq,
+                    utterance_id=f.utterance_id,
+                    tokenizer=tok.name,
+                    frame_rate=float(tok.frame_rate),
+                    num_codebooks=tok.num_codebooks,
+                    frames=int(tf.codes.shape[0]),
+                    codes=np.ascontiguousarray(tf.codes, dtype=np.int32).ravel(),
+                    end_of_utterance=f.end_of_utterance,
+                )
+            )
         end = f.stamp + self.frame_s
         if f.valid:
-            self.timing_pub.publish(TimeReference(header=_header(end), time_ref=to_stamp(received_wall),
-                                                  source=f.utterance_id))  # fmt: skip
+            self.timing_pub.publish(
+                TimeReference(header=_header(end), time_ref=to_stamp(received_wall), source=f.utterance_id)
+            )
             if self.playback is not None:
                 if f.utterance_id != self._played_utt:  # the delay changes only at an utterance's start
                     self._played_utt = f.utterance_id
@@ -154,16 +205,23 @@ class TokenizerNode(Node):
     def _on_input(self, msg: AudioChunk) -> None:
         received = time.time()
         try:
-            utt, t0 = self.intake.admit(len(msg.samples), msg.sample_rate, str(msg.utterance_id), int(msg.seq),
-                                        to_sec(msg.header.stamp), bool(msg.end_of_utterance))  # fmt: skip
+            utt, t0 = self.intake.admit(
+                len(msg.samples),
+                msg.sample_rate,
+                str(msg.utterance_id),
+                int(msg.seq),
+                to_sec(msg.header.stamp),
+                bool(msg.end_of_utterance),
+            )
         except ChunkRejected as exc:  # dropped before any copy
             self.events.append(f"rejected_{exc.reason}: seq {msg.seq} ({msg.utterance_id!r}): {exc}")
             self.get_logger().warn(f"input chunk seq {msg.seq} dropped: {exc}", throttle_duration_sec=1.0)
             return
         samples = np.asarray(msg.samples, dtype=np.float32)
         try:
-            self._process(AudioBlock(samples, int(msg.sample_rate), t0, int(msg.seq), utt,
-                                     bool(msg.end_of_utterance)), received)  # fmt: skip
+            self._process(
+                AudioBlock(samples, int(msg.sample_rate), t0, int(msg.seq), utt, bool(msg.end_of_utterance)), received
+            )
         except Exception as exc:  # noqa: BLE001 - external input must never take the node down
             self.processing_errors += 1
             self.events.append(f"processing_error: {type(exc).__name__}: {exc}")
@@ -179,19 +237,29 @@ class TokenizerNode(Node):
         r = self.runner
         state = "listening" if r is None else r.state
         values: dict[str, object] = {
-            "source": self.source, "state": state, "tokenizer": self.tokenizer.name,
-            "frames_published": self.frames_published, "utterances_streamed": r.utterances if r else 0,
-            "rejected_chunks": rejects, **{f"rejected_{k}": v for k, v in self.intake.rejected.items()},
-            "processing_errors": self.processing_errors, "joined_utterances": self.intake.joins,
+            "source": self.source,
+            "state": state,
+            "tokenizer": self.tokenizer.name,
+            "frames_published": self.frames_published,
+            "utterances_streamed": r.utterances if r else 0,
+            "rejected_chunks": rejects,
+            **{f"rejected_{k}": v for k, v in self.intake.rejected.items()},
+            "processing_errors": self.processing_errors,
+            "joined_utterances": self.intake.joins,
             **{k: v for k, v in d.items() if k != "tokenizer"},
-            "realtime_lag_ms_median": lag["median"], "realtime_lag_ms_p99": lag["p99"],
+            "realtime_lag_ms_median": lag["median"],
+            "realtime_lag_ms_p99": lag["p99"],
             "events": ",".join(f"{k}:{v}" for k, v in sorted(self.event_counts.items())),
             "last_event": self.events[-1] if self.events else "",
-        }  # fmt: skip
+        }
         if self.playback is not None:
-            values.update(playback_delay_s=self.playback.delay_s, playback_delay_updates=self.delays.received,
-                          playback_enabled=self.playback.enabled, playback_error=self.playback_error,
-                          **{f"playback_{k}": v for k, v in self.playback.stats.items()})  # fmt: skip
+            values.update(
+                playback_delay_s=self.playback.delay_s,
+                playback_delay_updates=self.delays.received,
+                playback_enabled=self.playback.enabled,
+                playback_error=self.playback_error,
+                **{f"playback_{k}": v for k, v in self.playback.stats.items()},
+            )
         new_rejects, self._prev_rejects = rejects - self._prev_rejects, rejects
         if r is not None and r.error:
             return ERROR, f"audio source failed: {r.error}", values

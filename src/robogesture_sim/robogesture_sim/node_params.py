@@ -19,11 +19,17 @@ __all__ = ["SimParams"]
 class SimParams:
     """sim (config/sim.yaml; docs/BRIDGE.md)."""
 
-    timestep: float = param(DEFAULT_TIMESTEP, f"s of physics per step (at most {DEFAULT_TIMESTEP:g}: >= 500 Hz)",
-                            lo=0.0, hi=DEFAULT_TIMESTEP, lo_open=True)  # fmt: skip
+    timestep: float = param(
+        DEFAULT_TIMESTEP,
+        f"s of physics per step (at most {DEFAULT_TIMESTEP:g}: >= 500 Hz)",
+        lo=0.0,
+        hi=DEFAULT_TIMESTEP,
+        lo_open=True,
+    )
     publish_every: int = param(2, "physics steps per /joint_states message (2 x 2 ms = 250 Hz)", lo=1)
-    max_catchup: float = param(0.05, "s of physics one timer callback may run to catch up with the ROS clock",
-                               lo=0.0, lo_open=True)  # fmt: skip
+    max_catchup: float = param(
+        0.05, "s of physics one timer callback may run to catch up with the ROS clock", lo=0.0, lo_open=True
+    )
     contact_rate: float = param(30.0, "Hz of self-contact checks (robogesture.collision); 0 = off", lo=0.0)
     video_path: str = param("", "non-empty: record the run and write this mp4 on shutdown")
     video_fps: float = param(30.0, "frames per second of the video", lo=0.0, lo_open=True)

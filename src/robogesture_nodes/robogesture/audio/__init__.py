@@ -17,4 +17,6 @@ import os
 from pathlib import Path
 
 # librosa's numba functions compile on first use; keep their cache in a user-writable place
-os.environ.setdefault("NUMBA_CACHE_DIR", str(Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "robogesture" / "numba"))
+os.environ.setdefault(
+    "NUMBA_CACHE_DIR", str(Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "robogesture" / "numba")
+)

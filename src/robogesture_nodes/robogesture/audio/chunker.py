@@ -311,7 +311,11 @@ class Chunker:
             return block
         if t0 + dur <= self._next_in_t - tol:
             self.stats["out_of_order"] += 1
-            self._event("warn", "out_of_order", f"block at t0={t0:.3f} s lies before the timeline ({self._next_in_t:.3f} s): dropped")
+            self._event(
+                "warn",
+                "out_of_order",
+                f"block at t0={t0:.3f} s lies before the timeline ({self._next_in_t:.3f} s): dropped",
+            )
             return None
         return block
 

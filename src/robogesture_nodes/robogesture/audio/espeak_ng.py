@@ -162,9 +162,7 @@ class _Client:
         if not hello or "ready" not in hello:
             self.close()
             reason = hello.get("error") if hello else "helper exited"
-            raise RuntimeError(
-                f"espeak-ng is unavailable ({reason}); Debian packages: espeak-ng libespeak-ng1"
-            )
+            raise RuntimeError(f"espeak-ng is unavailable ({reason}); Debian packages: espeak-ng libespeak-ng1")
         self.sample_rate = int(hello["ready"])
 
     def request(self, req: dict) -> dict:

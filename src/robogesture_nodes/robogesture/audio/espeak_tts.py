@@ -30,7 +30,9 @@ ESPEAK_VARIANTS = ("", "m1", "m2", "m3", "m4", "m5", "m6", "m7", "f1", "f2", "f3
 ESPEAK_VOICES = tuple(f"{lang}+{v}" if v else lang for lang in ESPEAK_LANGUAGES for v in ESPEAK_VARIANTS)
 
 
-def synthesize(text: str, voice: str, rate: int = 175, pitch: int = 50, pitch_range: int = 50, word_gap: int = 0) -> Utterance:
+def synthesize(
+    text: str, voice: str, rate: int = 175, pitch: int = 50, pitch_range: int = 50, word_gap: int = 0
+) -> Utterance:
     """Speak ``text`` with espeak-ng ``voice``: ``rate`` words per minute (80..450), ``pitch`` and
     ``pitch_range`` 0..99, ``word_gap`` extra pause between words in 10 ms units."""
     if not 80 <= int(rate) <= 450:
@@ -64,7 +66,9 @@ def random_settings(rng: np.random.Generator) -> dict:
     }
 
 
-def word_times(text: str, samples: np.ndarray, sr: int, events: list[tuple[int, int, int]]) -> list[tuple[str, float, float]]:
+def word_times(
+    text: str, samples: np.ndarray, sr: int, events: list[tuple[int, int, int]]
+) -> list[tuple[str, float, float]]:
     """Map espeak-ng WORD events ``(character position from 1, length, first sample)`` onto the words of ``text``.
 
     espeak-ng reports one event per spoken word with its character position, but may speak one

@@ -69,7 +69,9 @@ class AudioFrontEnd:
         return [self._encode(f) for f in frames]
 
     def push_block(self, block: AudioBlock) -> list[TokenFrame]:
-        return self.push(block.samples, block.sample_rate, block.t0, block.seq, block.utterance_id, block.end_of_utterance)
+        return self.push(
+            block.samples, block.sample_rate, block.t0, block.seq, block.utterance_id, block.end_of_utterance
+        )
 
     def flush(self) -> list[TokenFrame]:
         return [self._encode(f) for f in self.chunker.flush()]

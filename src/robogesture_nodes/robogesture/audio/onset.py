@@ -73,6 +73,4 @@ def onset_times(wav: np.ndarray, sr: int) -> np.ndarray:
     if env.size == 0 or not np.any(env > 0):
         return np.zeros(0, np.float64)
     hop = max(1, int(round(sr * ENVELOPE_HOP_S)))
-    return np.asarray(
-        librosa.onset.onset_detect(onset_envelope=env, sr=sr, hop_length=hop, units="time"), np.float64
-    )
+    return np.asarray(librosa.onset.onset_detect(onset_envelope=env, sr=sr, hop_length=hop, units="time"), np.float64)

@@ -95,7 +95,9 @@ def file_utterances(paths: Sequence[str], block_s: float) -> list[tuple[str, Aud
     return out
 
 
-def tts_utterances(texts: Sequence[str], engine: str, voice: str | None, block_s: float) -> list[tuple[str, AudioSource]]:
+def tts_utterances(
+    texts: Sequence[str], engine: str, voice: str | None, block_s: float
+) -> list[tuple[str, AudioSource]]:
     """One utterance per non-blank text, spoken when its turn comes (named ``tts``); ValueError if none."""
     out = [("tts", TtsSource([t], engine=engine, voice=voice, block_s=block_s)) for t in texts if t.strip()]
     if not out:
@@ -204,8 +206,10 @@ class SourceRunner:
             deadline = self.clock.monotonic() + self.wait_timeout
             while (n := self.subscribers()) < self.wait_for_subscribers:
                 if self.clock.monotonic() > deadline:
-                    self.logger.warning(f"only {n} subscriber(s) on {self.topic} after {self.wait_timeout:g} s "
-                                        f"(wanted {self.wait_for_subscribers}): streaming anyway")  # fmt: skip
+                    self.logger.warning(
+                        f"only {n} subscriber(s) on {self.topic} after {self.wait_timeout:g} s "
+                        f"(wanted {self.wait_for_subscribers}): streaming anyway"
+                    )
                     break
                 if self.clock.wait(self._stop, POLL_S):
                     return False
@@ -289,8 +293,9 @@ class TopicIntake:
     def joins(self) -> int:
         return self.joiner.joins if self.joiner is not None else 0
 
-    def admit(self, n_samples: int, sample_rate, utterance_id: str, seq: int, stamp: float,
-              end_of_utterance: bool) -> tuple[str, float | None]:  # fmt: skip
+    def admit(
+        self, n_samples: int, sample_rate, utterance_id: str, seq: int, stamp: float, end_of_utterance: bool
+    ) -> tuple[str, float | None]:
         """``(utterance id to use, audio time of the first sample or None)``, or :class:`ChunkRejected`."""
         problem = message_problem(n_samples, sample_rate, self.max_chunk_s)
         if problem is not None:  # the stream's state is untouched

@@ -175,7 +175,9 @@ class TtsSource(AudioSource):
             for start in range(0, len(utt.samples), n):
                 pacer.wait_until(t - self.t0 + start / utt.sample_rate)
                 last = start + n >= len(utt.samples)
-                yield AudioBlock(utt.samples[start : start + n], utt.sample_rate, t + start / utt.sample_rate, seq, uid, last)
+                yield AudioBlock(
+                    utt.samples[start : start + n], utt.sample_rate, t + start / utt.sample_rate, seq, uid, last
+                )
                 seq += 1
             t += utt.duration + self.gap_s
 
@@ -202,7 +204,9 @@ class TopicSource(AudioSource):
         end_of_utterance: bool = False,
     ) -> bool:
         """Queue one received chunk; False (and counted in ``dropped``) when the queue is full."""
-        block = AudioBlock(np.asarray(samples), int(sample_rate), float(stamp), int(seq), utterance_id, end_of_utterance)
+        block = AudioBlock(
+            np.asarray(samples), int(sample_rate), float(stamp), int(seq), utterance_id, end_of_utterance
+        )
         try:
             self._queue.put_nowait(block)
         except queue.Full:
@@ -323,7 +327,9 @@ class MicrophoneSource(AudioSource):
             data = self.read(timeout)
             if data is None:
                 continue
-            yield AudioBlock(to_float32(data), self.sample_rate, self._t_start + done / self.sample_rate, seq, self.utterance_id)
+            yield AudioBlock(
+                to_float32(data), self.sample_rate, self._t_start + done / self.sample_rate, seq, self.utterance_id
+            )
             done += data.shape[0]
             seq += 1
 

@@ -115,8 +115,11 @@ class Limiter:
         # never faster towards a joint limit than what still stops before it, planned at half the
         # acceleration cap: the margin keeps the braking within the cap when later ticks come late
         # (a longer step covers more distance than the plan assumed)
-        v = np.clip(v, -self._braking_speed(self.q - self.lower, step_dt, 0.5),
-                    self._braking_speed(self.upper - self.q, step_dt, 0.5))  # fmt: skip
+        v = np.clip(
+            v,
+            -self._braking_speed(self.q - self.lower, step_dt, 0.5),
+            self._braking_speed(self.upper - self.q, step_dt, 0.5),
+        )
         dv = self.acc_limit * step_dt
         v = np.clip(v, self.v - dv, self.v + dv)
         out = np.clip(self.q + v * step_dt, self.lower, self.upper)

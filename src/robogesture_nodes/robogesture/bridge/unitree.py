@@ -43,11 +43,19 @@ G1_MOTOR_INDEX: dict[str, int] = {
     "waist_yaw": 12,
     "waist_roll": 13,
     "waist_pitch": 14,
-    **{f"left_{j}": 15 + k for k, j in enumerate(
-        ("shoulder_pitch", "shoulder_roll", "shoulder_yaw", "elbow", "wrist_roll", "wrist_pitch", "wrist_yaw"))},
-    **{f"right_{j}": 22 + k for k, j in enumerate(
-        ("shoulder_pitch", "shoulder_roll", "shoulder_yaw", "elbow", "wrist_roll", "wrist_pitch", "wrist_yaw"))},
-}  # fmt: skip
+    **{
+        f"left_{j}": 15 + k
+        for k, j in enumerate(
+            ("shoulder_pitch", "shoulder_roll", "shoulder_yaw", "elbow", "wrist_roll", "wrist_pitch", "wrist_yaw")
+        )
+    },
+    **{
+        f"right_{j}": 22 + k
+        for k, j in enumerate(
+            ("shoulder_pitch", "shoulder_roll", "shoulder_yaw", "elbow", "wrist_roll", "wrist_pitch", "wrist_yaw")
+        )
+    },
+}
 
 BRAINCO_CHANNELS = ("thumb", "thumb_aux", "index", "middle", "ring", "pinky")
 # BrainCo channel -> the hand joint (per side) that drives it; the coupled joints follow it
@@ -297,9 +305,14 @@ class HandMapping:
 
 # ---------------------------------------------------------------------------------------------- messages
 def build_lowcmd(
-    cfg: RobotConfig, q: np.ndarray, dq: np.ndarray, kp: np.ndarray, kd: np.ndarray, weight: float,
+    cfg: RobotConfig,
+    q: np.ndarray,
+    dq: np.ndarray,
+    kp: np.ndarray,
+    kd: np.ndarray,
+    weight: float,
     mode_machine: int = 0,
-) -> LowCmd_:  # fmt: skip
+) -> LowCmd_:
     """The arm_sdk LowCmd_ for config-order targets; tau = 0, crc filled in."""
     msg = LowCmd_(mode_pr=0, mode_machine=int(mode_machine) & 0xFF)
     for name, motor in G1_MOTOR_INDEX.items():
@@ -437,7 +450,9 @@ class UnitreeBackend:
         ``unitree.hands_commanded`` on /diagnostics name the hands).
         """
         missing = any(c is None for c in self._hand_c.values())
-        return missing and (self.first_lowstate_at is None or now - self.first_lowstate_at < self.settings.hand_state_wait)
+        return missing and (
+            self.first_lowstate_at is None or now - self.first_lowstate_at < self.settings.hand_state_wait
+        )
 
     def measured_q_any(self) -> np.ndarray | None:
         """The last measured pose, however old (None before the first rt/lowstate)."""
@@ -510,8 +525,8 @@ class UnitreeBackend:
             "unitree.mode_machine": self.mode_machine,
             "unitree.sent": self.sent,
             "unitree.hand_state": ",".join(side for side in SIDES if self._hand_c[side] is not None) or "none",
-            "unitree.hands_commanded": ",".join(side for side in SIDES if self._hand_c[side] is not None and
-                                                self.owned) or "none",  # fmt: skip
+            "unitree.hands_commanded": ",".join(side for side in SIDES if self._hand_c[side] is not None and self.owned)
+            or "none",
         }
 
     def close(self) -> None:

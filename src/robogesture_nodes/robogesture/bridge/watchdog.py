@@ -52,8 +52,14 @@ class Watchdog:
         Start in ESTOP (an e-stop latched before this process started).
     """
 
-    def __init__(self, timeout: float, hold_duration: float, ramp_duration: float,
-                 return_to_rest: bool = False, estopped: bool = False) -> None:  # fmt: skip
+    def __init__(
+        self,
+        timeout: float,
+        hold_duration: float,
+        ramp_duration: float,
+        return_to_rest: bool = False,
+        estopped: bool = False,
+    ) -> None:
         if not (timeout > 0 and hold_duration >= 0 and ramp_duration > 0):
             raise ValueError("need timeout > 0, hold_duration >= 0, ramp_duration > 0")
         self.timeout = float(timeout)
@@ -113,8 +119,12 @@ class Watchdog:
             self.since = now
         if self.state is State.ACTIVE and self.last_command is not None and now - self.last_command > self.timeout:
             self._enter(State.HOLD, now)
-        if (self.state is State.HOLD and self.return_to_rest and self.last_command is not None
-                and now - self.since >= self.hold_duration):  # fmt: skip
+        if (
+            self.state is State.HOLD
+            and self.return_to_rest
+            and self.last_command is not None
+            and now - self.since >= self.hold_duration
+        ):
             self._enter(State.RAMP_TO_REST, now)
         if self.state is State.RAMP_TO_REST and now - self.since >= self.ramp_duration:
             self._enter(State.REST, now)

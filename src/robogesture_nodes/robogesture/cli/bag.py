@@ -8,13 +8,17 @@ from pathlib import Path
 
 
 def add_parser(sub) -> None:
-    p = sub.add_parser("bag", help="rosbag2 tools (recover an unclosed bag)",
-                       description="rosbag2 tools for the recorder's bags.")  # fmt: skip
+    p = sub.add_parser(
+        "bag", help="rosbag2 tools (recover an unclosed bag)", description="rosbag2 tools for the recorder's bags."
+    )
     tools = p.add_subparsers(dest="tool", metavar="<tool>")
     tools.required = True
-    r = tools.add_parser("recover", help="rewrite a killed recorder's bag (MCAP without summary, no metadata.yaml)",
-                         description="Reads DIR's MCAP file record by record, keeps every complete message and "
-                         "writes them into a new, closed bag (default: DIR_recovered). Prints a JSON summary.")  # fmt: skip
+    r = tools.add_parser(
+        "recover",
+        help="rewrite a killed recorder's bag (MCAP without summary, no metadata.yaml)",
+        description="Reads DIR's MCAP file record by record, keeps every complete message and "
+        "writes them into a new, closed bag (default: DIR_recovered). Prints a JSON summary.",
+    )
     r.add_argument("bag", type=Path, help="the bag directory the recorder left")
     r.add_argument("--out", type=Path, help="the new bag directory (must not exist); default DIR_recovered")
     r.set_defaults(func=run_recover)

@@ -12,8 +12,12 @@ def add_parser(sub) -> None:
     p.add_argument("--out", type=Path, default=None, help="JSON output file (default: print)")
     p.add_argument("--only", default="", help="comma-separated components (default: all)")
     p.add_argument("--quick", action="store_true", help="fewer repetitions (smoke run)")
-    p.add_argument("--generators", default=None, metavar="NAME=DIR,...",
-                   help="generator component: also time these exported generators side by side (e.g. v1=...,v3=...)")
+    p.add_argument(
+        "--generators",
+        default=None,
+        metavar="NAME=DIR,...",
+        help="generator component: also time these exported generators side by side (e.g. v1=...,v3=...)",
+    )
     p.set_defaults(func=run)
 
 

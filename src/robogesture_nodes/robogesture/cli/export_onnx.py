@@ -40,14 +40,18 @@ def run(args) -> int:
     out = {"aligner": str(aligner._net.directory), "generator": str(generator._onnx.directory)}
     if args.check:
         cfg = aligner.cfg
-        codes = np.random.default_rng(0).integers(0, cfg.codebook_size, size=(int(6 * cfg.frame_rate), cfg.num_codebooks))
+        codes = np.random.default_rng(0).integers(
+            0, cfg.codebook_size, size=(int(6 * cfg.frame_rate), cfg.num_codebooks)
+        )
         torch_a = AlignerStage.from_dir(root / "aligner", num_threads=1, runtime="torch")
         torch_g = GeneratorStage.from_dir(root / "generator", {"runtime": "torch", "num_threads": 1})
         chunks = {}
         for name, (a, g) in {"onnx": (aligner, generator), "torch": (torch_a, torch_g)}.items():
             g.reset(utterance_seed=1)
             chunks[name] = np.stack([g.step(f).positions for f in a.push(codes) + a.flush()])
-        out["check"] = {"chunks": len(chunks["onnx"]),
-                        "max_abs_diff_rad": float(np.abs(chunks["onnx"] - chunks["torch"]).max())}  # fmt: skip
+        out["check"] = {
+            "chunks": len(chunks["onnx"]),
+            "max_abs_diff_rad": float(np.abs(chunks["onnx"] - chunks["torch"]).max()),
+        }
     print(json.dumps(out, indent=1))
     return 0

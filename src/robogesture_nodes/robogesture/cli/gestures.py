@@ -9,7 +9,9 @@ from pathlib import Path
 def add_parser(sub) -> None:
     p = sub.add_parser("gestures", help="inspect the robot-space gesture library (list, check, contact sheet, render)")
     p.add_argument("--list", action="store_true", help="print the classes by category with their families")
-    p.add_argument("--check", action="store_true", help="solve and validate every class variant (IK, limits, collisions)")
+    p.add_argument(
+        "--check", action="store_true", help="solve and validate every class variant (IK, limits, collisions)"
+    )
     p.add_argument("--sheet", type=Path, default=None, help="write a contact sheet PNG (one key pose per class)")
     p.add_argument("--render", metavar="CLASS", default=None, help="render one instance of CLASS (needs --out)")
     p.add_argument("--variant", default=None, help="handedness variant for --render (right, left, both)")
@@ -35,7 +37,10 @@ def run(args) -> int:
     from robogesture.gestures.library import LibraryError
 
     if not (args.list or args.check or args.sheet or args.render):
-        print("robogesture gestures: give --list, --check, --sheet FILE.png or --render CLASS --out FILE.mp4", file=sys.stderr)
+        print(
+            "robogesture gestures: give --list, --check, --sheet FILE.png or --render CLASS --out FILE.mp4",
+            file=sys.stderr,
+        )
         return 2
     if args.render and not args.out:
         print("robogesture gestures: --render needs --out FILE.mp4", file=sys.stderr)

@@ -1,8 +1,8 @@
 """robogesture render: a pose to PNG/MP4, or a motion (N x 41 .npy) to MP4 with optional audio.
 
-    robogesture render --pose rest --out rest.png
-    robogesture render --pose my_pose.npy --out pose.png --camera hands
-    robogesture render --motion motion.npy --fps 30 --out clip.mp4 [--audio speech.wav]
+robogesture render --pose rest --out rest.png
+robogesture render --pose my_pose.npy --out pose.png --camera hands
+robogesture render --motion motion.npy --fps 30 --out clip.mp4 [--audio speech.wav]
 """
 
 from __future__ import annotations
@@ -18,14 +18,20 @@ def add_parser(sub) -> None:
     src = p.add_argument_group("what to render (exactly one)")
     src.add_argument("--pose", help="rest | zero | FILE.npy with 41 joint angles (config order)")
     src.add_argument("--motion", type=Path, help="FILE.npy with an (N, 41) joint trajectory")
-    src.add_argument("--sample", metavar="DIR/ID", help="a corpus sample (CORPUS_DIR/UTTERANCE_ID), rendered with its audio")
+    src.add_argument(
+        "--sample", metavar="DIR/ID", help="a corpus sample (CORPUS_DIR/UTTERANCE_ID), rendered with its audio"
+    )
     p.add_argument("--out", type=Path, required=True, help="output .png (pose) or .mp4")
     p.add_argument("--fps", type=float, default=None, help="motion frame rate (default: robot.yaml motion.fps)")
     p.add_argument("--audio", type=Path, default=None, help="WAV/FLAC to mux into the mp4")
     p.add_argument("--camera", default="front34", help="MJCF camera: front34, front, side, hands")
     p.add_argument("--size", default="640x480", help="WIDTHxHEIGHT (default 640x480)")
-    p.add_argument("--quality", choices=("fast", "pretty"), default=None,
-                   help="fast: no shadows/MSAA (default for mp4); pretty: shadows, MSAA (default for png)")  # fmt: skip
+    p.add_argument(
+        "--quality",
+        choices=("fast", "pretty"),
+        default=None,
+        help="fast: no shadows/MSAA (default for mp4); pretty: shadows, MSAA (default for png)",
+    )
     p.add_argument("--label", default=None, help="text burned into the top-left corner")
     p.set_defaults(func=run)
 

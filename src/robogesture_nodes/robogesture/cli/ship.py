@@ -16,8 +16,13 @@ def add_parser(sub) -> None:
     p = sub.add_parser("ship", help="copy a trained aligner + generator into models/ and write their model cards")
     p.add_argument("--stage1", type=Path, required=True, help="the stage-1 run directory")
     p.add_argument("--stage2", type=Path, required=True, help="the stage-2 run directory (its export is shipped)")
-    p.add_argument("--eval", dest="eval_report", type=Path, default=None,
-                   help="evaluation report of the shipped pair (robogesture eval --out ...json)")  # fmt: skip
+    p.add_argument(
+        "--eval",
+        dest="eval_report",
+        type=Path,
+        default=None,
+        help="evaluation report of the shipped pair (robogesture eval --out ...json)",
+    )
     p.add_argument("--out", type=Path, default=None, help="models folder (default: the project's models/)")
     p.add_argument("--force", action="store_true", help="ship even if the report fails the shipping bars")
     p.add_argument("--reproduce", default="scripts/train_models.sh", help="the command the cards name")
@@ -29,8 +34,9 @@ def run(args) -> int:
     from robogesture.models.ship import write_cards
 
     try:
-        out = write_cards(args.stage1, args.stage2, args.out or paths.models_dir(), args.eval_report, args.reproduce,
-                          args.force)
+        out = write_cards(
+            args.stage1, args.stage2, args.out or paths.models_dir(), args.eval_report, args.reproduce, args.force
+        )
     except (FileNotFoundError, ValueError, KeyError) as exc:
         print(f"robogesture ship: {exc}", file=sys.stderr)
         return 2

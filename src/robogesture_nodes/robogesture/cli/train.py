@@ -28,8 +28,13 @@ def add_parser(sub) -> None:
     p.add_argument("--max-steps", type=int, default=None)
     p.add_argument("--synthetic", action="store_true", help="train on the built-in synthetic task (smoke run)")
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
-    p.add_argument("--tokenizer-config", type=Path, default=None, metavar="YAML",
-                   help="tokenizer selector to train on instead of the model config's (e.g. config/tokenizer_rvq_mel.yaml)")
+    p.add_argument(
+        "--tokenizer-config",
+        type=Path,
+        default=None,
+        metavar="YAML",
+        help="tokenizer selector to train on instead of the model config's (e.g. config/tokenizer_rvq_mel.yaml)",
+    )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
 
@@ -72,7 +77,7 @@ def run(args) -> int:
         model_over: dict[str, Any] = {}
         for item in args.overrides:  # model.* keys go to config/model.yaml, the rest to the stage config
             if item.strip().startswith("model."):
-                _apply_override(model_over, item.strip()[len("model."):])
+                _apply_override(model_over, item.strip()[len("model.") :])
             else:
                 _apply_override(data, item)
         unknown = sorted(set(data) - {"stage", "model_config", "out_dir", "data", "train"})
@@ -100,8 +105,9 @@ def run(args) -> int:
         if args.synthetic:
             data_section = {"kind": "synthetic", "options": data_section.get("synthetic_options", {})}
         if data_section.get("kind") == "loader":
-            load_model_config(model_path, root=root, require_tokenizer=True, tokenizer_config=tok_path,
-                              overrides=model_over)  # a real corpus needs the real tokenizer
+            load_model_config(
+                model_path, root=root, require_tokenizer=True, tokenizer_config=tok_path, overrides=model_over
+            )  # a real corpus needs the real tokenizer
         bundle = build_data(data_section, model_cfg, train_cfg)
         out_dir = args.out or resolve(data.get("out_dir", f"out/train/stage{args.stage}"), root)
     except (ValueError, TypeError, FileNotFoundError) as exc:

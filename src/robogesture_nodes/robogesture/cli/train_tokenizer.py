@@ -15,14 +15,26 @@ def add_parser(sub) -> None:
         "with Piper and espeak-ng (varied voices, prosody and augmentation). Writes model.safetensors, "
         "config.json and MODEL_CARD.md to --out.",
     )
-    p.add_argument("--backend", choices=("rvq_mel", "whisper_rvq"), default="rvq_mel",
-                   help="whisper_rvq fits only its semantic codebooks (--tts speech); the acoustic ones are rvq_mel's")
-    p.add_argument("--acoustic", type=Path, default=None,
-                   help="whisper_rvq: the rvq_mel tokenizer folder (default: models/tokenizer_rvq)")
+    p.add_argument(
+        "--backend",
+        choices=("rvq_mel", "whisper_rvq"),
+        default="rvq_mel",
+        help="whisper_rvq fits only its semantic codebooks (--tts speech); the acoustic ones are rvq_mel's",
+    )
+    p.add_argument(
+        "--acoustic",
+        type=Path,
+        default=None,
+        help="whisper_rvq: the rvq_mel tokenizer folder (default: models/tokenizer_rvq)",
+    )
     p.add_argument("--corpus", type=Path, default=None, help="folder searched recursively for wav/flac/ogg")
     p.add_argument("--tts", type=int, default=0, metavar="N", help="synthesise N utterances (both TTS engines)")
-    p.add_argument("--out", type=Path, default=None,
-                   help="output folder (default: models/tokenizer_rvq or models/tokenizer_whisper_rvq)")
+    p.add_argument(
+        "--out",
+        type=Path,
+        default=None,
+        help="output folder (default: models/tokenizer_rvq or models/tokenizer_whisper_rvq)",
+    )
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--iters", type=int, default=20, help="Lloyd iterations per k-means stage")
     p.add_argument("--codebooks", type=int, default=8, help="number of residual stages (>= 4)")
@@ -51,8 +63,16 @@ def run(args) -> int:
     out = args.out or paths.models_dir() / "tokenizer_rvq"
     cfg = RvqMelConfig(num_codebooks=args.codebooks, codebook_size=args.codebook_size, n_mels=args.n_mels)
     try:
-        train(out, args.corpus, args.tts, args.seed, cfg, iters=args.iters, max_frames=args.max_frames,
-              log=lambda m: print(m, file=sys.stderr))
+        train(
+            out,
+            args.corpus,
+            args.tts,
+            args.seed,
+            cfg,
+            iters=args.iters,
+            max_frames=args.max_frames,
+            log=lambda m: print(m, file=sys.stderr),
+        )
     except (FileNotFoundError, ValueError, RuntimeError) as exc:
         print(f"robogesture train-tokenizer: {exc}", file=sys.stderr)
         return 1
@@ -75,8 +95,15 @@ def run_whisper_rvq(args) -> int:
     rel = os.path.relpath(acoustic, out.resolve())  # the shipped pair stays relocatable
     cfg = WhisperRvqConfig(codebook_size=args.codebook_size, acoustic_model_dir=rel)
     try:
-        train_whisper_rvq(out, args.tts, args.seed, cfg, iters=args.iters, max_frames=args.max_frames,
-                          log=lambda m: print(m, file=sys.stderr))
+        train_whisper_rvq(
+            out,
+            args.tts,
+            args.seed,
+            cfg,
+            iters=args.iters,
+            max_frames=args.max_frames,
+            log=lambda m: print(m, file=sys.stderr),
+        )
     except (FileNotFoundError, ValueError, RuntimeError) as exc:
         print(f"robogesture train-tokenizer: {exc}", file=sys.stderr)
         return 1

@@ -47,6 +47,15 @@ def run(args) -> int:
         return 1
     words_path = args.out.with_suffix(".words.json")
     utt.save(args.out, words_path)
-    print(json.dumps({"wav": str(args.out), "words": str(words_path), "duration_s": round(utt.duration, 3),
-                      "n_words": len(utt.words), "word_timing": utt.settings.get("word_timing")}))
+    print(
+        json.dumps(
+            {
+                "wav": str(args.out),
+                "words": str(words_path),
+                "duration_s": round(utt.duration, 3),
+                "n_words": len(utt.words),
+                "word_timing": utt.settings.get("word_timing"),
+            }
+        )
+    )
     return 0

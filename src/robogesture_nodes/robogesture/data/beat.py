@@ -167,7 +167,11 @@ class BeatMotion:
             if rng.random() > keep_p:
                 continue
             u = rng.random()
-            arms = (dominant,) if u < 0.6 else (("left", "right") if u < 0.85 else (("left" if dominant == "right" else "right"),))
+            arms = (
+                (dominant,)
+                if u < 0.6
+                else (("left", "right") if u < 0.85 else (("left" if dominant == "right" else "right"),))
+            )
             a = (0.45 + 0.55 * float(np.clip(sal[f], 0, 1))) * amp_f * rng.uniform(0.7, 1.3)
             out.append(BeatEvent(int(f), float(a), arms))
         return out
@@ -183,18 +187,22 @@ class BeatMotion:
         elbow = rng.uniform(0.05, 0.45) - self.cfg.rest[self.arm_idx["left"][3]]
         for s in ("left", "right"):
             sign = 1.0 if s == "left" else -1.0
-            pose[s] = np.array([
-                pitch + rng.normal(0, 0.05),
-                sign * rng.uniform(-0.05, 0.12),
-                sign * rng.normal(-0.05, 0.12),
-                elbow + rng.normal(0, 0.06),
-                sign * rng.uniform(-0.6, 0.2),   # forearm rotation: palms in .. palms up
-                rng.normal(0.0, 0.12),
-                sign * rng.normal(0.0, 0.1),
-            ])  # fmt: skip
+            pose[s] = np.array(
+                [
+                    pitch + rng.normal(0, 0.05),
+                    sign * rng.uniform(-0.05, 0.12),
+                    sign * rng.normal(-0.05, 0.12),
+                    elbow + rng.normal(0, 0.06),
+                    sign * rng.uniform(-0.6, 0.2),  # forearm rotation: palms in .. palms up
+                    rng.normal(0.0, 0.12),
+                    sign * rng.normal(0.0, 0.1),
+                ]
+            )
         return pose
 
-    def synthesize(self, feats: ProsodyFeatures, rng: np.random.Generator, emotion: str = "neutral") -> tuple[np.ndarray, list[BeatEvent]]:
+    def synthesize(
+        self, feats: ProsodyFeatures, rng: np.random.Generator, emotion: str = "neutral"
+    ) -> tuple[np.ndarray, list[BeatEvent]]:
         """Beat motion (n, D) for the features of one utterance, and the stroke events used."""
         cfg, fps = self.cfg, self.fps
         n = len(feats.onset)
@@ -225,15 +233,17 @@ class BeatMotion:
             up = rng.random() < 0.2  # occasional upward beats
             for s in ev.arms:
                 sign = 1.0 if s == "left" else -1.0
-                d = np.array([
-                    rng.uniform(0.04, 0.16),       # shoulder pitch: the upper arm drops a little
-                    sign * rng.normal(0.0, 0.05),  # a little sideways
-                    sign * rng.normal(0.0, 0.08),
-                    rng.uniform(0.12, 0.32),       # elbow extends: the forearm beats down
-                    sign * rng.normal(0.0, 0.12),
-                    rng.normal(0.15, 0.12),        # wrist flick
-                    sign * rng.normal(0.0, 0.06),
-                ])  # fmt: skip
+                d = np.array(
+                    [
+                        rng.uniform(0.04, 0.16),  # shoulder pitch: the upper arm drops a little
+                        sign * rng.normal(0.0, 0.05),  # a little sideways
+                        sign * rng.normal(0.0, 0.08),
+                        rng.uniform(0.12, 0.32),  # elbow extends: the forearm beats down
+                        sign * rng.normal(0.0, 0.12),
+                        rng.normal(0.15, 0.12),  # wrist flick
+                        sign * rng.normal(0.0, 0.06),
+                    ]
+                )
                 if up:
                     d[[0, 3, 5]] *= -0.7
                 Q[:, self.arm_idx[s]] += (ev.amplitude * bump)[:, None] * d[None, :] * act[:, None]

@@ -47,7 +47,9 @@ def blend(beat: np.ndarray, gestures: list[BlendedGesture]) -> tuple[np.ndarray,
         if a < 0 or b > n:
             raise ValueError(f"gesture {g.instance.name} [{a}, {b}) lies outside the clip of {n} frames")
         if a < last_end:
-            raise ValueError(f"gesture {g.instance.name} starts at frame {a}, before the previous one ends ({last_end})")
+            raise ValueError(
+                f"gesture {g.instance.name} starts at frame {a}, before the previous one ends ({last_end})"
+            )
         inst = g.instance
         m = inst.mask
         w = inst.weight[:, None]

@@ -87,9 +87,13 @@ class CorpusWriter:
         for s in self._buf:
             entry = dict(s.meta)
             entry.update(
-                id=s.id, shard=name, audio_offset=a_off, num_samples=int(len(s.audio)),
-                frame_offset=f_off, num_frames=int(len(s.motion)),
-            )  # fmt: skip
+                id=s.id,
+                shard=name,
+                audio_offset=a_off,
+                num_samples=int(len(s.audio)),
+                frame_offset=f_off,
+                num_frames=int(len(s.motion)),
+            )
             self._index.write(json.dumps(entry) + "\n")
             a_off += len(s.audio)
             f_off += len(s.motion)
@@ -222,8 +226,9 @@ class WindowDataset:
     Works as a PyTorch map-style dataset (``len`` and integer indexing; no torch import).
     """
 
-    def __init__(self, corpus: Corpus | str | Path, split: str | None = "train", window_chunks: int = 3,
-                 pad_history: bool = True) -> None:  # fmt: skip
+    def __init__(
+        self, corpus: Corpus | str | Path, split: str | None = "train", window_chunks: int = 3, pad_history: bool = True
+    ) -> None:
         self.corpus = corpus if isinstance(corpus, Corpus) else Corpus(corpus)
         if window_chunks < 1:
             raise ValueError("window_chunks must be >= 1")
@@ -264,10 +269,17 @@ class WindowDataset:
         cl = e["chunk_labels"]
         chunk_labels = np.array([cl[j] if 0 <= j < len(cl) else 0 for j in range(first_chunk, k + 1)], dtype=np.int64)
         return {
-            "audio": audio, "motion": motion, "labels": labels, "valid": valid,
-            "chunk_label": int(chunk_labels[-1]), "chunk_labels": chunk_labels, "history_valid": pad == 0,
-            "id": e["id"], "chunk": k, "source": c.meta.get("kind", ""),
-        }  # fmt: skip
+            "audio": audio,
+            "motion": motion,
+            "labels": labels,
+            "valid": valid,
+            "chunk_label": int(chunk_labels[-1]),
+            "chunk_labels": chunk_labels,
+            "history_valid": pad == 0,
+            "id": e["id"],
+            "chunk": k,
+            "source": c.meta.get("kind", ""),
+        }
 
 
 def load_sample_for_render(spec: str):

@@ -40,12 +40,22 @@ def _meta(path: Path) -> dict | None:
 def is_standard(path: Path, kind: str, spec: dict) -> bool:
     """Whether the corpus at ``path`` is the full standard corpus (same kind, seed and hours target)."""
     meta = _meta(path)
-    return bool(meta) and meta.get("kind") == kind and int(meta.get("seed", -1)) == spec["seed"] and \
-        meta.get("target_hours") == spec["hours"] and not meta.get("only_splits")  # fmt: skip
+    return (
+        bool(meta)
+        and meta.get("kind") == kind
+        and int(meta.get("seed", -1)) == spec["seed"]
+        and meta.get("target_hours") == spec["hours"]
+        and not meta.get("only_splits")
+    )
 
 
-def ensure_eval_corpus(kind: str = "semantic", data_root: Path | None = None, progress: bool = True,
-                       log: Callable[[str], None] = print, workers: int | None = None) -> Path:  # fmt: skip
+def ensure_eval_corpus(
+    kind: str = "semantic",
+    data_root: Path | None = None,
+    progress: bool = True,
+    log: Callable[[str], None] = print,
+    workers: int | None = None,
+) -> Path:
     """The folder of a corpus holding the standard corpus' test and val utterances (made if missing)."""
     from robogesture import paths
     from robogesture.data.synth import synthesize_corpus
@@ -57,21 +67,43 @@ def ensure_eval_corpus(kind: str = "semantic", data_root: Path | None = None, pr
         log(f"evaluation corpus: the standard {kind} corpus at {full}")
         return full
     if not spec["indices"]:
-        raise FileNotFoundError(f"no standard {kind} corpus at {full}, and config/synth.yaml standard_corpora.{kind} "
-                                "records no index range to make its test/val utterances from")  # fmt: skip
+        raise FileNotFoundError(
+            f"no standard {kind} corpus at {full}, and config/synth.yaml standard_corpora.{kind} "
+            "records no index range to make its test/val utterances from"
+        )
     sub = root / "corpus" / f"{kind}_eval"
     meta = _meta(sub)
-    if meta and meta.get("target_indices") == int(spec["indices"]) and int(meta.get("seed", -1)) == spec["seed"] \
-            and meta.get("only_splits") == list(EVAL_SPLITS) and meta.get("kind") == kind:  # fmt: skip
+    if (
+        meta
+        and meta.get("target_indices") == int(spec["indices"])
+        and int(meta.get("seed", -1)) == spec["seed"]
+        and meta.get("only_splits") == list(EVAL_SPLITS)
+        and meta.get("kind") == kind
+    ):
         log(f"evaluation corpus: {sub} (cached test + val of the standard {kind} corpus)")
         return sub
-    log(f"evaluation corpus: making the test + val utterances of the standard {kind} corpus (seed {spec['seed']}, "
-        f"indices 0..{int(spec['indices']) - 1}) into {sub} ...")  # fmt: skip
+    log(
+        f"evaluation corpus: making the test + val utterances of the standard {kind} corpus (seed {spec['seed']}, "
+        f"indices 0..{int(spec['indices']) - 1}) into {sub} ..."
+    )
     t0 = time.perf_counter()
-    command = (f"robogesture synth --corpus {kind} --indices {int(spec['indices'])} --splits {','.join(EVAL_SPLITS)} "
-               f"--seed {spec['seed']} --out {sub}")  # fmt: skip
-    stats = synthesize_corpus(kind, None, sub, seed=spec["seed"], workers=workers, progress=progress, command=command,
-                              indices=int(spec["indices"]), only_splits=EVAL_SPLITS)  # fmt: skip
-    log(f"evaluation corpus: {stats['utterances']} utterances ({stats['utterances_by_split']}) made in "
-        f"{time.perf_counter() - t0:.0f} s; cached in {sub}")  # fmt: skip
+    command = (
+        f"robogesture synth --corpus {kind} --indices {int(spec['indices'])} --splits {','.join(EVAL_SPLITS)} "
+        f"--seed {spec['seed']} --out {sub}"
+    )
+    stats = synthesize_corpus(
+        kind,
+        None,
+        sub,
+        seed=spec["seed"],
+        workers=workers,
+        progress=progress,
+        command=command,
+        indices=int(spec["indices"]),
+        only_splits=EVAL_SPLITS,
+    )
+    log(
+        f"evaluation corpus: {stats['utterances']} utterances ({stats['utterances_by_split']}) made in "
+        f"{time.perf_counter() - t0:.0f} s; cached in {sub}"
+    )
     return sub

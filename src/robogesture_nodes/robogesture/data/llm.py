@@ -64,9 +64,16 @@ def parse_response(content: str, scenario: str = "", source: str = "llm") -> Scr
 class LLMScripts:
     """Semantic scripts from an OpenAI-compatible chat endpoint."""
 
-    def __init__(self, library: GestureLibrary, base_url: str = "", model: str = "", api_key_env: str = "OPENAI_API_KEY",
-                 timeout_s: float = 30.0, emotions: tuple[str, ...] = ("neutral", "happy", "excited", "calm", "sad"),
-                 scenarios: tuple[str, ...] = ("cafe", "museum", "school", "office", "travel", "home")) -> None:  # fmt: skip
+    def __init__(
+        self,
+        library: GestureLibrary,
+        base_url: str = "",
+        model: str = "",
+        api_key_env: str = "OPENAI_API_KEY",
+        timeout_s: float = 30.0,
+        emotions: tuple[str, ...] = ("neutral", "happy", "excited", "calm", "sad"),
+        scenarios: tuple[str, ...] = ("cafe", "museum", "school", "office", "travel", "home"),
+    ) -> None:
         if not base_url or not model:
             raise ValueError("scripts.llm needs base_url and model (config/synth.yaml) to use the LLM backend")
         self.lib = library

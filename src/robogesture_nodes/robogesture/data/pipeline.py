@@ -92,9 +92,17 @@ def augment_speech(x: np.ndarray, sr: int, rng: np.random.Generator, cfg: dict) 
 class SamplePipeline:
     """Makes samples of one corpus kind (``semantic`` or ``beat``); one instance per worker process."""
 
-    def __init__(self, kind: str, seed: int, config: dict | None = None, cache_dir: str | Path | None = None,
-                 library=None, generator=None, use_filter: bool | None = None,
-                 only_splits: tuple[str, ...] | None = None) -> None:  # fmt: skip
+    def __init__(
+        self,
+        kind: str,
+        seed: int,
+        config: dict | None = None,
+        cache_dir: str | Path | None = None,
+        library=None,
+        generator=None,
+        use_filter: bool | None = None,
+        only_splits: tuple[str, ...] | None = None,
+    ) -> None:
         from robogesture.data.beat import BeatMotion
         from robogesture.data.safety import SafetyStep
         from robogesture.data.scripts import TemplateScripts, load_lexicon
@@ -112,7 +120,10 @@ class SamplePipeline:
         self.lib = library or load_library()
         self.robot = RobotConfig.load() if generator is None else generator.cfg
         self.gen = generator or GestureGenerator(
-            self.lib, self.robot, samples_per_variant=self.cfg_synth["gestures"]["samples_per_variant"], cache_dir=cache_dir
+            self.lib,
+            self.robot,
+            samples_per_variant=self.cfg_synth["gestures"]["samples_per_variant"],
+            cache_dir=cache_dir,
         )
         self.lexicon = load_lexicon()
         self.scripts = self._script_backend()
@@ -205,15 +216,25 @@ class SamplePipeline:
                 p, inst = placed[i], insts[i]
                 f0 = onset_frame(p.start, self.fps)
                 gestures.append(BlendedGesture(inst, f0))
-                intervals.append({
-                    "class": inst.name, "class_id": inst.class_id, "variant": inst.variant,
-                    "start": f0 / self.fps, "end": (f0 + len(inst)) / self.fps,
-                    "stroke_start": (f0 + inst.stroke_start) / self.fps, "hold_end": (f0 + inst.hold_end) / self.fps,
-                    "start_frame": f0, "end_frame": f0 + len(inst),
-                    "keyword": p.keyword, "keyword_start": round(p.keyword_start, 4), "keyword_end": round(p.keyword_end, 4),
-                    "word_index": p.tag.word_index, "trigger": p.tag.trigger,
-                    "params": {k: (round(v, 4) if isinstance(v, float) else v) for k, v in inst.params.items()},
-                })  # fmt: skip
+                intervals.append(
+                    {
+                        "class": inst.name,
+                        "class_id": inst.class_id,
+                        "variant": inst.variant,
+                        "start": f0 / self.fps,
+                        "end": (f0 + len(inst)) / self.fps,
+                        "stroke_start": (f0 + inst.stroke_start) / self.fps,
+                        "hold_end": (f0 + inst.hold_end) / self.fps,
+                        "start_frame": f0,
+                        "end_frame": f0 + len(inst),
+                        "keyword": p.keyword,
+                        "keyword_start": round(p.keyword_start, 4),
+                        "keyword_end": round(p.keyword_end, 4),
+                        "word_index": p.tag.word_index,
+                        "trigger": p.tag.trigger,
+                        "params": {k: (round(v, 4) if isinstance(v, float) else v) for k, v in inst.params.items()},
+                    }
+                )
             if not gestures:
                 raise SampleError("gesture", "no gesture could be placed: " + "; ".join(notes))
         end_t = max([speech_end + tail] + [g.end_frame / self.fps + 0.1 for g in gestures])
@@ -242,21 +263,35 @@ class SamplePipeline:
         Q = res.q
         self._validate(Q)
         meta = {
-            "index": int(index), "seed": self.seed, "kind": self.kind, "split": split,
-            "text": script.text, "emotion": script.emotion, "scenario": script.scenario,
-            "template": script.template, "script_source": script.source,
+            "index": int(index),
+            "seed": self.seed,
+            "kind": self.kind,
+            "split": split,
+            "text": script.text,
+            "emotion": script.emotion,
+            "scenario": script.scenario,
+            "template": script.template,
+            "script_source": script.source,
             "words": [[w, round(s, 4), round(e, 4)] for w, s, e in words],
-            "duration": n / self.fps, "speech": [round(lead_in, 4), round(speech_end, 4)],
-            "voice": {"engine": setting.engine, "voice": setting.voice, "setting": setting.id,
-                      "prosody": {k: (round(v, 4) if isinstance(v, float) else v) for k, v in tts_kwargs.items()},
-                      "tts_seed": tts_seed, "word_timing": utt.settings.get("word_timing", "")},
+            "duration": n / self.fps,
+            "speech": [round(lead_in, 4), round(speech_end, 4)],
+            "voice": {
+                "engine": setting.engine,
+                "voice": setting.voice,
+                "setting": setting.id,
+                "prosody": {k: (round(v, 4) if isinstance(v, float) else v) for k, v in tts_kwargs.items()},
+                "tts_seed": tts_seed,
+                "word_timing": utt.settings.get("word_timing", ""),
+            },
             "augment": aug.params,
-            "semantic": intervals, "chunk_labels": chunk_labels(labels, self.chunk),
+            "semantic": intervals,
+            "chunk_labels": chunk_labels(labels, self.chunk),
             "beat_events": [round(e.frame / self.fps, 3) for e in events],
             "collision_frames_before": res.collision_frames_before,
-            "collision_frames_after": res.collision_frames_after, "filtered": res.filtered,
+            "collision_frames_after": res.collision_frames_after,
+            "filtered": res.filtered,
             "notes": notes,
-        }  # fmt: skip
+        }
         return Sample(self.sample_id(index), audio_to_int16(audio), Q.astype(np.float32), labels.astype(np.int16), meta)
 
     def _validate(self, Q: np.ndarray) -> None:

@@ -57,5 +57,10 @@ class SafetyStep:
             return SafetyResult(Q, int(before.sum()), int(before.sum()), False, {"error": "disabled in config"})
         q_safe, report = self.filter.filter_trajectory(Q)
         # the filter already measured every output frame's closest pair (same pair set and threshold)
-        return SafetyResult(np.asarray(q_safe, dtype=float), int(before.sum()), int(report.collision_frames_after),
-                            True, report.summary())  # fmt: skip
+        return SafetyResult(
+            np.asarray(q_safe, dtype=float),
+            int(before.sum()),
+            int(report.collision_frames_after),
+            True,
+            report.summary(),
+        )

@@ -54,9 +54,13 @@ class Script:
     @classmethod
     def from_json(cls, d: dict) -> Script:
         return cls(
-            text=d["text"], emotion=d["emotion"], scenario=d.get("scenario", ""),
-            tags=[Tag(**t) for t in d.get("tags", [])], template=d.get("template", ""), source=d.get("source", "template"),
-        )  # fmt: skip
+            text=d["text"],
+            emotion=d["emotion"],
+            scenario=d.get("scenario", ""),
+            tags=[Tag(**t) for t in d.get("tags", [])],
+            template=d.get("template", ""),
+            source=d.get("source", "template"),
+        )
 
 
 def load_lexicon(path: str | Path | None = None) -> dict:
@@ -98,7 +102,9 @@ class TemplateScripts:
         self.emotion_p = w / w.sum()
 
     # ------------------------------------------------------------------ pieces
-    def _fill(self, template: str, rng: np.random.Generator, scenario: str, trigger: str | None = None) -> tuple[str, int | None]:
+    def _fill(
+        self, template: str, rng: np.random.Generator, scenario: str, trigger: str | None = None
+    ) -> tuple[str, int | None]:
         """Fill slots; returns the text and the character offset of the trigger (if ``{t}`` present)."""
         sc = self.lex["scenarios"][scenario]
         out, pos, trig_at = [], 0, None
@@ -126,7 +132,9 @@ class TemplateScripts:
             return forced
         return str(rng.choice(self.lex["emotions"], p=self.emotion_p))
 
-    def _assemble(self, clauses: list[tuple[str, int | None, bool]], rng: np.random.Generator) -> tuple[str, list[int | None]]:
+    def _assemble(
+        self, clauses: list[tuple[str, int | None, bool]], rng: np.random.Generator
+    ) -> tuple[str, list[int | None]]:
         """Join (clause, trigger offset, starts with a name) with an opener, connectors and sentence ends.
 
         Returns the text and each clause's trigger character offset in it. A clause that continues a
@@ -184,9 +192,13 @@ class TemplateScripts:
             tags.append(Tag(cls=name, word_index=idx, trigger=trig))
         emotions = [self.lib[n].emotion for n in names if self.lib[n].emotion]
         return Script(
-            text=text, emotion=self._emotion(rng, emotions[0] if emotions else None), scenario=scenario,
-            tags=tags, template="+".join(templ), source="template",
-        )  # fmt: skip
+            text=text,
+            emotion=self._emotion(rng, emotions[0] if emotions else None),
+            scenario=scenario,
+            tags=tags,
+            template="+".join(templ),
+            source="template",
+        )
 
     def beat(self, rng: np.random.Generator) -> Script:
         """A neutral utterance of two to four clauses (no gesture tags)."""
@@ -197,9 +209,13 @@ class TemplateScripts:
         clauses = [(self._fill(t, rng, scenario)[0], None, t.startswith("{person}")) for t in neutral]
         text, _ = self._assemble(clauses, rng)
         return Script(
-            text=_fix_case(text), emotion=self._emotion(rng), scenario=scenario, tags=[],
-            template="+".join(f"neutral/{int(k)}" for k in ks), source="template",
-        )  # fmt: skip
+            text=_fix_case(text),
+            emotion=self._emotion(rng),
+            scenario=scenario,
+            tags=[],
+            template="+".join(f"neutral/{int(k)}" for k in ks),
+            source="template",
+        )
 
 
 def tagged_words_ok(script: Script) -> bool:
@@ -214,8 +230,9 @@ def tagged_words_ok(script: Script) -> bool:
     return True
 
 
-def make_sentences(n: int, seed: int = 0, split: str | None = None, library: GestureLibrary | None = None,
-                   lexicon: dict | None = None) -> list[str]:  # fmt: skip
+def make_sentences(
+    n: int, seed: int = 0, split: str | None = None, library: GestureLibrary | None = None, lexicon: dict | None = None
+) -> list[str]:
     """``n`` utterance texts of :class:`TemplateScripts`, semantic and beat scripts drawn half and half.
 
     Deterministic for a seed, given the gesture library and the lexicon (config/gestures,

@@ -119,10 +119,19 @@ class _Stats:
         }
 
 
-def synthesize_corpus(kind: str, hours: float | None, out: str | Path, seed: int = 0, workers: int | None = None,
-                      config: dict | None = None, progress: bool = True, command: str = "",
-                      max_fail_ratio: float = 5.0, indices: int | None = None,
-                      only_splits: tuple[str, ...] | None = None) -> dict:  # fmt: skip
+def synthesize_corpus(
+    kind: str,
+    hours: float | None,
+    out: str | Path,
+    seed: int = 0,
+    workers: int | None = None,
+    config: dict | None = None,
+    progress: bool = True,
+    command: str = "",
+    max_fail_ratio: float = 5.0,
+    indices: int | None = None,
+    only_splits: tuple[str, ...] | None = None,
+) -> dict:
     """Synthesize a corpus of ``hours`` hours into ``out``; returns the statistics written to meta.json.
 
     ``indices``: make samples 0 .. indices-1 instead (``hours`` is then not a target), e.g. the
@@ -155,18 +164,27 @@ def synthesize_corpus(kind: str, hours: float | None, out: str | Path, seed: int
     failed = gen.build_all(progress=progress)
     if failed:
         names = ", ".join(f"{n}[{v}]" for n, v in failed)
-        print(f"synth: {len(failed)} class variants unusable (their samples will be rejected): {names}", file=sys.stderr)
+        print(
+            f"synth: {len(failed)} class variants unusable (their samples will be rejected): {names}", file=sys.stderr
+        )
     grid = SettingsGrid(cfg["tts"])
     meta = {
-        "kind": kind, "seed": int(seed), "target_hours": None if indices is not None else float(hours),
+        "kind": kind,
+        "seed": int(seed),
+        "target_hours": None if indices is not None else float(hours),
         "target_indices": None if indices is None else int(indices),
-        "only_splits": None if only_splits is None else list(only_splits), "command": command,
+        "only_splits": None if only_splits is None else list(only_splits),
+        "command": command,
         "created": time.strftime("%Y-%m-%d %H:%M:%S"),
-        "fps": robot.fps, "chunk": robot.chunk, "sample_rate": int(cfg["sample_rate"]),
-        "joint_names": list(robot.joint_names), "classes": lib.meta(),
-        "lexicon_digest": lexicon_digest(load_lexicon()), "synth_config": cfg,
+        "fps": robot.fps,
+        "chunk": robot.chunk,
+        "sample_rate": int(cfg["sample_rate"]),
+        "joint_names": list(robot.joint_names),
+        "classes": lib.meta(),
+        "lexicon_digest": lexicon_digest(load_lexicon()),
+        "synth_config": cfg,
         "settings_split": grid.split_of,
-    }  # fmt: skip
+    }
     writer = CorpusWriter(out, meta, cfg.get("shard_size", 100))
     stats = _Stats(lib)
     target_s = float("inf") if indices is not None else hours * 3600.0
@@ -177,13 +195,19 @@ def synthesize_corpus(kind: str, hours: float | None, out: str | Path, seed: int
         from tqdm import tqdm
 
         if indices is not None:
-            bar = tqdm(total=int(indices), desc=f"synth {kind} {'+'.join(only_splits or ('all',))}", unit="index",
-                       dynamic_ncols=True)  # fmt: skip
+            bar = tqdm(
+                total=int(indices),
+                desc=f"synth {kind} {'+'.join(only_splits or ('all',))}",
+                unit="index",
+                dynamic_ncols=True,
+            )
         else:
             bar = tqdm(
-                total=round(target_s / 60, 2), desc=f"synth {kind}", dynamic_ncols=True,
+                total=round(target_s / 60, 2),
+                desc=f"synth {kind}",
+                dynamic_ncols=True,
                 bar_format="{l_bar}{bar}| {n:.2f}/{total:.2f} audio min [{elapsed}<{remaining}{postfix}]",
-            )  # fmt: skip
+            )
     t0 = time.perf_counter()
 
     def handle(status, payload) -> bool:
@@ -208,7 +232,9 @@ def synthesize_corpus(kind: str, hours: float | None, out: str | Path, seed: int
         if bar is not None:
             bar.set_postfix(ok=n_ok, rejected=n_fail)
         if n_fail > max(50, max_fail_ratio * n_ok):
-            raise RuntimeError(f"too many rejected samples ({n_fail} rejected, {n_ok} accepted): see {Path(out) / 'failures.jsonl'}")
+            raise RuntimeError(
+                f"too many rejected samples ({n_fail} rejected, {n_ok} accepted): see {Path(out) / 'failures.jsonl'}"
+            )
         return done_s >= target_s or (indices is not None and n_seen >= indices)
 
     try:
@@ -221,8 +247,9 @@ def synthesize_corpus(kind: str, hours: float | None, out: str | Path, seed: int
             warm_jit_cache()
             ctx = mp.get_context("spawn")
             stop = ctx.Event()
-            pool = ctx.Pool(workers, initializer=_init_worker,
-                            initargs=(kind, seed, cfg, str(cache_dir), stop, only_splits))  # fmt: skip
+            pool = ctx.Pool(
+                workers, initializer=_init_worker, initargs=(kind, seed, cfg, str(cache_dir), stop, only_splits)
+            )
             try:
                 window = 3 * workers  # tasks in flight; results are consumed in index order
                 if indices is not None:

@@ -60,8 +60,9 @@ def find_triggers(words: list[str], library: GestureLibrary) -> list[tuple[int, 
     return hits
 
 
-def resolve_tags(script: Script, library: GestureLibrary, rng: np.random.Generator, max_gestures: int = 2,
-                 min_word_gap: int = 4) -> list[Tag]:  # fmt: skip
+def resolve_tags(
+    script: Script, library: GestureLibrary, rng: np.random.Generator, max_gestures: int = 2, min_word_gap: int = 4
+) -> list[Tag]:
     """Validated tags of ``script`` (explicit ones checked, or found by trigger scan)."""
     words = text_words(script.text)
     if not words:
@@ -133,8 +134,9 @@ class Placement:
     end: float = 0.0
 
 
-def place_tags(tags: list[Tag], script_words: list[str], tts_words: list[tuple[str, float, float]],
-               lead: float) -> tuple[list[Placement], list[str]]:  # fmt: skip
+def place_tags(
+    tags: list[Tag], script_words: list[str], tts_words: list[tuple[str, float, float]], lead: float
+) -> tuple[list[Placement], list[str]]:
     """Keyword times for tags; returns placements and the reasons for tags that could not be placed."""
     mapping = align_words(script_words, [w for w, _, _ in tts_words])
     placed, dropped = [], []
@@ -148,8 +150,9 @@ def place_tags(tags: list[Tag], script_words: list[str], tts_words: list[tuple[s
     return placed, dropped
 
 
-def schedule(placements: list[Placement], durations: list[float], min_gap: float = 0.1,
-             earliest: float = 0.0) -> tuple[list[int], list[str]]:  # fmt: skip
+def schedule(
+    placements: list[Placement], durations: list[float], min_gap: float = 0.1, earliest: float = 0.0
+) -> tuple[list[int], list[str]]:
     """Indices of the placements kept (in time order) so that gesture intervals never overlap."""
     order = sorted(range(len(placements)), key=lambda i: placements[i].start)
     kept, dropped, last_end = [], [], -np.inf
@@ -159,7 +162,9 @@ def schedule(placements: list[Placement], durations: list[float], min_gap: float
             dropped.append(f"{p.tag.cls}: onset {p.start:.2f} s is before the audio starts")
             continue
         if p.start < last_end + min_gap:
-            dropped.append(f"{p.tag.cls}: overlaps the previous gesture (onset {p.start:.2f} s < {last_end + min_gap:.2f} s)")
+            dropped.append(
+                f"{p.tag.cls}: overlaps the previous gesture (onset {p.start:.2f} s < {last_end + min_gap:.2f} s)"
+            )
             continue
         p.end = p.start + durations[i]
         last_end = p.end

@@ -69,7 +69,10 @@ def _read_partial(path: Path, key: str) -> tuple[list[np.ndarray], list[np.ndarr
                 return [], []
             n, c_off, f_off = int(z["count"]), z["code_offsets"], z["frame_offsets"]
             codes, beat = z["codes"], z["beat"]
-            return ([codes[c_off[i] : c_off[i + 1]] for i in range(n)], [beat[f_off[i] : f_off[i + 1]] for i in range(n)])
+            return (
+                [codes[c_off[i] : c_off[i + 1]] for i in range(n)],
+                [beat[f_off[i] : f_off[i + 1]] for i in range(n)],
+            )
     except (OSError, KeyError, ValueError):
         return [], []
 
@@ -78,14 +81,20 @@ def _write_partial(path: Path, key: str, codes: list[np.ndarray], beats: list[np
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f"{path.name}.{os.getpid()}.tmp.npz")
     np.savez(
-        tmp, key=np.asarray(key), count=np.asarray(len(codes)), codes=np.concatenate(codes), beat=np.concatenate(beats),
-        code_offsets=np.cumsum([0] + [len(c) for c in codes]), frame_offsets=np.cumsum([0] + [len(b) for b in beats]),
-    )  # fmt: skip
+        tmp,
+        key=np.asarray(key),
+        count=np.asarray(len(codes)),
+        codes=np.concatenate(codes),
+        beat=np.concatenate(beats),
+        code_offsets=np.cumsum([0] + [len(c) for c in codes]),
+        frame_offsets=np.cumsum([0] + [len(b) for b in beats]),
+    )
     tmp.replace(path)
 
 
-def _compute_targets(corpus: Corpus, tokenizer, beat_cfg: Mapping[str, float], progress: bool,
-                     partial: tuple[Path, str] | None = None) -> UtteranceTargets:  # fmt: skip
+def _compute_targets(
+    corpus: Corpus, tokenizer, beat_cfg: Mapping[str, float], progress: bool, partial: tuple[Path, str] | None = None
+) -> UtteranceTargets:
     """Codes and beat targets of every utterance. ``partial`` = (file, key): progress is saved there
     every :data:`PARTIAL_EVERY` utterances, and a build interrupted before resumes from it."""
     from robogesture.audio.resample import resample
@@ -103,7 +112,9 @@ def _compute_targets(corpus: Corpus, tokenizer, beat_cfg: Mapping[str, float], p
     if progress:
         from tqdm import tqdm
 
-        bar = tqdm(total=len(entries), initial=done, desc=f"codes+beat {corpus.root.name}", unit="utt", dynamic_ncols=True)
+        bar = tqdm(
+            total=len(entries), initial=done, desc=f"codes+beat {corpus.root.name}", unit="utt", dynamic_ncols=True
+        )
     try:
         for i, e in enumerate(entries[done:], start=done):
             if partial and i > done and i % PARTIAL_EVERY == 0:
@@ -112,7 +123,11 @@ def _compute_targets(corpus: Corpus, tokenizer, beat_cfg: Mapping[str, float], p
             motion = corpus.motion(e)
             if not (np.isfinite(audio).all() and np.isfinite(motion).all()):
                 raise ValueError(f"{corpus.root}: utterance {e['id']} has NaN/Inf audio or motion (corrupt corpus)")
-            x = audio if corpus.sample_rate == tokenizer.sample_rate else resample(audio, corpus.sample_rate, tokenizer.sample_rate)
+            x = (
+                audio
+                if corpus.sample_rate == tokenizer.sample_rate
+                else resample(audio, corpus.sample_rate, tokenizer.sample_rate)
+            )
             c = np.asarray(tokenizer.encode(x, pad_end=True))
             if c.size and (c.min() < 0 or c.max() >= tokenizer.codebook_size):
                 raise ValueError(f"tokenizer {tokenizer.name} produced codes outside [0, {tokenizer.codebook_size})")
@@ -154,7 +169,11 @@ def _read_cache(path: Path, key: str, corpus: Corpus) -> UtteranceTargets | None
         return None
     ids = [e["id"] for e in corpus.entries]
     frames = np.diff(t.frame_offsets)
-    if t.ids != ids or len(frames) != len(ids) or any(int(n) != e["num_frames"] for n, e in zip(frames, corpus.entries)):
+    if (
+        t.ids != ids
+        or len(frames) != len(ids)
+        or any(int(n) != e["num_frames"] for n, e in zip(frames, corpus.entries))
+    ):
         return None
     return t
 
@@ -188,9 +207,15 @@ def load_targets(
     the tokenizer (default: ``make_tokenizer(tok_cfg)``), called only when the codes are computed.
     """
     ident = json.dumps(
-        {"version": CACHE_VERSION, "corpus": str(corpus.root.resolve()), "tokenizer": tokenizer_fingerprint(tok_cfg),
-         "beat": dict(beat_cfg)}, sort_keys=True, default=str,
-    )  # fmt: skip
+        {
+            "version": CACHE_VERSION,
+            "corpus": str(corpus.root.resolve()),
+            "tokenizer": tokenizer_fingerprint(tok_cfg),
+            "beat": dict(beat_cfg),
+        },
+        sort_keys=True,
+        default=str,
+    )
     kind = str(corpus.meta.get("kind", "corpus"))
     path = Path(cache_dir) / f"{kind}_{_sha(ident.encode())[:16]}.safetensors"
     key = _sha((ident + corpus_stamp(corpus)).encode())

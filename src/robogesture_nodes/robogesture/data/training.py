@@ -77,14 +77,20 @@ def gesture_data(options: Mapping[str, Any] | None, model_cfg: ModelConfig, trai
     split_train, split_val = opts["split_train"], opts["split_val"]
     train_sources: dict[str, WindowSource] = {}
     val_sources: dict[str, WindowSource] = {}
-    info: dict[str, Any] = {"kind": "corpus", "sources": {}, "beat_norm": {"per_utterance": True, **beat_cfg},
-                            "tokenizer": {"name": _tokenizer_name(tok_cfg), "config": dict(tok_cfg)}}  # fmt: skip
+    info: dict[str, Any] = {
+        "kind": "corpus",
+        "sources": {},
+        "beat_norm": {"per_utterance": True, **beat_cfg},
+        "tokenizer": {"name": _tokenizer_name(tok_cfg), "config": dict(tok_cfg)},
+    }
     loaded: list = []
     templates = None
     if train_cfg.stage == 2 and model_cfg.generator.with_ablations(train_cfg.ablations).template_input:
         templates = build_template_bank(cfg.num_outputs, robot)
         info["templates"] = {"classes": templates.num_classes, "frames": templates.frames}
-        _log(f"gesture templates: {templates.num_classes - 1} classes x 2 variants, up to {templates.frames - 1} frames")
+        _log(
+            f"gesture templates: {templates.num_classes - 1} classes x 2 variants, up to {templates.frames - 1} frames"
+        )
 
     def tokenizer():  # loaded once, and only when some cache must be (re)built
         if not loaded:
@@ -99,8 +105,15 @@ def gesture_data(options: Mapping[str, Any] | None, model_cfg: ModelConfig, trai
         check_corpus(corpus, name, cfg)
         order = joint_order(corpus, robot.joint_names, name)
         targets, cache_path, status = load_targets(corpus, tok_cfg, cache, beat_cfg, bool(opts["progress"]), tokenizer)
-        common = dict(cfg=cfg, joint_order=order, batch_size=train_cfg.batch_size, seed=train_cfg.seed,
-                      source_index=index, source_names=names, templates=templates)  # fmt: skip
+        common = dict(
+            cfg=cfg,
+            joint_order=order,
+            batch_size=train_cfg.batch_size,
+            seed=train_cfg.seed,
+            source_index=index,
+            source_names=names,
+            templates=templates,
+        )
         src = WindowSource(name, corpus, targets, split_train, **common)
         if src.num_windows == 0:
             raise ValueError(
@@ -109,10 +122,16 @@ def gesture_data(options: Mapping[str, Any] | None, model_cfg: ModelConfig, trai
             )
         train_sources[name] = src
         entry: dict[str, Any] = {
-            "corpus": str(path), "cache": str(cache_path), "cache_status": status,
-            "train": {"utterances": len(src.entries), "windows": src.num_windows, "batches": len(src),
-                      "hours": round(src.seconds / 3600, 4)},
-        }  # fmt: skip
+            "corpus": str(path),
+            "cache": str(cache_path),
+            "cache_status": status,
+            "train": {
+                "utterances": len(src.entries),
+                "windows": src.num_windows,
+                "batches": len(src),
+                "hours": round(src.seconds / 3600, 4),
+            },
+        }
         if split_val:
             v = WindowSource(name, corpus, targets, split_val, fixed_order=True, **common)
             if v.num_windows:

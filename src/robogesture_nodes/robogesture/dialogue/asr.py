@@ -141,17 +141,29 @@ class SpeechRecognizer:
         if not (path / "model.bin").is_file():
             raise RuntimeError(f"no faster-whisper model at {path} (model.bin missing)")
         t = time.perf_counter()
-        self.model = WhisperModel(str(path), device="cpu", compute_type=cfg.compute_type,
-                                  cpu_threads=cfg.cpu_threads, num_workers=1, local_files_only=True)  # fmt: skip
+        self.model = WhisperModel(
+            str(path),
+            device="cpu",
+            compute_type=cfg.compute_type,
+            cpu_threads=cfg.cpu_threads,
+            num_workers=1,
+            local_files_only=True,
+        )
         self.load_s = time.perf_counter() - t
         self.model_dir = path
-        self.model_sha = hashlib.sha256((path / "SOURCE").read_bytes()).hexdigest()[:12] if (path / "SOURCE").is_file() else ""
+        self.model_sha = (
+            hashlib.sha256((path / "SOURCE").read_bytes()).hexdigest()[:12] if (path / "SOURCE").is_file() else ""
+        )
         self._lock = threading.Lock()
         if cfg.audio_context_s > 0:
             from faster_whisper.tokenizer import Tokenizer
 
-            self._tokenizer = Tokenizer(self.model.hf_tokenizer, self.model.model.is_multilingual, task="transcribe",
-                                        language=cfg.language or "en")  # fmt: skip
+            self._tokenizer = Tokenizer(
+                self.model.hf_tokenizer,
+                self.model.model.is_multilingual,
+                task="transcribe",
+                language=cfg.language or "en",
+            )
 
     def transcribe(self, samples: np.ndarray, sample_rate: int = SAMPLE_RATE) -> Transcript:
         """Recognize one utterance; bad audio (empty, NaN/Inf) gives ``no_speech``, never raises."""
@@ -169,10 +181,15 @@ class SpeechRecognizer:
         t = time.perf_counter()
         with self._lock:
             segments, info = self.model.transcribe(
-                np.clip(x, -1.0, 1.0), language=cfg.language or None, beam_size=cfg.beam_size,
-                vad_filter=cfg.vad_filter, vad_parameters={"threshold": cfg.vad_threshold},
-                condition_on_previous_text=False, word_timestamps=False, without_timestamps=True,
-            )  # fmt: skip
+                np.clip(x, -1.0, 1.0),
+                language=cfg.language or None,
+                beam_size=cfg.beam_size,
+                vad_filter=cfg.vad_filter,
+                vad_parameters={"threshold": cfg.vad_threshold},
+                condition_on_previous_text=False,
+                word_timestamps=False,
+                without_timestamps=True,
+            )
             segments = list(segments)
         compute = time.perf_counter() - t
         text = " ".join(s.text.strip() for s in segments).strip()
@@ -182,8 +199,9 @@ class SpeechRecognizer:
         logprob = float(np.average([s.avg_logprob for s in segments], weights=dur))
         no_speech = float(np.average([s.no_speech_prob for s in segments], weights=dur))
         status = classify(text, logprob, no_speech, cfg)
-        return Transcript(text if status != "no_speech" else "", status, seconds, compute, logprob, no_speech, info.language)
-
+        return Transcript(
+            text if status != "no_speech" else "", status, seconds, compute, logprob, no_speech, info.language
+        )
 
     def _transcribe_short(self, x: np.ndarray, seconds: float) -> Transcript:
         from faster_whisper.audio import pad_or_trim
@@ -204,9 +222,17 @@ class SpeechRecognizer:
             prompt = [*self._tokenizer.sot_sequence, self._tokenizer.no_timestamps]
             # at most ~8 tokens per second of audio (speech is 2-4 words/s): a decoder loop stops early
             max_length = min(160, 12 + int(8 * x.size / SAMPLE_RATE))
-            res = self.model.model.generate(encoded, [prompt], beam_size=max(1, cfg.beam_size), max_length=max_length,
-                                            return_scores=True, return_no_speech_prob=True, suppress_blank=True,
-                                            suppress_tokens=[-1], return_logits_vocab=True)[0]  # fmt: skip
+            res = self.model.model.generate(
+                encoded,
+                [prompt],
+                beam_size=max(1, cfg.beam_size),
+                max_length=max_length,
+                return_scores=True,
+                return_no_speech_prob=True,
+                suppress_blank=True,
+                suppress_tokens=[-1],
+                return_logits_vocab=True,
+            )[0]
         ids = [i for i in res.sequences_ids[0] if i < self._tokenizer.eot]
         lps = _token_logprobs(res.logits[0], ids) if res.logits else []
         ids = collapse_repeats(ids)  # "Help me Help me Help me ...": the phrase once
@@ -214,8 +240,16 @@ class SpeechRecognizer:
         words = word_logprobs(ids, lps[: len(ids)], self._tokenizer.decode)
         logprob, no_speech = float(res.scores[0]), float(res.no_speech_prob)
         status = classify(text, logprob, no_speech, cfg, words)
-        return Transcript(text if status != "no_speech" else "", status, seconds, time.perf_counter() - t, logprob,
-                          no_speech, cfg.language or "en", word_logprobs=words)  # fmt: skip
+        return Transcript(
+            text if status != "no_speech" else "",
+            status,
+            seconds,
+            time.perf_counter() - t,
+            logprob,
+            no_speech,
+            cfg.language or "en",
+            word_logprobs=words,
+        )
 
 
 def collapse_repeats(ids: list[int], min_repeats: int = 3) -> list[int]:
@@ -265,8 +299,13 @@ def _looping(words: list[str], run: int = 4) -> bool:
     return len(words) >= 24 and len(set(words)) <= len(words) // 6
 
 
-def classify(text: str, avg_logprob: float, no_speech_prob: float, cfg: AsrConfig,
-             evidence: list[tuple[str, float]] | None = None) -> str:  # fmt: skip
+def classify(
+    text: str,
+    avg_logprob: float,
+    no_speech_prob: float,
+    cfg: AsrConfig,
+    evidence: list[tuple[str, float]] | None = None,
+) -> str:
     """``ok`` / ``no_speech`` / ``unintelligible`` from the decoder's own confidence.
 
     With the per-word ``evidence`` (word, log probability): an utterance of at most

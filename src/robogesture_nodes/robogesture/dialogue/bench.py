@@ -34,7 +34,10 @@ def bench_dialogue(quick: bool = False) -> dict:
 
     reps = 2 if quick else 5
     audio = [resample(tts.synthesize(q, engine="espeak").samples, 22050, 16000).astype(np.float32) for q in QUESTIONS]
-    out: dict[str, object] = {"load_avg_1m": os.getloadavg()[0], "questions_s": [round(len(a) / 16000, 2) for a in audio]}
+    out: dict[str, object] = {
+        "load_avg_1m": os.getloadavg()[0],
+        "questions_s": [round(len(a) / 16000, 2) for a in audio],
+    }
     for name, ctx in (("asr_full_window", 0.0), ("asr_context_10s", 10.0)):
         r = SpeechRecognizer(AsrConfig(audio_context_s=ctx))
         r.transcribe(audio[0])  # warm-up

@@ -189,9 +189,15 @@ class Endpointer:
         voiced_s = self._voiced * self._frame_s
         seg = Segment(
             np.concatenate(self._frames).astype(np.float32) if self._frames else np.zeros(0, np.float32),
-            self._t_utt_start, self._t_speech_start, self._t_last_voiced_end, t_decided, voiced_s, reason,
-            self._peak, cfg.sample_rate,
-        )  # fmt: skip
+            self._t_utt_start,
+            self._t_speech_start,
+            self._t_last_voiced_end,
+            t_decided,
+            voiced_s,
+            reason,
+            self._peak,
+            cfg.sample_rate,
+        )
         self._reset_utterance()
         if voiced_s < cfg.min_speech_s - 1e-9:
             self.stats["dropped_short"] += 1
@@ -217,8 +223,13 @@ class StreamEndpointer:
     Not thread-safe: a node feeding it from two threads holds a lock.
     """
 
-    def __init__(self, endpointer: Endpointer, now: Callable[[], float],
-                 muted: Callable[[float], bool] | None = None, max_jump_s: float = 0.25) -> None:  # fmt: skip
+    def __init__(
+        self,
+        endpointer: Endpointer,
+        now: Callable[[], float],
+        muted: Callable[[float], bool] | None = None,
+        max_jump_s: float = 0.25,
+    ) -> None:
         self.endpointer, self.now, self.muted, self.max_jump_s = endpointer, now, muted, max_jump_s
         self.rate = endpointer.config.sample_rate
         self.rejected = 0  # blocks with NaN/Inf

@@ -90,22 +90,65 @@ def parse_tagged(raw: str, tags=TAGS, default: str = DEFAULT_TAG, max_chars: int
 _INTENTS: list[tuple[str, tuple[str, ...]]] = [
     ("farewell", (r"good ?bye", r"bye", r"see you", r"good night", r"i have to go", r"i'?m leaving", r"farewell")),
     ("thanks", (r"thanks?", r"thank you", r"appreciate", r"grateful")),
-    ("negative", (r"sad", r"tired", r"upset", r"angry", r"stress(ed)?", r"lonely", r"bad day", r"worried",
-                  r"frustrat\w*", r"annoy\w*", r"awful", r"terrible", r"depress\w*", r"not (feeling )?(well|good)")),
-    ("compliment", (r"you'?re (so |very |really )?(cool|great|smart|awesome|amazing|cute|nice|clever)",
-                    r"good (job|robot)", r"well done", r"i like you", r"i love you", r"nice (moves|robot)")),
-    ("positive", (r"happy", r"great news", r"excited", r"i passed", r"i won", r"got the job", r"wonderful",
-                  r"birthday")),
-    ("weather", (r"weather", r"rain\w*", r"sunny", r"snow\w*", r"cold outside", r"hot outside", r"forecast",
-                 r"temperature")),
+    (
+        "negative",
+        (
+            r"sad",
+            r"tired",
+            r"upset",
+            r"angry",
+            r"stress(ed)?",
+            r"lonely",
+            r"bad day",
+            r"worried",
+            r"frustrat\w*",
+            r"annoy\w*",
+            r"awful",
+            r"terrible",
+            r"depress\w*",
+            r"not (feeling )?(well|good)",
+        ),
+    ),
+    (
+        "compliment",
+        (
+            r"you'?re (so |very |really )?(cool|great|smart|awesome|amazing|cute|nice|clever)",
+            r"good (job|robot)",
+            r"well done",
+            r"i like you",
+            r"i love you",
+            r"nice (moves|robot)",
+        ),
+    ),
+    (
+        "positive",
+        (r"happy", r"great news", r"excited", r"i passed", r"i won", r"got the job", r"wonderful", r"birthday"),
+    ),
+    (
+        "weather",
+        (r"weather", r"rain\w*", r"sunny", r"snow\w*", r"cold outside", r"hot outside", r"forecast", r"temperature"),
+    ),
     ("find", (r"where (is|are|did)", r"find", r"looking for", r"do you see", r"can you see", r"lost my")),
     ("help", (r"help", r"can you (do|show|tell)", r"how do i", r"could you", r"assist")),
     ("joke", (r"joke", r"funny", r"make me laugh")),
     ("wellbeing", (r"how are you", r"how'?s it going", r"how do you feel", r"are you (ok|okay|alright)")),
-    ("about_robot", (r"who are you", r"what are you", r"your name", r"are you a robot", r"how old are you",
-                     r"what can you do", r"tell me about yourself", r"how do you move")),
-    ("greeting", (r"hello", r"hi", r"hey", r"good (morning|afternoon|evening)", r"greetings", r"howdy",
-                  r"nice to meet you")),
+    (
+        "about_robot",
+        (
+            r"who are you",
+            r"what are you",
+            r"your name",
+            r"are you a robot",
+            r"how old are you",
+            r"what can you do",
+            r"tell me about yourself",
+            r"how do you move",
+        ),
+    ),
+    (
+        "greeting",
+        (r"hello", r"hi", r"hey", r"good (morning|afternoon|evening)", r"greetings", r"howdy", r"nice to meet you"),
+    ),
     ("question", (r"^(what|why|how|when|who|which|where|do|does|did|is|are|can|could|would|should|will)\b", r"\?$")),
 ]
 _COMPILED = [(name, [re.compile(rf"(?<![\w']){p}(?![\w'])") for p in pats]) for name, pats in _INTENTS]
@@ -139,7 +182,10 @@ TEMPLATES: dict[str, list[tuple[str, str]]] = {
         ("chat", "Pretty good, thank you! Everything is okay here. And how about you?"),
     ],
     "weather": [
-        ("chat", "I can't look outside from here, but if you see clouds up there in the sky, take an umbrella for the rain!"),
+        (
+            "chat",
+            "I can't look outside from here, but if you see clouds up there in the sky, take an umbrella for the rain!",
+        ),
         ("thinking", "Hmm, I don't know the forecast, I'm not connected. Maybe look out the window, over there."),
         ("warm", "Whatever the weather, I hope it's a wonderful day for you. Dress warm if it's cold!"),
     ],
@@ -261,15 +307,27 @@ class ChatEndpointResponder:
 
     def _request(self, text: str) -> str:
         cfg = self.config
-        messages = [{"role": "system", "content": cfg.system_prompt}, *self.history[-2 * cfg.history_turns :],
-                    {"role": "user", "content": text}]  # fmt: skip
-        body = json.dumps({"model": cfg.model, "messages": messages, "max_tokens": cfg.max_tokens,
-                           "temperature": cfg.temperature, "stream": False}).encode()  # fmt: skip
+        messages = [
+            {"role": "system", "content": cfg.system_prompt},
+            *self.history[-2 * cfg.history_turns :],
+            {"role": "user", "content": text},
+        ]
+        body = json.dumps(
+            {
+                "model": cfg.model,
+                "messages": messages,
+                "max_tokens": cfg.max_tokens,
+                "temperature": cfg.temperature,
+                "stream": False,
+            }
+        ).encode()
         headers = {"Content-Type": "application/json"}
         key = os.environ.get(cfg.api_key_env, "") if cfg.api_key_env else ""
         if key:
             headers["Authorization"] = f"Bearer {key}"
-        req = urllib.request.Request(cfg.url.rstrip("/") + "/chat/completions", data=body, headers=headers, method="POST")
+        req = urllib.request.Request(
+            cfg.url.rstrip("/") + "/chat/completions", data=body, headers=headers, method="POST"
+        )
         with urllib.request.urlopen(req, timeout=cfg.timeout_s) as resp:
             payload = json.loads(resp.read(1 << 20).decode("utf-8", "replace"))
         content = payload["choices"][0]["message"]["content"]

@@ -78,8 +78,16 @@ class SentenceStreamer:
     plays). :meth:`close` stops the worker after the sentence in progress.
     """
 
-    def __init__(self, text: str, engine: str = "piper", voice: str | None = None, seed: int = 0,
-                 lookahead: int = 1, max_words: int = 18, **prosody) -> None:  # fmt: skip
+    def __init__(
+        self,
+        text: str,
+        engine: str = "piper",
+        voice: str | None = None,
+        seed: int = 0,
+        lookahead: int = 1,
+        max_words: int = 18,
+        **prosody,
+    ) -> None:
         self.sentences = split_sentences(text, max_words)
         self.engine, self.voice, self.seed, self.prosody = engine, voice, int(seed), prosody
         self.errors: list[str] = []
@@ -102,11 +110,21 @@ class SentenceStreamer:
                 x = np.asarray(u.samples, np.float32)
                 if not np.all(np.isfinite(x)):
                     raise ValueError("non-finite samples")
-                item = SpokenSentence(i, s, x, int(u.sample_rate), time.perf_counter() - t, time.monotonic(), i == n - 1,
-                                      [(str(w), float(a), float(b)) for w, a, b in u.words])  # fmt: skip
+                item = SpokenSentence(
+                    i,
+                    s,
+                    x,
+                    int(u.sample_rate),
+                    time.perf_counter() - t,
+                    time.monotonic(),
+                    i == n - 1,
+                    [(str(w), float(a), float(b)) for w, a, b in u.words],
+                )
             except Exception as exc:  # noqa: BLE001 - one bad sentence must not silence the reply
                 self.errors.append(f"sentence {i}: {type(exc).__name__}: {exc}")
-                item = SpokenSentence(i, s, np.zeros(0, np.float32), 22050, time.perf_counter() - t, time.monotonic(), i == n - 1)
+                item = SpokenSentence(
+                    i, s, np.zeros(0, np.float32), 22050, time.perf_counter() - t, time.monotonic(), i == n - 1
+                )
             while not self._stop.is_set():
                 try:
                     self._queue.put(item, timeout=0.1)

@@ -50,12 +50,26 @@ class TextSemantics:
     remembered (the oldest is forgotten first).
     """
 
-    def __init__(self, library: GestureLibrary, class_ids: dict[str, int], fps: float, chunk_frames: int,
-                 lead_s: float = 0.4, min_gap_s: float = 0.1, keep: int = 8) -> None:  # fmt: skip
+    def __init__(
+        self,
+        library: GestureLibrary,
+        class_ids: dict[str, int],
+        fps: float,
+        chunk_frames: int,
+        lead_s: float = 0.4,
+        min_gap_s: float = 0.1,
+        keep: int = 8,
+    ) -> None:
         if not (fps > 0 and chunk_frames > 0):
             raise ValueError("fps and chunk_frames must be positive")
         self.library, self.class_ids = library, dict(class_ids)
-        self.fps, self.chunk_frames, self.lead_s, self.min_gap_s, self.keep = float(fps), int(chunk_frames), float(lead_s), float(min_gap_s), int(keep)  # fmt: skip
+        self.fps, self.chunk_frames, self.lead_s, self.min_gap_s, self.keep = (
+            float(fps),
+            int(chunk_frames),
+            float(lead_s),
+            float(min_gap_s),
+            int(keep),
+        )
         self._utts: OrderedDict[str, list[TextGesture]] = OrderedDict()
         self._spans: dict[str, tuple[float, float]] = {}
 
@@ -116,8 +130,13 @@ class TextSemantics:
         return gestures[k - 1].classes if k else ()
 
 
-def fuse(mode: str, text_classes: tuple[str, ...] | None, class_ids: dict[str, int], audio_probs: np.ndarray,
-         text_weight: float = 0.8) -> np.ndarray:  # fmt: skip
+def fuse(
+    mode: str,
+    text_classes: tuple[str, ...] | None,
+    class_ids: dict[str, int],
+    audio_probs: np.ndarray,
+    text_weight: float = 0.8,
+) -> np.ndarray:
     """The chunk's class distribution (num_outputs,) under ``mode``.
 
     ``text_classes``: the text's candidates (() = none), or None where the words are unknown (the

@@ -73,11 +73,13 @@ class ModelBackend:
             tokenizer = make_tokenizer(trained_with.get("config") or None)
         self.tokenizer = tokenizer
         if trained_with.get("name") and tokenizer.name != trained_with["name"]:
-            raise ValueError(f"the aligner in {model_dir} was trained on {trained_with['name']} codes, "
-                             f"not {tokenizer.name}")  # fmt: skip
+            raise ValueError(
+                f"the aligner in {model_dir} was trained on {trained_with['name']} codes, not {tokenizer.name}"
+            )
         a = self.aligner.cfg
-        if (tokenizer.num_codebooks, tokenizer.codebook_size) != (a.num_codebooks, a.codebook_size) or \
-                abs(tokenizer.frame_rate - a.frame_rate) > 1e-6:  # fmt: skip
+        if (tokenizer.num_codebooks, tokenizer.codebook_size) != (a.num_codebooks, a.codebook_size) or abs(
+            tokenizer.frame_rate - a.frame_rate
+        ) > 1e-6:
             raise ValueError(
                 f"tokenizer ({tokenizer.num_codebooks} x {tokenizer.codebook_size} at {tokenizer.frame_rate} Hz) "
                 "does not "
@@ -116,8 +118,14 @@ class ModelBackend:
         self.aligner.reset()
         return self.aligner.push(np.asarray(codes)) + self.aligner.flush()
 
-    def utterance(self, audio: np.ndarray, sr: int, utterance_seed: int | None = None,
-                  classes: np.ndarray | None = None, codes: np.ndarray | None = None) -> UtteranceRun:  # fmt: skip
+    def utterance(
+        self,
+        audio: np.ndarray,
+        sr: int,
+        utterance_seed: int | None = None,
+        classes: np.ndarray | None = None,
+        codes: np.ndarray | None = None,
+    ) -> UtteranceRun:
         """Generate one utterance; ``utterance_seed`` its noise, ``classes`` per-chunk class ids to
         condition on instead of the semantic head's (the oracle), ``codes`` when already encoded."""
         from robogesture.models.inference import generate_clip
@@ -174,11 +182,18 @@ class ModelBackend:
                 pad[lo - i0 : hi - i0] = False
             f0 = s.chunk * T
             labels = s.labels[f0 : f0 + T]
-            rows.append({
-                "codes": codes, "code_pad": pad, "motion": s.motion[f0 - H : f0 + T],
-                "beat": np.zeros((T, 2), np.float32), "frame_class": labels, "semantic_mask": labels > 0,
-                "label": int(np.bincount(labels).argmax()), "history_valid": True,
-            })  # fmt: skip
+            rows.append(
+                {
+                    "codes": codes,
+                    "code_pad": pad,
+                    "motion": s.motion[f0 - H : f0 + T],
+                    "beat": np.zeros((T, 2), np.float32),
+                    "frame_class": labels,
+                    "semantic_mask": labels > 0,
+                    "label": int(np.bincount(labels).argmax()),
+                    "history_valid": True,
+                }
+            )
         return GestureBatch.collate(rows)
 
     def grad_norms(self, samples: list[ChunkSample], seed: int = 0) -> dict[str, float]:

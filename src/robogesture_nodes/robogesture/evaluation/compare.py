@@ -124,10 +124,14 @@ def markdown(rows: Sequence[dict], title: str = "Ablations and baselines", refer
     lines.append("|---|" + "---|" * len(COLUMNS))
     for r in shown:
         lines.append(f"| {r['name']} | " + " | ".join(_fmt(k, r["values"].get(k)) for k, _, _ in COLUMNS) + " |")
-    lines += ["", "Better: " + ", ".join(f"{h} {b}" for _, h, b in COLUMNS if b) + ". Col, top-k and the hit rate "
-              "in percent; the shuffle delta is eclipse.shuffle_fgd - eclipse.normal_fgd. The paper's row is its "
-              "Full model on BEAT (main table, supplementary tables; the hit rate row is its human-judged "
-              "'reasonable ratio'), measured with its own FGD encoder: compare rankings, not FGD values.", ""]  # fmt: skip
+    lines += [
+        "",
+        "Better: " + ", ".join(f"{h} {b}" for _, h, b in COLUMNS if b) + ". Col, top-k and the hit rate "
+        "in percent; the shuffle delta is eclipse.shuffle_fgd - eclipse.normal_fgd. The paper's row is its "
+        "Full model on BEAT (main table, supplementary tables; the hit rate row is its human-judged "
+        "'reasonable ratio'), measured with its own FGD encoder: compare rankings, not FGD values.",
+        "",
+    ]
     fgd_rank = ranking(ok, "fgd", "lower")
     if fgd_rank:
         fgd = {r["name"]: r["values"]["fgd"] for r in ok}
@@ -137,8 +141,10 @@ def markdown(rows: Sequence[dict], title: str = "Ablations and baselines", refer
         lines.append("FGD ranking (best first): " + ranked + ".")
         if reference and reference in fgd_rank:
             pos = fgd_rank.index(reference) + 1
-            lines.append(f"The `{reference}` model ranks {pos} of {len(fgd_rank)} by FGD; in the paper the full "
-                         "model ranks first (0.8452 against 2.2316 for the best baseline, DiffSHEG).")  # fmt: skip
+            lines.append(
+                f"The `{reference}` model ranks {pos} of {len(fgd_rank)} by FGD; in the paper the full "
+                "model ranks first (0.8452 against 2.2316 for the best baseline, DiffSHEG)."
+            )
         lines.append("")
     reasons: dict[str, list[str]] = {}
     for r in rows:
@@ -148,7 +154,7 @@ def markdown(rows: Sequence[dict], title: str = "Ablations and baselines", refer
         for k, h, _ in COLUMNS:
             v = r["values"].get(k)
             if not _is_number(v):
-                reasons.setdefault(str(v)[len("unavailable: "):], []).append(f"{r['name']} {h}")
+                reasons.setdefault(str(v)[len("unavailable: ") :], []).append(f"{r['name']} {h}")
     if reasons:
         lines += ["n/a:", ""] + [f"- {', '.join(w)}: {why}" for why, w in reasons.items()] + [""]
     cmds = [(r["name"], r["command"]) for r in rows if r.get("command")]
@@ -168,7 +174,11 @@ def write_comparison(paths: Sequence[str | Path], out_md: str | Path) -> tuple[P
     out_md.parent.mkdir(parents=True, exist_ok=True)
     out_md.write_text(markdown(rows))
     out_json = out_md.with_suffix(".json")
-    data = {"columns": [{"key": k, "header": h, "better": b} for k, h, b in COLUMNS], "rows": rows,
-            "paper": paper_row(), "fgd_ranking": ranking([r for r in rows if r["error"] is None], "fgd", "lower")}  # fmt: skip
+    data = {
+        "columns": [{"key": k, "header": h, "better": b} for k, h, b in COLUMNS],
+        "rows": rows,
+        "paper": paper_row(),
+        "fgd_ranking": ranking([r for r in rows if r["error"] is None], "fgd", "lower"),
+    }
     out_json.write_text(json.dumps(data, indent=2, allow_nan=False) + "\n")
     return out_md, out_json

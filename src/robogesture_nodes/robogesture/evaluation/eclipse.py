@@ -92,8 +92,9 @@ class SwapSensitivity:
         return asdict(self)
 
 
-def swap_sensitivity(generate: ChunkGenerator, histories, audios: Sequence[Any], seed: int = 0,
-                     batch_size: int = 16, slots: bool = False) -> SwapSensitivity:  # fmt: skip
+def swap_sensitivity(
+    generate: ChunkGenerator, histories, audios: Sequence[Any], seed: int = 0, batch_size: int = 16, slots: bool = False
+) -> SwapSensitivity:
     """Audio-swap and history-swap output MSE (one fixed derangement used for both swaps).
 
     ``histories`` (N, H, D) are the past-motion contexts and ``audios`` N per-sample audio
@@ -127,8 +128,9 @@ class ShuffleFGD:
 Featurizer = Callable[[Sequence[np.ndarray]], np.ndarray]
 
 
-def audio_shuffle_fgd(generate_clips: ClipGenerator, num_clips: int, real_features, featurize: Featurizer,
-                      seed: int = 0) -> ShuffleFGD:  # fmt: skip
+def audio_shuffle_fgd(
+    generate_clips: ClipGenerator, num_clips: int, real_features, featurize: Featurizer, seed: int = 0
+) -> ShuffleFGD:
     """FGD with matched audio and with the audio shuffled across clips (a derangement from ``seed``).
 
     ``featurize`` maps a list of clips to FGD features (N, F) (e.g. ``MotionEncoder.clip_features``);

@@ -34,8 +34,19 @@ from robogesture.evaluation import eclipse as ecl
 from robogesture.evaluation import motion_metrics as mm
 from robogesture.evaluation import semantic_metrics as sm
 
-METRIC_KEYS = ("fgd", "bc", "bc_gt", "div", "mse", "col_raw", "col_filtered", "semantic", "semantic_hit_rate",
-               "semantic_hit_rate_oracle", "eclipse")  # fmt: skip
+METRIC_KEYS = (
+    "fgd",
+    "bc",
+    "bc_gt",
+    "div",
+    "mse",
+    "col_raw",
+    "col_filtered",
+    "semantic",
+    "semantic_hit_rate",
+    "semantic_hit_rate_oracle",
+    "eclipse",
+)
 SEMANTIC_KEYS = ("top1", "top5", "f1", "top1_equiv", "top5_equiv", "classes")
 ECLIPSE_KEYS = ("audio_swap_mse", "history_swap_mse", "ratio", "normal_fgd", "shuffle_fgd", "grad_hist", "grad_audio")
 PREFIX = "unavailable: "
@@ -93,8 +104,17 @@ class EvalConfig:
     div_condition_seeds: int = 5  # ... each generated with this many seeds
 
     def __post_init__(self) -> None:
-        for name in ("fgd_stride", "div_samples", "eclipse_samples", "shuffle_samples", "grad_batch_size", "hit_stride",
-                     "num_threads", "energy_utterances", "div_condition_utterances"):
+        for name in (
+            "fgd_stride",
+            "div_samples",
+            "eclipse_samples",
+            "shuffle_samples",
+            "grad_batch_size",
+            "hit_stride",
+            "num_threads",
+            "energy_utterances",
+            "div_condition_utterances",
+        ):
             if int(getattr(self, name)) < 1:
                 raise ValueError(f"EvalConfig.{name} must be positive")
         if self.max_utterances is not None and self.max_utterances < 1:
@@ -149,7 +169,7 @@ def _made_by(path: str | Path | None, sub: str = "") -> str | None:
 
 def _why(inputs: dict, key: str) -> str:
     v = str(inputs.get(key, "not given"))
-    return v[len(PREFIX):] if v.startswith(PREFIX) else v
+    return v[len(PREFIX) :] if v.startswith(PREFIX) else v
 
 
 def _skeleton(reason: str) -> dict:
@@ -159,10 +179,17 @@ def _skeleton(reason: str) -> dict:
     return out
 
 
-def evaluate(corpus: str | Path | None = None, model_dir: str | Path | None = None,
-             fgd_encoder: str | Path | None = None, classifier: str | Path | None = None,
-             config: EvalConfig | None = None, backend: Any = None, progress: bool = True,
-             log: Callable[[str], None] = lambda m: None, command: str | None = None) -> dict:  # fmt: skip
+def evaluate(
+    corpus: str | Path | None = None,
+    model_dir: str | Path | None = None,
+    fgd_encoder: str | Path | None = None,
+    classifier: str | Path | None = None,
+    config: EvalConfig | None = None,
+    backend: Any = None,
+    progress: bool = True,
+    log: Callable[[str], None] = lambda m: None,
+    command: str | None = None,
+) -> dict:
     """Run the evaluation and return the report dict (see the module docstring).
 
     ``corpus``: a corpus folder with ``test`` (and ``val``) utterances; ``model_dir``: the folder
@@ -180,8 +207,11 @@ def evaluate(corpus: str | Path | None = None, model_dir: str | Path | None = No
     inputs: dict[str, Any] = {}
     out = _skeleton("not computed")
     details: dict[str, Any] = {"protocol": asdict(cfg)}
-    report = {**out, "details": details, "meta": {"inputs": inputs, "command": command,
-                                                   "created": time.strftime("%Y-%m-%d %H:%M:%S")}}  # fmt: skip
+    report = {
+        **out,
+        "details": details,
+        "meta": {"inputs": inputs, "command": command, "created": time.strftime("%Y-%m-%d %H:%M:%S")},
+    }
 
     def finish() -> dict:
         report["meta"]["wall_s"] = round(time.perf_counter() - t_start, 1)
@@ -200,7 +230,7 @@ def evaluate(corpus: str | Path | None = None, model_dir: str | Path | None = No
     if corp is not None and corp.meta.get("command"):
         made_by["corpus"] = corp.meta["command"]
     for key, path in (("fgd_encoder", fgd_encoder), ("classifier", classifier), ("model", model_dir)):
-        for sub in (("",) if key != "model" else ("aligner", "generator")):
+        for sub in ("",) if key != "model" else ("aligner", "generator"):
             cmd = _made_by(path, sub) if inputs.get(key) == str(path) else None
             if cmd:
                 made_by[f"{key}/{sub}" if sub else key] = cmd
@@ -238,8 +268,10 @@ def evaluate(corpus: str | Path | None = None, model_dir: str | Path | None = No
     names = list(meta_classes.get("names", []))
     family_ids = list(meta_classes.get("family_ids", [])) or None
     gt_clips = cut_clips([u.gt for u in utts], 120 if encoder is None else encoder.cfg.clip_frames)
-    details["div_gt"] = _num(mm.diversity(gt_clips, num_samples=cfg.div_samples, seed=cfg.seed)
-                             if len(gt_clips) >= 2 else None, "fewer than 2 clips")  # fmt: skip
+    details["div_gt"] = _num(
+        mm.diversity(gt_clips, num_samples=cfg.div_samples, seed=cfg.seed) if len(gt_clips) >= 2 else None,
+        "fewer than 2 clips",
+    )
 
     real_features = None
     if encoder is not None:
@@ -303,8 +335,10 @@ def evaluate(corpus: str | Path | None = None, model_dir: str | Path | None = No
     out["bc"] = _num(bc.score, "no motion beat and onset in the generated motion")
     details["bc"] = bc.summary()
     gen_clips = cut_clips(gen, 120 if encoder is None else encoder.cfg.clip_frames)
-    out["div"] = _num(mm.diversity(gen_clips, num_samples=cfg.div_samples, seed=cfg.seed)
-                      if len(gen_clips) >= 2 else None, "fewer than 2 clips")  # fmt: skip
+    out["div"] = _num(
+        mm.diversity(gen_clips, num_samples=cfg.div_samples, seed=cfg.seed) if len(gen_clips) >= 2 else None,
+        "fewer than 2 clips",
+    )
     out["mse"] = _num(mm.mse(gen, [u.gt for u in utts]), "no paired frames")
     col_raw, hits_raw, frames = mm.collision_rate([u.raw for u in utts])
     out["col_raw"] = col_raw
@@ -329,7 +363,7 @@ def evaluate(corpus: str | Path | None = None, model_dir: str | Path | None = No
     # semantic head: per-chunk probabilities against the corpus chunk labels
     probs, labels = [], []
     no_head = any(u.probs is None for u in utts)  # a backend without a semantic head (retrieval baseline)
-    for u in ([] if no_head else utts):
+    for u in [] if no_head else utts:
         cl = list(u.entry.get("chunk_labels", []))
         k = min(len(cl), len(u.probs))
         probs.extend(u.probs[:k])
@@ -342,8 +376,9 @@ def evaluate(corpus: str | Path | None = None, model_dir: str | Path | None = No
         why = str(getattr(backend, "semantic_unavailable", "the backend has no semantic head"))
         out["semantic"] = {k: unavailable(why) for k in SEMANTIC_KEYS}
     else:
-        out["semantic"] = {k: unavailable("the semantic head's classes do not match the corpus classes")
-                           for k in SEMANTIC_KEYS}  # fmt: skip
+        out["semantic"] = {
+            k: unavailable("the semantic head's classes do not match the corpus classes") for k in SEMANTIC_KEYS
+        }
 
     if clf is not None:
         hits = _hit_rates(clf, utts, gen, family_ids, names, cfg)
@@ -354,8 +389,9 @@ def evaluate(corpus: str | Path | None = None, model_dir: str | Path | None = No
 
     # ---------------------------------------------------------------- generator diagnostics
     try:
-        out["semantic_hit_rate_oracle"] = _oracle_hit_rate(clf, utts, backend, filt, family_ids, names, cfg, details,
-                                                           progress, no_clf)  # fmt: skip
+        out["semantic_hit_rate_oracle"] = _oracle_hit_rate(
+            clf, utts, backend, filt, family_ids, names, cfg, details, progress, no_clf
+        )
         _energy_diagnostics(utts, backend, cfg, fps, details, progress)
         _div_within(utts, backend, sr, cfg, encoder, details, progress)
     except (ValueError, RuntimeError) as exc:
@@ -396,8 +432,9 @@ def _hit_rates(clf, utts: list[_Utt], motions: list[np.ndarray], family_ids, nam
     return out
 
 
-def _oracle_hit_rate(clf, utts, backend, filt, family_ids, names, cfg: EvalConfig, details: dict, progress: bool,
-                     no_clf: str) -> float | str:  # fmt: skip
+def _oracle_hit_rate(
+    clf, utts, backend, filt, family_ids, names, cfg: EvalConfig, details: dict, progress: bool, no_clf: str
+) -> float | str:
     """The hit rate of the test split generated with every chunk conditioned on its ground-truth
     class (the corpus' chunk labels) instead of the semantic head's answer: high here and low in
     ``semantic_hit_rate`` = the aligner does not recognise; low in both = the generator cannot perform."""
@@ -412,8 +449,9 @@ def _oracle_hit_rate(clf, utts, backend, filt, family_ids, names, cfg: EvalConfi
     motions = []
     for u in tqdm(utts, desc="oracle classes", disable=not progress, leave=False):
         labels = np.asarray(u.entry.get("chunk_labels", []), dtype=np.int64)
-        run = backend.utterance(u.audio, 0, utterance_seed=cfg.utterance_seed(u.entry["id"]), classes=labels,
-                                codes=u.codes)  # fmt: skip
+        run = backend.utterance(
+            u.audio, 0, utterance_seed=cfg.utterance_seed(u.entry["id"]), classes=labels, codes=u.codes
+        )
         raw = run.raw[: len(u.gt)]
         motions.append(filt.filter_trajectory(raw)[0] if filt is not None else raw)
     hits = _hit_rates(clf, utts, motions, family_ids, names, cfg)
@@ -456,8 +494,11 @@ def _energy_diagnostics(utts, backend, cfg: EvalConfig, fps: float, details: dic
     arms, hands = _joint_groups(backend)
     max_chunks = max(len(u.gt) // T for u in utts)
     energy: dict[str, Any] = {"chunk_index": list(range(max_chunks))}
-    speeds = {(name, which): [_chunk_speeds(u.filtered if which == "generated" else u.gt, fps, T, cols) for u in utts]
-              for name, cols in (("arms", arms), ("hands", hands)) for which in ("generated", "gt")}  # fmt: skip
+    speeds = {
+        (name, which): [_chunk_speeds(u.filtered if which == "generated" else u.gt, fps, T, cols) for u in utts]
+        for name, cols in (("arms", arms), ("hands", hands))
+        for which in ("generated", "gt")
+    }
     for (name, which), rows in speeds.items():
         energy[f"{name}_{which}"] = _by_index(rows, max_chunks)
     gen_arm = float(np.mean(np.concatenate(speeds["arms", "generated"])))
@@ -495,7 +536,7 @@ def _energy_diagnostics(utts, backend, cfg: EvalConfig, fps: float, details: dic
 def _chunk_speeds_with_context(frames: np.ndarray, fps: float, T: int, cols: np.ndarray) -> np.ndarray:
     """Per-chunk mean speed of rows of (1 context frame + T generated frames) stacked."""
     m = np.asarray(frames, dtype=np.float64).reshape(-1, T + 1, frames.shape[1])
-    return (np.abs(np.diff(m, axis=1))[:, :, cols].mean(axis=(1, 2)) * fps)
+    return np.abs(np.diff(m, axis=1))[:, :, cols].mean(axis=(1, 2)) * fps
 
 
 def _div_within(utts, backend, sr: int, cfg: EvalConfig, encoder, details: dict, progress: bool) -> None:
@@ -508,8 +549,9 @@ def _div_within(utts, backend, sr: int, cfg: EvalConfig, encoder, details: dict,
         return
     clip = 120 if encoder is None else encoder.cfg.clip_frames
     values = []
-    for u in tqdm(utts[: cfg.div_condition_utterances], desc="DIV within a condition", disable=not progress,
-                  leave=False):  # fmt: skip
+    for u in tqdm(
+        utts[: cfg.div_condition_utterances], desc="DIV within a condition", disable=not progress, leave=False
+    ):
         runs = []
         for j in range(cfg.div_condition_seeds):
             seed = cfg.utterance_seed(f"{u.entry['id']}/{j}")
@@ -532,8 +574,9 @@ def _eclipse(corp, backend, encoder, cfg: EvalConfig, details: dict, progress: b
     first = max(int(math.ceil(H / T)), int(math.ceil((clip - T) / T)))  # full history (and FGD context)
     entries = [e for e in corp.split(cfg.eclipse_split) if e["num_frames"] // T > first]
     if not entries:
-        return {k: unavailable(f"no {cfg.eclipse_split!r} utterance longer than {first + 1} chunks")
-                for k in ECLIPSE_KEYS}  # fmt: skip
+        return {
+            k: unavailable(f"no {cfg.eclipse_split!r} utterance longer than {first + 1} chunks") for k in ECLIPSE_KEYS
+        }
     rng = np.random.default_rng(cfg.seed)
     candidates = [(i, k) for i, e in enumerate(entries) for k in range(first, e["num_frames"] // T)]
     wanted = max(cfg.eclipse_samples, cfg.shuffle_samples if encoder is not None else 0)
@@ -556,6 +599,7 @@ def _eclipse(corp, backend, encoder, cfg: EvalConfig, details: dict, progress: b
     samples = all_samples[: cfg.eclipse_samples]
     hist = np.stack([s.motion[s.chunk * T - H : s.chunk * T] for s in samples])
     feats = [s.features for s in samples]
+
     def slot_chunks(h: np.ndarray, f: list, slots: np.ndarray) -> np.ndarray:  # each sample its own noise
         return backend.generate_chunks(h, f, seeds=slots + 1 if cfg.seed_per_utterance else None)
 

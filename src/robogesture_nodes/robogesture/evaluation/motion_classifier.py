@@ -70,10 +70,13 @@ class MotionClassifier(nn.Module):
         self.register_buffer("std", torch.ones(D))
         self.register_buffer("vel_std", torch.ones(D))
         self.conv = nn.Sequential(
-            nn.Conv1d(2 * D, c1, k, padding=k // 2), nn.GELU(),
-            nn.Conv1d(c1, c2, k, stride=2, padding=k // 2), nn.GELU(),
-            nn.Conv1d(c2, c3, k, stride=2, padding=k // 2), nn.GELU(),
-        )  # fmt: skip
+            nn.Conv1d(2 * D, c1, k, padding=k // 2),
+            nn.GELU(),
+            nn.Conv1d(c1, c2, k, stride=2, padding=k // 2),
+            nn.GELU(),
+            nn.Conv1d(c2, c3, k, stride=2, padding=k // 2),
+            nn.GELU(),
+        )
         self.gru = nn.GRU(c3, cfg.hidden, batch_first=True, bidirectional=True)
         self.drop = nn.Dropout(cfg.dropout)
         self.head = nn.Linear(4 * cfg.hidden, cfg.num_outputs)
@@ -105,8 +108,10 @@ class MotionClassifier(nn.Module):
         """Class probabilities (N, num_outputs) of windows (N, window_frames, D)."""
         X = self._check(windows)
         self.eval()
-        out = [torch.softmax(self(torch.from_numpy(X[s : s + batch_size])), dim=1).numpy()
-               for s in range(0, len(X), batch_size)]  # fmt: skip
+        out = [
+            torch.softmax(self(torch.from_numpy(X[s : s + batch_size])), dim=1).numpy()
+            for s in range(0, len(X), batch_size)
+        ]
         return np.concatenate(out) if out else np.zeros((0, self.cfg.num_outputs), np.float32)
 
     def predict_windows(self, motion, stride: int = 5) -> tuple[np.ndarray, np.ndarray]:
@@ -134,9 +139,15 @@ class ClassifierTraining:
     meta: dict = field(default_factory=dict)
 
 
-def train_classifier(windows, labels, config: ClassifierConfig, fit_config: FitConfig | None = None,
-                     val: tuple[np.ndarray, np.ndarray] | None = None, balanced: bool = True,
-                     progress: bool = True) -> ClassifierTraining:  # fmt: skip
+def train_classifier(
+    windows,
+    labels,
+    config: ClassifierConfig,
+    fit_config: FitConfig | None = None,
+    val: tuple[np.ndarray, np.ndarray] | None = None,
+    balanced: bool = True,
+    progress: bool = True,
+) -> ClassifierTraining:
     """Train the classifier on windows (N, window_frames, D) with class ids ``labels`` (N,).
 
     ``balanced`` weights the cross-entropy by inverse class frequency (the "none" windows usually
@@ -213,9 +224,15 @@ def _random_prosody(n: int, fps: int, rng: np.random.Generator):
     return ProsodyFeatures(onset * speaking, energy, accent, speaking.copy(), speaking)
 
 
-def library_training_set(generator, num_per_class: int = 60, none_windows: int | None = None,
-                         window_frames: int = 60, seed: int = 0, classes: Sequence[str] | None = None,
-                         progress: bool = True) -> tuple[np.ndarray, np.ndarray, dict]:  # fmt: skip
+def library_training_set(
+    generator,
+    num_per_class: int = 60,
+    none_windows: int | None = None,
+    window_frames: int = 60,
+    seed: int = 0,
+    classes: Sequence[str] | None = None,
+    progress: bool = True,
+) -> tuple[np.ndarray, np.ndarray, dict]:
     """Windows (N, window_frames, D) float32, labels (N,) and a summary, from the gesture library.
 
     For each instance: beat motion of a few seconds from random prosody, the instance blended in at
@@ -265,6 +282,13 @@ def library_training_set(generator, num_per_class: int = 60, none_windows: int |
         y.append(inst.class_id)
     if not X:
         raise MetricError("library_training_set: no windows could be made")
-    summary = {"windows": len(X), "per_class": num_per_class, "none_windows": none_windows,
-               "classes": len(names), "skipped": skipped, "seed": seed, "window_frames": window_frames}  # fmt: skip
+    summary = {
+        "windows": len(X),
+        "per_class": num_per_class,
+        "none_windows": none_windows,
+        "classes": len(names),
+        "skipped": skipped,
+        "seed": seed,
+        "window_frames": window_frames,
+    }
     return np.stack(X).astype(np.float32), np.asarray(y, dtype=np.int64), summary

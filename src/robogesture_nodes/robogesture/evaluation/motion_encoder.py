@@ -135,8 +135,10 @@ class MotionAutoencoder(nn.Module):
         """FGD features (N, latent_dim) of clips (N, clip_frames, D) in radians."""
         X = self._check_clips(clips)
         self.eval()
-        out = [self.encode(self.normalize(torch.from_numpy(X[s : s + batch_size]))).numpy()
-               for s in range(0, len(X), batch_size)]  # fmt: skip
+        out = [
+            self.encode(self.normalize(torch.from_numpy(X[s : s + batch_size]))).numpy()
+            for s in range(0, len(X), batch_size)
+        ]
         return np.concatenate(out, axis=0) if out else np.zeros((0, self.cfg.latent_dim), np.float32)
 
     def clip_features(self, motions: Sequence[np.ndarray], stride: int | None = None) -> np.ndarray:
@@ -179,8 +181,13 @@ class EncoderTraining:
     meta: dict = field(default_factory=dict)
 
 
-def train_autoencoder(windows, config: MotionEncoderConfig | None = None, fit_config: FitConfig | None = None,
-                      val_windows=None, progress: bool = True) -> EncoderTraining:  # fmt: skip
+def train_autoencoder(
+    windows,
+    config: MotionEncoderConfig | None = None,
+    fit_config: FitConfig | None = None,
+    val_windows=None,
+    progress: bool = True,
+) -> EncoderTraining:
     """Train the FGD autoencoder on training clips ``windows`` (N, clip_frames, D) in radians.
 
     ``val_windows`` (optional, same shape) are scored every ``fit_config.val_every`` steps (the
@@ -231,8 +238,9 @@ def load_motion_encoder(directory: str | Path) -> MotionAutoencoder:
 
 
 # ------------------------------------------------------------------------------------- corpus input
-def corpus_clips(corpus, split: str = "train", clip_frames: int = 120, stride: int = 30,
-                 max_clips: int | None = None, seed: int = 0) -> np.ndarray:  # fmt: skip
+def corpus_clips(
+    corpus, split: str = "train", clip_frames: int = 120, stride: int = 30, max_clips: int | None = None, seed: int = 0
+) -> np.ndarray:
     """Training clips from a corpus split: windows every ``stride`` frames; a random subset of at most
     ``max_clips`` (seeded) keeps memory bounded."""
     from robogesture.data.corpus import Corpus

@@ -266,15 +266,24 @@ class BeatConsistency:
         bc, n = self._mean(self._paper)
         bce, ne = self._mean(self._emage)
         return {
-            "bc": bc, "motion_beats": n, "bc_emage": bce, "audio_onsets": ne, "clips": self.clips,
-            "clips_without_onsets": self.clips_without_onsets, "clips_without_beats": self.clips_without_beats,
-            "sigma": self.sigma, "sigma_emage": self.sigma_emage, "order": self.order, "min_speed": self.min_speed,
-        }  # fmt: skip
+            "bc": bc,
+            "motion_beats": n,
+            "bc_emage": bce,
+            "audio_onsets": ne,
+            "clips": self.clips,
+            "clips_without_onsets": self.clips_without_onsets,
+            "clips_without_beats": self.clips_without_beats,
+            "sigma": self.sigma,
+            "sigma_emage": self.sigma_emage,
+            "order": self.order,
+            "min_speed": self.min_speed,
+        }
 
 
 # --------------------------------------------------------------------------------------------- DIV
-def diversity(clips: Sequence[np.ndarray], length: int | None = None, num_samples: int | None = None,
-              seed: int = 0) -> float:  # fmt: skip
+def diversity(
+    clips: Sequence[np.ndarray], length: int | None = None, num_samples: int | None = None, seed: int = 0
+) -> float:
     """DIV: mean over all pairs of clips of the mean absolute difference over the T x D matrix.
 
     Clips are aligned to ``length`` frames (shorter ones zero-padded, longer ones truncated, as in the

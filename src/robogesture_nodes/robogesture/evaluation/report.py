@@ -40,10 +40,24 @@ PAPER: dict[str, tuple[float, str, str]] = {
     "eclipse.grad_audio": (0.245, "higher", "supp. gradient table, Full"),
 }
 PERCENT = {"col_raw", "col_filtered"}
-ROWS = ("fgd", "bc", "bc_gt", "div", "mse", "col_raw", "col_filtered",
-        *(f"semantic.{k}" for k in SEMANTIC_KEYS if k != "classes"), "semantic_hit_rate", "semantic_hit_rate_oracle",
-        "details.semantic_hit_rate_gt.rate", "details.div_gt", "details.div_within", "details.energy_ratio",
-        *(f"eclipse.{k}" for k in ECLIPSE_KEYS), "eclipse.shuffle_delta")  # fmt: skip
+ROWS = (
+    "fgd",
+    "bc",
+    "bc_gt",
+    "div",
+    "mse",
+    "col_raw",
+    "col_filtered",
+    *(f"semantic.{k}" for k in SEMANTIC_KEYS if k != "classes"),
+    "semantic_hit_rate",
+    "semantic_hit_rate_oracle",
+    "details.semantic_hit_rate_gt.rate",
+    "details.div_gt",
+    "details.div_within",
+    "details.energy_ratio",
+    *(f"eclipse.{k}" for k in ECLIPSE_KEYS),
+    "eclipse.shuffle_delta",
+)
 DESCRIPTION = {
     "fgd": "Frechet distance of FGD-encoder features, generated vs real test motion",
     "bc": "beat consistency (paper form, sigma 0.1 s), generated motion",
@@ -113,12 +127,21 @@ def energy_table(report: dict, max_rows: int = 12) -> list[str]:
     e = (report.get("details") or {}).get("energy")
     if not isinstance(e, dict) or not e.get("chunk_index"):
         return []
-    cols = [("arms_generated", "arms, generated"), ("arms_gt", "arms, ground truth"),
-            ("arms_gt_history", "arms, from true history"), ("hands_generated", "hands, generated"),
-            ("hands_gt", "hands, ground truth"), ("hands_gt_history", "hands, from true history")]  # fmt: skip
-    lines = ["Motion energy per chunk index (mean joint speed, rad/s; 'from true history': each chunk generated "
-             f"from the ground truth's past motion, {e.get('gt_history_utterances', 0)} utterances):", "",
-             "| chunk | " + " | ".join(c[1] for c in cols) + " |", "|---" * (len(cols) + 1) + "|"]  # fmt: skip
+    cols = [
+        ("arms_generated", "arms, generated"),
+        ("arms_gt", "arms, ground truth"),
+        ("arms_gt_history", "arms, from true history"),
+        ("hands_generated", "hands, generated"),
+        ("hands_gt", "hands, ground truth"),
+        ("hands_gt_history", "hands, from true history"),
+    ]
+    lines = [
+        "Motion energy per chunk index (mean joint speed, rad/s; 'from true history': each chunk generated "
+        f"from the ground truth's past motion, {e.get('gt_history_utterances', 0)} utterances):",
+        "",
+        "| chunk | " + " | ".join(c[1] for c in cols) + " |",
+        "|---" * (len(cols) + 1) + "|",
+    ]
     for k in e["chunk_index"][:max_rows]:
         cells = []
         for key, _ in cols:
@@ -148,8 +171,11 @@ def markdown(report: dict, commands: Sequence[str] = (), extra_tables: Sequence[
         lines += ["Its inputs were made by:", "", "```"] + [f"{v}    # {k}" for k, v in made_by.items()] + ["```", ""]
     det = report.get("details", {})
     split = det.get("protocol", {}).get("split", "?")
-    lines += [f"Split `{split}`: {det.get('utterances', 0)} utterances, {det.get('frames', 0)} frames; "
-              f"created {meta.get('created', '?')}, {meta.get('wall_s', '?')} s.", ""]  # fmt: skip
+    lines += [
+        f"Split `{split}`: {det.get('utterances', 0)} utterances, {det.get('frames', 0)} frames; "
+        f"created {meta.get('created', '?')}, {meta.get('wall_s', '?')} s.",
+        "",
+    ]
     lines += ["| metric | ours | paper | vs paper | paper source |", "|---|---|---|---|---|"]
     missing: dict[str, list[str]] = {}  # reason -> metrics
     for key in ROWS:
@@ -158,13 +184,16 @@ def markdown(report: dict, commands: Sequence[str] = (), extra_tables: Sequence[
         paper = (_fmt(key, ref[0]) + (f" ({ref[1]} better)" if ref[1] else "")) if ref else ""
         lines.append(f"| {key} | {_fmt(key, v)} | {paper} | {verdict(key, v)} | {ref[2] if ref else ''} |")
         if is_unavailable(v):
-            missing.setdefault(v[len("unavailable: "):], []).append(f"`{key}`")
+            missing.setdefault(v[len("unavailable: ") :], []).append(f"`{key}`")
     lines += ["", "Against the paper's headline figures:", "", *paper_summary(report)]
     unavailable_rows = [f"- {', '.join(keys)}: {why}" for why, keys in missing.items()]
-    lines += ["", "The paper measures on BEAT / SemanticBEAT mocap retargeted to its robot; this project on its own "
-              "synthetic robot-space corpus (different motion statistics and a different FGD encoder), so the "
-              "comparison with the paper's figures is indicative only. Col is shown in percent of frames.",
-              ""]  # fmt: skip
+    lines += [
+        "",
+        "The paper measures on BEAT / SemanticBEAT mocap retargeted to its robot; this project on its own "
+        "synthetic robot-space corpus (different motion statistics and a different FGD encoder), so the "
+        "comparison with the paper's figures is indicative only. Col is shown in percent of frames.",
+        "",
+    ]
     if unavailable_rows:
         lines += ["Not computed:", "", *unavailable_rows, ""]
     lines += energy_table(report)
@@ -179,10 +208,12 @@ def markdown(report: dict, commands: Sequence[str] = (), extra_tables: Sequence[
 def paper_summary(report: dict) -> list[str]:
     """One bullet per headline claim of the paper: our figure, the paper's, beats / trails (from the report)."""
     fgd = lookup(report, "fgd")
-    out = [f"- FGD: ours {_fmt('fgd', fgd)}, paper 0.8452. The values are not comparable (different data and FGD "
-           "encoder); the paper's claim is a ranking -- its full model first, 0.8452 against 2.2316 for the best "
-           "baseline (DiffSHEG). The project's ranking against its retrieval baseline and ablations is in "
-           "reports/ablations.md (`robogesture eval --compare`)."]  # fmt: skip
+    out = [
+        f"- FGD: ours {_fmt('fgd', fgd)}, paper 0.8452. The values are not comparable (different data and FGD "
+        "encoder); the paper's claim is a ranking -- its full model first, 0.8452 against 2.2316 for the best "
+        "baseline (DiffSHEG). The project's ranking against its retrieval baseline and ablations is in "
+        "reports/ablations.md (`robogesture eval --compare`)."
+    ]
     for key, claim in HEADLINE:
         v = lookup(report, key)
         if not isinstance(v, (int, float)):
@@ -194,15 +225,20 @@ def paper_summary(report: dict) -> list[str]:
     if isinstance(delta, float) and isinstance(normal, (int, float)) and normal > 0:
         paper = PAPER["eclipse.shuffle_fgd"][0] / PAPER["eclipse.normal_fgd"][0]
         ours = (normal + delta) / normal
-        out.append(f"- Shuffle FGD relative to the normal FGD (less encoder-dependent than the delta): ours "
-                   f"{ours:.3g} x, paper {paper:.3g} x: {'beats' if ours > paper else 'trails'} the paper.")  # fmt: skip
+        out.append(
+            f"- Shuffle FGD relative to the normal FGD (less encoder-dependent than the delta): ours "
+            f"{ours:.3g} x, paper {paper:.3g} x: {'beats' if ours > paper else 'trails'} the paper."
+        )
     return out
 
 
 def plot_metrics(report: dict, path: str | Path) -> Path | None:
     """Bar chart of the scalar metrics next to the paper's figures (only those that were computed)."""
-    keys = [k for k in ("fgd", "bc", "bc_gt", "div", "mse", "col_raw", "col_filtered", "semantic_hit_rate")
-            if isinstance(lookup(report, k), (int, float))]  # fmt: skip
+    keys = [
+        k
+        for k in ("fgd", "bc", "bc_gt", "div", "mse", "col_raw", "col_filtered", "semantic_hit_rate")
+        if isinstance(lookup(report, k), (int, float))
+    ]
     return _bars(report, keys, path, "RoboGesture evaluation")
 
 

@@ -179,13 +179,21 @@ class RetrievalBackend:
     name = "retrieval"
     semantic_unavailable = NO_SEMANTIC_HEAD
 
-    def __init__(self, index: RetrievalIndex, featurizer: ChunkFeaturizer, joints, rest_pose: np.ndarray,
-                 config: RetrievalConfig, info: dict | None = None) -> None:  # fmt: skip
+    def __init__(
+        self,
+        index: RetrievalIndex,
+        featurizer: ChunkFeaturizer,
+        joints,
+        rest_pose: np.ndarray,
+        config: RetrievalConfig,
+        info: dict | None = None,
+    ) -> None:
         if len(index) == 0:
             raise ValueError("retrieval: the index is empty (no training chunks)")
         if index.motion.shape[1] != config.chunk_frames:
-            raise ValueError(f"retrieval: index chunks have {index.motion.shape[1]} frames, "
-                             f"the config {config.chunk_frames}")
+            raise ValueError(
+                f"retrieval: index chunks have {index.motion.shape[1]} frames, the config {config.chunk_frames}"
+            )
         if index.motion.shape[2] != joints.dim or len(rest_pose) != joints.dim:
             raise ValueError(f"retrieval: index motion has {index.motion.shape[2]} joints, the robot {joints.dim}")
         self.index = index
@@ -202,9 +210,16 @@ class RetrievalBackend:
 
     # ------------------------------------------------------------------ building
     @classmethod
-    def build(cls, corpora: Sequence[Any], split: str = "train", max_utterances: int | None = 2000, seed: int = 0,
-              tokenizer=None, config: RetrievalConfig | None = None,
-              progress: bool = True) -> RetrievalBackend:  # fmt: skip
+    def build(
+        cls,
+        corpora: Sequence[Any],
+        split: str = "train",
+        max_utterances: int | None = 2000,
+        seed: int = 0,
+        tokenizer=None,
+        config: RetrievalConfig | None = None,
+        progress: bool = True,
+    ) -> RetrievalBackend:
         """Index the ``split`` utterances of ``corpora`` (Corpus objects or folders).
 
         ``max_utterances`` caps the total (a seeded random subset, spread over the corpora in
@@ -264,9 +279,17 @@ class RetrievalBackend:
         motion = np.concatenate(motions).astype(np.float32)
         pose_std = np.maximum(motion.reshape(-1, motion.shape[2]).std(axis=0), 0.02)
         index = RetrievalIndex(raw * scale, motion, np.asarray(successor, np.int64), source, scale, pose_std)
-        info = {"corpora": [str(c.root) for c in corps], "split": split, "utterances": len(items),
-                "chunks": len(index), "max_utterances": max_utterances, "seed": seed, "tokenizer": tokenizer.name,
-                "config": asdict(cfg), "build_s": round(time.perf_counter() - t0, 1)}  # fmt: skip
+        info = {
+            "corpora": [str(c.root) for c in corps],
+            "split": split,
+            "utterances": len(items),
+            "chunks": len(index),
+            "max_utterances": max_utterances,
+            "seed": seed,
+            "tokenizer": tokenizer.name,
+            "config": asdict(cfg),
+            "build_s": round(time.perf_counter() - t0, 1),
+        }
         return cls(index, featurizer, JointSpace.from_robot(robot), robot.rest, cfg, info)
 
     # ------------------------------------------------------------------ the harness interface
@@ -294,8 +317,14 @@ class RetrievalBackend:
         """Scaled audio feature vector of every chunk (the 'features' the eclipse probes swap)."""
         return list(self.featurizer(prepared_audio) * self.index.scale)
 
-    def utterance(self, audio: np.ndarray, sr: int, utterance_seed: int | None = None, classes=None,
-                  codes: np.ndarray | None = None) -> UtteranceRun:  # fmt: skip
+    def utterance(
+        self,
+        audio: np.ndarray,
+        sr: int,
+        utterance_seed: int | None = None,
+        classes=None,
+        codes: np.ndarray | None = None,
+    ) -> UtteranceRun:
         """Retrieve one utterance (deterministic: ``utterance_seed`` is ignored; no class input)."""
         if classes is not None:
             raise ValueError("the retrieval baseline has no class input")
@@ -360,4 +389,3 @@ class RetrievalBackend:
             prev = best
             pose, vel = chunk[-1], chunk[-1] - chunk[-2]
         return out.reshape(len(q) * T, D), matches
-

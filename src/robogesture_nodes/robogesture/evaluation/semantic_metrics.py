@@ -123,8 +123,9 @@ def equivalent(a, b, family_ids: Sequence[int] | None) -> np.ndarray:
     return (a == b) | (fam[a] == fam[b])
 
 
-def semantic_scores(scores, labels, family_ids: Sequence[int] | None = None,
-                    names: Sequence[str] | None = None, k: int = 5) -> dict:  # fmt: skip
+def semantic_scores(
+    scores, labels, family_ids: Sequence[int] | None = None, names: Sequence[str] | None = None, k: int = 5
+) -> dict:
     """top1, top5, f1 (macro), top1_equiv, top5_equiv and per-class figures of a classifier.
 
     ``scores`` (N, C) are logits or probabilities over class ids 0..C-1; ``labels`` (N,).
@@ -147,10 +148,15 @@ def semantic_scores(scores, labels, family_ids: Sequence[int] | None = None,
         raise MetricError(f"names: expected {Cn}, got {len(names)}")
     present = (C.sum(axis=0) + C.sum(axis=1)) > 0
     classes = {
-        names[c]: {"support": int(support[c]), "precision": float(precision[c]), "recall": float(recall[c]),
-                   "f1": float(f1[c])}
-        for c in range(Cn) if present[c]
-    }  # fmt: skip
+        names[c]: {
+            "support": int(support[c]),
+            "precision": float(precision[c]),
+            "recall": float(recall[c]),
+            "f1": float(f1[c]),
+        }
+        for c in range(Cn)
+        if present[c]
+    }
     return {
         "top1": float(np.mean(pred == y)),
         "top5": float(np.mean(np.any(top == y[:, None], axis=1))),
@@ -180,8 +186,14 @@ def _longest_run(mask: np.ndarray) -> int:
     return best
 
 
-def keyword_hits(tags: Sequence[KeywordTag], window_times, window_classes, family_ids: Sequence[int] | None = None,
-                 window: tuple[float, float] = HIT_WINDOW, min_run: int = HIT_MIN_RUN) -> np.ndarray:  # fmt: skip
+def keyword_hits(
+    tags: Sequence[KeywordTag],
+    window_times,
+    window_classes,
+    family_ids: Sequence[int] | None = None,
+    window: tuple[float, float] = HIT_WINDOW,
+    min_run: int = HIT_MIN_RUN,
+) -> np.ndarray:
     """Per tag: do at least ``min_run`` consecutive classifier windows centred in
     [time + window[0], time + window[1]] show the tag's class (or, with ``family_ids``, a class of
     its family)? Class 0 (none) never counts.
@@ -251,7 +263,10 @@ class HitRate:
         return {
             "rate": self.rate,
             "rate_exact": self.hits_exact / self.total if self.total else math.nan,
-            "hits": self.hits, "hits_exact": self.hits_exact, "keywords": self.total,
-            "window_s": list(self.window), "min_run": self.min_run,
+            "hits": self.hits,
+            "hits_exact": self.hits_exact,
+            "keywords": self.total,
+            "window_s": list(self.window),
+            "min_run": self.min_run,
             "per_class": {name(c): {"hits": h, "keywords": n} for c, (h, n) in sorted(self.per_class.items())},
-        }  # fmt: skip
+        }

@@ -51,11 +51,13 @@ class TrainLog:
     def as_dict(self) -> dict:
         k = max(1, len(self.losses) // 20)
         return {
-            "steps": self.steps, "wall_s": round(self.wall_s, 2), "train_samples": self.samples,
+            "steps": self.steps,
+            "wall_s": round(self.wall_s, 2),
+            "train_samples": self.samples,
             "loss_first": self.losses[0] if self.losses else None,
             "loss_last": float(np.mean(self.losses[-k:])) if self.losses else None,
             "val": self.val,
-        }  # fmt: skip
+        }
 
 
 def lr_factor(step: int, cfg: FitConfig) -> float:
@@ -65,9 +67,15 @@ def lr_factor(step: int, cfg: FitConfig) -> float:
     return 0.5 * (1.0 + math.cos(math.pi * min(1.0, (step - cfg.warmup) / span)))
 
 
-def fit(model: nn.Module, num_samples: int, loss_fn: Callable[[np.ndarray, torch.Generator], torch.Tensor],
-        cfg: FitConfig, validate: Callable[[], dict] | None = None, progress: bool = True,
-        desc: str = "train") -> TrainLog:  # fmt: skip
+def fit(
+    model: nn.Module,
+    num_samples: int,
+    loss_fn: Callable[[np.ndarray, torch.Generator], torch.Tensor],
+    cfg: FitConfig,
+    validate: Callable[[], dict] | None = None,
+    progress: bool = True,
+    desc: str = "train",
+) -> TrainLog:
     """Train ``model`` for ``cfg.steps`` steps on batches of sample indices.
 
     ``loss_fn(indices, generator)`` returns the scalar loss of the samples ``indices``; the
@@ -84,8 +92,9 @@ def fit(model: nn.Module, num_samples: int, loss_fn: Callable[[np.ndarray, torch
     gen = torch.Generator().manual_seed(cfg.seed)
     decay = [p for n, p in model.named_parameters() if p.requires_grad and p.ndim >= 2]
     other = [p for n, p in model.named_parameters() if p.requires_grad and p.ndim < 2]
-    opt = torch.optim.AdamW([{"params": decay, "weight_decay": cfg.weight_decay},
-                             {"params": other, "weight_decay": 0.0}], lr=cfg.lr)  # fmt: skip
+    opt = torch.optim.AdamW(
+        [{"params": decay, "weight_decay": cfg.weight_decay}, {"params": other, "weight_decay": 0.0}], lr=cfg.lr
+    )
     log = TrainLog(samples=num_samples)
     t0 = time.perf_counter()
     bar = tqdm(range(cfg.steps), desc=desc, disable=not progress, dynamic_ncols=True, leave=False)

@@ -191,7 +191,9 @@ class GestureGenerator:
                 raise GestureError(f"{cls.name}[{variant}] key pose {pname!r} not reachable: {res.describe()}")
             q = self.cfg.apply_coupling(self.cfg.clip(res.q))
             solved[pname] = q.copy()
-        sample = KeySample(amplitude=float(amp), jitter={s: list(map(float, v)) for s, v in jitter.items()}, poses=solved)
+        sample = KeySample(
+            amplitude=float(amp), jitter={s: list(map(float, v)) for s, v in jitter.items()}, poses=solved
+        )
         self._check_path(cls, variant, sample)
         return sample
 

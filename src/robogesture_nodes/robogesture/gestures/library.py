@@ -177,7 +177,9 @@ class GestureClass:
         durations aside): preparation, the stroke's segments, hold, retraction."""
         tempo = 0.5 * (self.tempo.lo + self.tempo.hi)
         keys = len(self.stroke) * max(1, self.repeat[0])
-        return (self.prep_s + max(keys - 1, 0) * self.segment_s + self.retract_s) / tempo + 0.5 * (self.hold.lo + self.hold.hi)
+        return (self.prep_s + max(keys - 1, 0) * self.segment_s + self.retract_s) / tempo + 0.5 * (
+            self.hold.lo + self.hold.hi
+        )
 
     def variant_arms(self, variant: str) -> list[str]:
         poses = self.variant_poses(variant)
@@ -215,7 +217,18 @@ class GestureLibrary:
 
         Annotations (descriptions, triggers, examples) are left out, so editing them keeps IK caches.
         """
-        keys = ("poses", "stroke", "handedness", "amplitude", "tempo", "hold", "repeat", "segment_s", "prep_s", "retract_s")
+        keys = (
+            "poses",
+            "stroke",
+            "handedness",
+            "amplitude",
+            "tempo",
+            "hold",
+            "repeat",
+            "segment_s",
+            "prep_s",
+            "retract_s",
+        )
         spec = [[c.name, {k: c.raw.get(k) for k in keys}] for c in self.classes]
         blob = json.dumps([spec, sorted(self.hand_presets.items())], sort_keys=True, default=str)
         return hashlib.sha256(blob.encode()).hexdigest()[:16]
@@ -328,7 +341,16 @@ def _key_pose(spec: dict, where: str, presets: dict) -> KeyPose:
 
 _REQUIRED = ("name", "category", "family", "description", "meanings", "triggers", "examples", "poses", "stroke")
 _ALLOWED = set(_REQUIRED) | {
-    "extends", "handedness", "amplitude", "tempo", "hold", "repeat", "segment_s", "prep_s", "retract_s", "emotion",
+    "extends",
+    "handedness",
+    "amplitude",
+    "tempo",
+    "hold",
+    "repeat",
+    "segment_s",
+    "prep_s",
+    "retract_s",
+    "emotion",
 }
 
 

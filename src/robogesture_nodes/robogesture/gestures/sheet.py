@@ -49,7 +49,5 @@ def render_sheet(
     rows = -(-len(tiles) // columns)
     blank = np.full((tile, tile, 3), 255, dtype=np.uint8)
     tiles += [blank] * (rows * columns - len(tiles))
-    grid = np.concatenate(
-        [np.concatenate(tiles[r * columns : (r + 1) * columns], axis=1) for r in range(rows)], axis=0
-    )
+    grid = np.concatenate([np.concatenate(tiles[r * columns : (r + 1) * columns], axis=1) for r in range(rows)], axis=0)
     return save_png(grid, out), errors

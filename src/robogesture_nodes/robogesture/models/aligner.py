@@ -139,8 +139,9 @@ class Aligner(nn.Module):
         self.keyword_head = nn.Linear(d, cfg.num_outputs)  # training only: per-token keyword spotting
         # the window's end past the chunk's end that ``default_resample`` is for: the lookahead
         self.default_offset = lookahead_frames(cfg) / cfg.frame_rate
-        R = window_resample_matrix(cfg.window_frames, cfg.frame_rate, cfg.window_motion_frames, cfg.fps,
-                                   self.default_offset)  # fmt: skip
+        R = window_resample_matrix(
+            cfg.window_frames, cfg.frame_rate, cfg.window_motion_frames, cfg.fps, self.default_offset
+        )
         self.register_buffer("default_resample", torch.from_numpy(R), persistent=False)
         self._init_weights()
 

@@ -124,7 +124,9 @@ class GestureBatch:
             if t.min() < 0 or t.max() >= n_out:
                 raise ValueError(f"GestureBatch.{name}: class ids must be in [0, {n_out}), got max {int(t.max())}")
         if self.keyword is not None and (self.keyword.min() < -1 or self.keyword.max() >= n_out):
-            raise ValueError(f"GestureBatch.keyword: class ids must be in [-1, {n_out}), got max {int(self.keyword.max())}")
+            raise ValueError(
+                f"GestureBatch.keyword: class ids must be in [-1, {n_out}), got max {int(self.keyword.max())}"
+            )
         if self.source is not None and self.source_names and int(self.source.max()) >= len(self.source_names):
             raise ValueError("GestureBatch.source index outside source_names")
 

@@ -56,7 +56,9 @@ def _generator_stage(cfg: ModelConfig, runtime: str = "") -> tuple[GeneratorStag
         return GeneratorStage.from_dir(shipped, {"runtime": runtime} if runtime else None), "shipped"
     torch.manual_seed(0)
     gen = Generator(cfg.generator)
-    return GeneratorStage(gen, _joints(cfg.generator.num_joints), dataclasses.replace(cfg.inference, runtime=runtime)), "random"
+    return GeneratorStage(
+        gen, _joints(cfg.generator.num_joints), dataclasses.replace(cfg.inference, runtime=runtime)
+    ), "random"
 
 
 def _by_runtime(stages: dict[str, Any], call, repeats: int) -> dict[str, Any]:
@@ -72,8 +74,10 @@ def _by_runtime(stages: dict[str, Any], call, repeats: int) -> dict[str, Any]:
             call(st)
             times[n].append((time.perf_counter() - t0) * 1e3)
     base = float(np.median(times["torch"])) if "torch" in times else None
-    return {n: {"per_chunk_ms": summarize_ms(t), "speedup": None if base is None else round(base / float(np.median(t)), 3)}
-            for n, t in times.items()}  # fmt: skip
+    return {
+        n: {"per_chunk_ms": summarize_ms(t), "speedup": None if base is None else round(base / float(np.median(t)), 3)}
+        for n, t in times.items()
+    }
 
 
 def _random_codes(cfg: ModelConfig, frames: int, seed: int = 0) -> np.ndarray:
@@ -166,9 +170,10 @@ def bench_generator(quick: bool = False) -> dict[str, Any]:
         for steps in (4, 8):
             for guidance in ("none", "history"):
                 s = GeneratorStage(
-                    g_stage.model, g_stage.joints,
+                    g_stage.model,
+                    g_stage.joints,
                     dataclasses.replace(inf, steps=steps, guidance=guidance, runtime=g_stage.runtime),
-                )  # fmt: skip
+                )
                 variants[f"steps{steps}_{guidance}"] = time_calls(lambda s=s: s.step(feats), repeats=40, warmup=2)[
                     "median"
                 ]
@@ -211,11 +216,16 @@ def _bench_models(dirs: dict[str, Path], feats: AlignerFeatures, repeats: int) -
     first = next(iter(stages))
     base = float(np.median(times[first]))
     return {
-        n: {"dir": str(dirs[n]), "per_chunk_ms": summarize_ms(t), "ratio": round(float(np.median(t)) / base, 3),
-            "class_input": bool(stages[n].model.cfg.class_input), "passes": stages[n].guidance.passes,
-            "steps": stages[n].cfg.steps}
+        n: {
+            "dir": str(dirs[n]),
+            "per_chunk_ms": summarize_ms(t),
+            "ratio": round(float(np.median(t)) / base, 3),
+            "class_input": bool(stages[n].model.cfg.class_input),
+            "passes": stages[n].guidance.passes,
+            "steps": stages[n].cfg.steps,
+        }
         for n, t in times.items()
-    }  # fmt: skip
+    }
 
 
 def _speech_like(sr: int, seconds: float, seed: int = 0) -> np.ndarray:

@@ -35,8 +35,9 @@ def card_text(title: str, sections: Sequence[tuple[str, str]], intro: Sequence[s
     return "\n".join(body)
 
 
-def write_model_card(directory: str | Path, title: str, sections: Sequence[tuple[str, str]],
-                     intro: Sequence[str] = ()) -> Path:  # fmt: skip
+def write_model_card(
+    directory: str | Path, title: str, sections: Sequence[tuple[str, str]], intro: Sequence[str] = ()
+) -> Path:
     """Write ``MODEL_CARD.md`` into ``directory`` (created if needed); returns its path."""
     path = Path(directory) / CARD_FILE
     path.parent.mkdir(parents=True, exist_ok=True)

@@ -94,7 +94,9 @@ class AlignerConfig:
 
     def __post_init__(self) -> None:
         _check(
-            isinstance(self.lookahead_s, (int, float)) and math.isfinite(self.lookahead_s) and 0 <= self.lookahead_s <= 2,
+            isinstance(self.lookahead_s, (int, float))
+            and math.isfinite(self.lookahead_s)
+            and 0 <= self.lookahead_s <= 2,
             f"AlignerConfig.lookahead_s must be in [0, 2] s, got {self.lookahead_s!r}",
         )
         _check(
@@ -110,7 +112,9 @@ class AlignerConfig:
             f"AlignerConfig.conv_kernel must be a positive odd integer, got {self.conv_kernel!r}",
         )
         _check(
-            isinstance(self.conv_stride, int) and self.conv_stride >= 1 and (self.conv_layers > 0 or self.conv_stride == 1),
+            isinstance(self.conv_stride, int)
+            and self.conv_stride >= 1
+            and (self.conv_layers > 0 or self.conv_stride == 1),
             f"AlignerConfig.conv_stride must be >= 1 (and 1 without conv layers), got {self.conv_stride!r}",
         )
         for name in (
@@ -260,8 +264,10 @@ class GeneratorConfig:
         _check(isinstance(self.template_input, bool), "GeneratorConfig.template_input must be true/false")
         _check(isinstance(self.beat_input, bool), "GeneratorConfig.beat_input must be true/false")
         for name in ("template_classes", "template_frames"):
-            _check(isinstance(getattr(self, name), int) and getattr(self, name) >= 0,
-                   f"GeneratorConfig.{name} must be an integer >= 0")  # fmt: skip
+            _check(
+                isinstance(getattr(self, name), int) and getattr(self, name) >= 0,
+                f"GeneratorConfig.{name} must be an integer >= 0",
+            )
         _check(self.mlp_mult > 0, "GeneratorConfig.mlp_mult must be > 0")
         _check(0.0 <= self.dropout < 1.0, "GeneratorConfig.dropout must be in [0, 1)")
         if self.history_blocks is not None:
@@ -335,7 +341,10 @@ class InferenceConfig:
 
     def __post_init__(self) -> None:
         _check(isinstance(self.steps, int) and self.steps >= 1, "InferenceConfig.steps must be >= 1")
-        _check(self.runtime in RUNTIMES + ("",), f"InferenceConfig.runtime must be one of {RUNTIMES} or '', got {self.runtime!r}")
+        _check(
+            self.runtime in RUNTIMES + ("",),
+            f"InferenceConfig.runtime must be one of {RUNTIMES} or '', got {self.runtime!r}",
+        )
         _check(0.0 <= self.template_min_confidence <= 1.0, "InferenceConfig.template_min_confidence must be in [0, 1]")
         _check(self.solver in SOLVERS, f"InferenceConfig.solver must be one of {SOLVERS}, got {self.solver!r}")
         _check(
@@ -349,7 +358,10 @@ class InferenceConfig:
         _check(0.0 < self.noise_scale <= 2.0, "InferenceConfig.noise_scale must be in (0, 2]")
         for name in ("smooth_hz", "smooth_hz_hands"):
             v = getattr(self, name)
-            _check(isinstance(v, int | float) and math.isfinite(v) and v >= 0, f"InferenceConfig.{name} must be >= 0 (0 = off)")
+            _check(
+                isinstance(v, int | float) and math.isfinite(v) and v >= 0,
+                f"InferenceConfig.{name} must be >= 0 (0 = off)",
+            )
         _check(
             isinstance(self.blend_frames, int) and self.blend_frames >= 0, "InferenceConfig.blend_frames must be >= 0"
         )
@@ -485,8 +497,10 @@ class TrainConfig:
         _check(0 <= self.p_class_teacher <= 1, "TrainConfig.p_class_teacher must be in [0, 1]")
         _check(0 <= self.p_template_drop <= 1, "TrainConfig.p_template_drop must be in [0, 1]")
         _check(0 <= self.code_mask_p < 1, "TrainConfig.code_mask_p must be in [0, 1)")
-        _check(isinstance(self.code_mask_span, int) and self.code_mask_span >= 1,
-               "TrainConfig.code_mask_span must be an integer >= 1")  # fmt: skip
+        _check(
+            isinstance(self.code_mask_span, int) and self.code_mask_span >= 1,
+            "TrainConfig.code_mask_span must be an integer >= 1",
+        )
         _check(self.history_noise >= 0 and math.isfinite(self.history_noise), "TrainConfig.history_noise must be >= 0")
         _check(isinstance(self.best_metric, str), "TrainConfig.best_metric must be a string")
         _check(self.schedule in SCHEDULES, f"TrainConfig.schedule must be one of {SCHEDULES}")
@@ -622,9 +636,12 @@ def default_runtime(runtime: str = "") -> str:
 
 
 def load_model_config(
-    path: str | Path, root: str | Path | None = None, require_tokenizer: bool = False,
-    tokenizer_config: str | Path | None = None, overrides: dict | None = None,
-) -> ModelConfig:  # fmt: skip
+    path: str | Path,
+    root: str | Path | None = None,
+    require_tokenizer: bool = False,
+    tokenizer_config: str | Path | None = None,
+    overrides: dict | None = None,
+) -> ModelConfig:
     """Load config/model.yaml; the tokenizer fields come from the tokenizer's config when it exists.
 
     ``root`` resolves a relative ``tokenizer_config`` path (default: the repository root, i.e. the

@@ -42,7 +42,7 @@ def ladder(steps: int, guidance: str, passes: int, fewer_steps: int = 2, order: 
     levels = [full]
     cut_steps = lambda lv: Level(min(fewer_steps, lv.steps), lv.guidance, lv.passes)  # noqa: E731
     cut_passes = lambda lv: Level(lv.steps, "none", 1)  # noqa: E731
-    for cut in ((cut_steps, cut_passes) if order == "steps,passes" else (cut_passes, cut_steps)):
+    for cut in (cut_steps, cut_passes) if order == "steps,passes" else (cut_passes, cut_steps):
         nxt = cut(levels[-1])
         if nxt != levels[-1]:
             levels.append(nxt)

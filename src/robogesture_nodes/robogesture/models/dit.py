@@ -125,8 +125,14 @@ class GeneratorInputs:
     def repeat(self, n: int) -> GeneratorInputs:
         rep = lambda t: None if t is None else t.repeat(n, *([1] * (t.dim() - 1)))  # noqa: E731
         return GeneratorInputs(
-            rep(self.history), rep(self.first), rep(self.shallow), rep(self.deep), rep(self.global_semantic),
-            rep(self.class_probs), rep(self.template), rep(self.beat),
+            rep(self.history),
+            rep(self.first),
+            rep(self.shallow),
+            rep(self.deep),
+            rep(self.global_semantic),
+            rep(self.class_probs),
+            rep(self.template),
+            rep(self.beat),
         )
 
 
@@ -174,8 +180,10 @@ class Generator(nn.Module):
         if cfg.template_input:
             C, L = cfg.template_classes, cfg.template_frames
             if C <= 0 or L <= 1:
-                raise ValueError("GeneratorConfig.template_input needs template_classes and template_frames "
-                                 "(set from the aligner config and the template bank)")  # fmt: skip
+                raise ValueError(
+                    "GeneratorConfig.template_input needs template_classes and template_frames "
+                    "(set from the aligner config and the template bank)"
+                )
             self.register_buffer("template_pose", torch.zeros(C, 2, L, D))  # rad (templates.TemplateBank)
             self.register_buffer("template_weight", torch.zeros(C, 2, L))
             self.register_buffer("template_mask", torch.zeros(C, 2, D))
@@ -275,7 +283,9 @@ class Generator(nn.Module):
                 buf = getattr(self, f"template_{name}")
                 t = torch.as_tensor(value, dtype=torch.float32)
                 if t.shape != buf.shape:
-                    raise ValueError(f"template bank {name}: shape {tuple(t.shape)}, the generator expects {tuple(buf.shape)}")
+                    raise ValueError(
+                        f"template bank {name}: shape {tuple(t.shape)}, the generator expects {tuple(buf.shape)}"
+                    )
                 buf.copy_(t)
 
     def template_features(self, track: torch.Tensor) -> torch.Tensor:
@@ -358,9 +368,13 @@ class Generator(nn.Module):
         return firsts, rows
 
     def encode_embeddings(
-        self, audio: torch.Tensor | None, hist: torch.Tensor, first: torch.Tensor | None, semantic: torch.Tensor | None,
+        self,
+        audio: torch.Tensor | None,
+        hist: torch.Tensor,
+        first: torch.Tensor | None,
+        semantic: torch.Tensor | None,
         groups: tuple[torch.Tensor, torch.Tensor] | None = None,
-    ) -> Conditioning:  # fmt: skip
+    ) -> Conditioning:
         shared = self.shared_blocks if groups is not None else 0
         if groups is not None:
             firsts = groups[0]
@@ -388,9 +402,12 @@ class Generator(nn.Module):
         return Conditioning(kv, [self._cross_bias(i) for i in range(len(self.blocks))], x_bias, semantic, groups)
 
     def encode(
-        self, inputs: GeneratorInputs, history_drop: torch.Tensor | None = None, audio_drop: torch.Tensor | None = None,
+        self,
+        inputs: GeneratorInputs,
+        history_drop: torch.Tensor | None = None,
+        audio_drop: torch.Tensor | None = None,
         groups: tuple[torch.Tensor, torch.Tensor] | None = None,
-    ) -> Conditioning:  # fmt: skip
+    ) -> Conditioning:
         """The per-chunk conditioning; ``groups`` (:meth:`pass_groups`): the rows are guidance passes
         of one sample, and :meth:`velocity` must then be given the same x and tau in every row."""
         return self.encode_embeddings(*self.embed_conditions(inputs, history_drop, audio_drop), groups=groups)

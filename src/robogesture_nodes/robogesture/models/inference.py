@@ -41,8 +41,9 @@ def _set_threads(n: int) -> None:
         torch.set_num_threads(n)
 
 
-def fastest_threads(run, set_threads, candidates: tuple[int, ...] = (1, 2), rounds: int = 6,
-                    min_gain: float = 0.2) -> tuple[int, dict[int, float]]:  # fmt: skip
+def fastest_threads(
+    run, set_threads, candidates: tuple[int, ...] = (1, 2), rounds: int = 6, min_gain: float = 0.2
+) -> tuple[int, dict[int, float]]:
     """Time ``run()`` at each thread count in ``candidates`` (``set_threads(n)`` switches), the
     counts interleaved round by round so a changing load hits all alike, and keep the fewest
     threads unless more are at least ``min_gain`` (20 %) faster: on the robot's shared cores an
@@ -119,8 +120,9 @@ class AlignerStage:
     ``runtime``: onnx (ONNX Runtime, models/onnx_runtime.py) | torch; "" = config/model.yaml's.
     """
 
-    def __init__(self, aligner: Aligner, num_threads: int = 2, topk: int = 5, lookahead_s: float | None = None,
-                 runtime: str = "") -> None:  # fmt: skip
+    def __init__(
+        self, aligner: Aligner, num_threads: int = 2, topk: int = 5, lookahead_s: float | None = None, runtime: str = ""
+    ) -> None:
         self.model = aligner.eval()
         self.cfg = aligner.cfg
         self.runtime = default_runtime(runtime)
@@ -139,8 +141,14 @@ class AlignerStage:
         self.reset()
 
     @classmethod
-    def from_dir(cls, directory: str | Path, num_threads: int = 2, topk: int = 5,
-                 lookahead_s: float | None = None, runtime: str = "") -> AlignerStage:  # fmt: skip
+    def from_dir(
+        cls,
+        directory: str | Path,
+        num_threads: int = 2,
+        topk: int = 5,
+        lookahead_s: float | None = None,
+        runtime: str = "",
+    ) -> AlignerStage:
         return cls(load_aligner(directory), num_threads, topk, lookahead_s, runtime)
 
     def set_threads(self, n: int) -> None:
@@ -281,10 +289,14 @@ class AlignerStage:
             g = self.model.global_semantic_of(torch.from_numpy(features.pooled)[None], torch.from_numpy(onehot)[None])
         others = [i for i in range(C) if i != int(class_id)][: self.topk - 1]
         return dataclasses.replace(
-            features, probs=onehot, global_semantic=g[0].numpy(), class_id=int(class_id), confidence=1.0,
+            features,
+            probs=onehot,
+            global_semantic=g[0].numpy(),
+            class_id=int(class_id),
+            confidence=1.0,
             topk_ids=np.asarray([int(class_id), *others], np.int32),
             topk_probs=np.asarray([1.0] + [0.0] * len(others), np.float32),
-        )  # fmt: skip
+        )
 
 
 @dataclass
@@ -329,8 +341,9 @@ def local_linear_matrix(kernel: np.ndarray, r: int, frames: int) -> np.ndarray:
 class GeneratorStage:
     """Generates one chunk per call from aligner features, conditioned on its own last H frames."""
 
-    def __init__(self, generator: Generator, joints: JointSpace, cfg: InferenceConfig | None = None,
-                 fps: float = 30.0) -> None:  # fmt: skip
+    def __init__(
+        self, generator: Generator, joints: JointSpace, cfg: InferenceConfig | None = None, fps: float = 30.0
+    ) -> None:
         """``fps``: the motion frame rate (robot.yaml motion.fps; the aligner's ``fps``), for smoothing."""
         if joints.dim != generator.cfg.num_joints:
             raise ValueError("GeneratorStage: joint space and generator disagree on the number of joints")
@@ -347,8 +360,12 @@ class GeneratorStage:
             self._onnx = OnnxGenerator(generator, self.cfg.num_threads)
         self.templates = None
         if generator.cfg.template_input:
-            lengths = TemplateBank(generator.template_pose.numpy(), generator.template_weight.numpy(),
-                                   generator.template_mask.numpy() > 0, []).lengths()  # fmt: skip
+            lengths = TemplateBank(
+                generator.template_pose.numpy(),
+                generator.template_weight.numpy(),
+                generator.template_mask.numpy() > 0,
+                [],
+            ).lengths()
             self.templates = TemplateTracker(lengths, generator.cfg.chunk_frames, self.cfg.template_min_confidence)
         self._smooth, self._smooth_radius = smoothing_kernels(self.cfg, joints, fps)
         self._smooth_matrices: dict[tuple[int, int], np.ndarray] = {}
@@ -375,8 +392,9 @@ class GeneratorStage:
         """Guidance mode and scales from the next chunk on (validated by InferenceConfig: ValueError)."""
         import dataclasses
 
-        self.cfg = dataclasses.replace(self.cfg, guidance=mode, history_scale=float(history_scale),
-                                       audio_scale=float(audio_scale))  # fmt: skip
+        self.cfg = dataclasses.replace(
+            self.cfg, guidance=mode, history_scale=float(history_scale), audio_scale=float(audio_scale)
+        )
         self.guidance = self._guidance_of(self.cfg)
 
     def set_threads(self, n: int) -> None:
@@ -396,12 +414,21 @@ class GeneratorStage:
         r = lambda *shape: rng.standard_normal(shape).astype(np.float32)  # noqa: E731
         n_out = max(cfg.num_class_outputs, 1)
         probs = np.full(n_out, 1.0 / n_out, np.float32)
-        feats = AlignerFeatures(0, r(M, cfg.audio_dim), r(M, cfg.audio_dim), r(M, cfg.audio_dim),
-                                np.zeros((cfg.chunk_frames, 2), np.float32), probs, r(cfg.semantic_dim))  # fmt: skip
+        feats = AlignerFeatures(
+            0,
+            r(M, cfg.audio_dim),
+            r(M, cfg.audio_dim),
+            r(M, cfg.audio_dim),
+            np.zeros((cfg.chunk_frames, 2), np.float32),
+            probs,
+            r(cfg.semantic_dim),
+        )
         import copy
 
-        saved = {k: copy.deepcopy(self.__dict__[k]) for k in ("_history", "_has_previous", "_null_history", "_counter",
-                                                              "templates")}  # fmt: skip
+        saved = {
+            k: copy.deepcopy(self.__dict__[k])
+            for k in ("_history", "_has_previous", "_null_history", "_counter", "templates")
+        }
         try:
             _, medians = fastest_threads(lambda: self.step(feats), self.set_threads, candidates, rounds)
         finally:
@@ -447,7 +474,9 @@ class GeneratorStage:
         fixed / utterance seed 0: seed * 1_000_003 + k, v1's stream)."""
         if self.utterance_seed == 0:
             return int(self.cfg.seed) * 1_000_003 + int(chunk_index)
-        ss = np.random.SeedSequence([int(self.cfg.seed) & (2**63 - 1), self.utterance_seed & (2**63 - 1), int(chunk_index)])
+        ss = np.random.SeedSequence(
+            [int(self.cfg.seed) & (2**63 - 1), self.utterance_seed & (2**63 - 1), int(chunk_index)]
+        )
         return int(ss.generate_state(1, np.uint64)[0] % (1 << 63))
 
     def _inputs(self, features: AlignerFeatures | None) -> GeneratorInputs:
@@ -476,17 +505,22 @@ class GeneratorStage:
         if cfg.beat_input:
             b = np.asarray(features.beat, dtype=np.float32)
             if b.shape != (cfg.chunk_frames, 2) or not np.all(np.isfinite(b)):
-                raise ValueError(f"GeneratorStage.step: features.beat must be finite ({cfg.chunk_frames}, 2), got {b.shape}")
+                raise ValueError(
+                    f"GeneratorStage.step: features.beat must be finite ({cfg.chunk_frames}, 2), got {b.shape}"
+                )
             beat = torch.from_numpy(b)[None]
         if cfg.class_input:
             classes = torch.from_numpy(features.class_probs(cfg.num_class_outputs))[None]
         if self.templates is not None:
             track = self.templates.step(features.class_id, features.confidence, features.chunk_index)
             template = torch.from_numpy(track.astype(np.int64))[None]
-        return GeneratorInputs(hist, arrays["first"], arrays["shallow"], arrays["deep"], arrays["global_semantic"],
-                               classes, template, beat)  # fmt: skip
+        return GeneratorInputs(
+            hist, arrays["first"], arrays["shallow"], arrays["deep"], arrays["global_semantic"], classes, template, beat
+        )
 
-    def step(self, features: AlignerFeatures | None, steps: int | None = None, guidance: str | None = None) -> GeneratedChunk:
+    def step(
+        self, features: AlignerFeatures | None, steps: int | None = None, guidance: str | None = None
+    ) -> GeneratedChunk:
         """The next chunk; ``steps`` / ``guidance`` override the configured ones for this chunk only
         (graceful degradation: :mod:`robogesture.models.degrade`)."""
         cfg, gen = self.cfg, self.model

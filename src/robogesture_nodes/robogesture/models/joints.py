@@ -66,9 +66,13 @@ class JointSpace:
 
     @classmethod
     def create(
-        cls, names: Sequence[str], lower: Sequence[float], upper: Sequence[float], hand: Sequence[bool],
+        cls,
+        names: Sequence[str],
+        lower: Sequence[float],
+        upper: Sequence[float],
+        hand: Sequence[bool],
         couplings: Sequence[Sequence[Any]] = (),
-    ) -> JointSpace:  # fmt: skip
+    ) -> JointSpace:
         return cls(
             tuple(str(n) for n in names),
             tuple(float(x) for x in lower),

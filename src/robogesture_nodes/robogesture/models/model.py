@@ -16,7 +16,10 @@ from .joints import JointSpace
 
 
 def code_span_mask(
-    shape: tuple[int, int], p: float, max_span: int, code_pad: torch.Tensor | None = None,
+    shape: tuple[int, int],
+    p: float,
+    max_span: int,
+    code_pad: torch.Tensor | None = None,
     generator: torch.Generator | None = None,
 ) -> torch.Tensor:
     """(B, L) bool: ``code_pad`` (or all False) plus spans of 1..``max_span`` frames starting at random
@@ -47,13 +50,23 @@ def topk_probs(logits: torch.Tensor, k: int) -> torch.Tensor:
 
 
 def generator_inputs(
-    features: AlignerOutput | None, history_norm: torch.Tensor, class_probs: torch.Tensor | None = None,
+    features: AlignerOutput | None,
+    history_norm: torch.Tensor,
+    class_probs: torch.Tensor | None = None,
     template: torch.Tensor | None = None,
-) -> GeneratorInputs:  # fmt: skip
+) -> GeneratorInputs:
     if features is None:
         return GeneratorInputs(history_norm, class_probs=class_probs, template=template)
-    return GeneratorInputs(history_norm, features.first, features.shallow, features.deep, features.global_semantic,
-                           class_probs, template, features.beat.detach())  # fmt: skip
+    return GeneratorInputs(
+        history_norm,
+        features.first,
+        features.shallow,
+        features.deep,
+        features.global_semantic,
+        class_probs,
+        template,
+        features.beat.detach(),
+    )
 
 
 class GestureModel(nn.Module):

@@ -46,9 +46,15 @@ class _EncodeGraph(nn.Module):
         g = self.gen
         named = dict(zip(input_names(g.cfg, "encode"), args))
         inputs = GeneratorInputs(
-            named["history"], named.get("first"), named.get("shallow"), named.get("deep"),
-            named.get("global_semantic"), named.get("class_probs"), named.get("template"), named.get("beat"),
-        )  # fmt: skip
+            named["history"],
+            named.get("first"),
+            named.get("shallow"),
+            named.get("deep"),
+            named.get("global_semantic"),
+            named.get("class_probs"),
+            named.get("template"),
+            named.get("beat"),
+        )
         cond = g.encode(inputs, named["history_drop"], named["audio_drop"], (named["firsts"], named["rows"]))
         out = [cond.x_bias] + ([cond.semantic] if cond.semantic is not None else [])
         for kv in cond.kv:
@@ -68,8 +74,13 @@ class _VelocityGraph(nn.Module):
         g = self.gen
         named = dict(zip(input_names(g.cfg, "velocity"), args))
         kv = [(named[f"k{i}"], named[f"v{i}"]) if b.has_memory else None for i, b in enumerate(g.blocks)]
-        cond = Conditioning(kv, [g._cross_bias(i) for i in range(len(g.blocks))], named["x_bias"],
-                            named.get("semantic"), (named["firsts"], named["rows"]))  # fmt: skip
+        cond = Conditioning(
+            kv,
+            [g._cross_bias(i) for i in range(len(g.blocks))],
+            named["x_bias"],
+            named.get("semantic"),
+            (named["firsts"], named["rows"]),
+        )
         return g.velocity(named["x"], named["tau"], cond)
 
 
@@ -136,8 +147,18 @@ def fingerprint(module: nn.Module) -> str:
     import onnx
 
     h = hashlib.sha256()
-    h.update(json.dumps({"cfg": repr(module.cfg), "torch": torch.__version__, "onnx": onnx.__version__,
-                         "opset": OPSET, "format": FORMAT}, sort_keys=True).encode())  # fmt: skip
+    h.update(
+        json.dumps(
+            {
+                "cfg": repr(module.cfg),
+                "torch": torch.__version__,
+                "onnx": onnx.__version__,
+                "opset": OPSET,
+                "format": FORMAT,
+            },
+            sort_keys=True,
+        ).encode()
+    )
     for name, t in sorted(module.state_dict().items()):
         h.update(name.encode())
         h.update(t.detach().contiguous().numpy().tobytes())
@@ -161,7 +182,12 @@ def export_generator(gen: Generator, out_dir: str | Path) -> Path:
         # axis 0 of every tensor is the batch of guidance passes (rows) or of their groups
         axes = {n: {0: "groups" if n in per_group else "rows"} for n in names + outputs}
         _export(module, example, out / f"{graph}.onnx", names, outputs, axes)
-    meta = {"format": FORMAT, "opset": OPSET, "torch": torch.__version__, "export_s": round(time.perf_counter() - t0, 2)}
+    meta = {
+        "format": FORMAT,
+        "opset": OPSET,
+        "torch": torch.__version__,
+        "export_s": round(time.perf_counter() - t0, 2),
+    }
     (out / "export.json").write_text(json.dumps(meta, indent=1) + "\n")
     return out
 
@@ -184,8 +210,9 @@ def _prune(cache: Path, keep: int = KEEP_EXPORTS) -> None:
         shutil.rmtree(old, ignore_errors=True)
 
 
-def _export(module: nn.Module, example: tuple, path: Path, inputs: list[str], outputs: list[str],
-            axes: dict | None = None) -> None:  # fmt: skip
+def _export(
+    module: nn.Module, example: tuple, path: Path, inputs: list[str], outputs: list[str], axes: dict | None = None
+) -> None:
     """Trace ``module`` to ``path`` (written under a temporary name, then moved: never half a file)."""
     import warnings
 
@@ -195,8 +222,16 @@ def _export(module: nn.Module, example: tuple, path: Path, inputs: list[str], ou
     tmp = path.with_name(path.name + f".{os.getpid()}.tmp")
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # the tracer's notes on Python-side shape arithmetic
-        torch.onnx.export(module, example, str(tmp), input_names=inputs, output_names=outputs,
-                          dynamic_axes=axes or {}, opset_version=OPSET, dynamo=False)  # fmt: skip
+        torch.onnx.export(
+            module,
+            example,
+            str(tmp),
+            input_names=inputs,
+            output_names=outputs,
+            dynamic_axes=axes or {},
+            opset_version=OPSET,
+            dynamo=False,
+        )
     tmp.replace(path)
 
 
@@ -239,20 +274,30 @@ class OnnxGenerator:
             self._encode = _session(self.directory / "encode.onnx", self.num_threads)
             self._velocity = _session(self.directory / "velocity.onnx", self.num_threads)
 
-    def encode(self, inputs: GeneratorInputs, history_drop: torch.Tensor, audio_drop: torch.Tensor | None,
-               groups: tuple[torch.Tensor, torch.Tensor]) -> dict[str, np.ndarray]:  # fmt: skip
+    def encode(
+        self,
+        inputs: GeneratorInputs,
+        history_drop: torch.Tensor,
+        audio_drop: torch.Tensor | None,
+        groups: tuple[torch.Tensor, torch.Tensor],
+    ) -> dict[str, np.ndarray]:
         """The conditioning of a batch of guidance passes (``inputs`` already repeated per pass)."""
         B = inputs.history.shape[0]
         T = self.cfg.chunk_frames
         values = {
-            "history": inputs.history, "first": inputs.first, "shallow": inputs.shallow, "deep": inputs.deep,
-            "global_semantic": inputs.global_semantic, "class_probs": inputs.class_probs,
+            "history": inputs.history,
+            "first": inputs.first,
+            "shallow": inputs.shallow,
+            "deep": inputs.deep,
+            "global_semantic": inputs.global_semantic,
+            "class_probs": inputs.class_probs,
             "template": inputs.template if inputs.template is not None else torch.zeros(B, T, 3, dtype=torch.int64),
             "beat": inputs.beat,
             "history_drop": history_drop,
             "audio_drop": torch.zeros(B, dtype=torch.bool) if audio_drop is None else audio_drop,
-            "firsts": groups[0], "rows": groups[1],
-        }  # fmt: skip
+            "firsts": groups[0],
+            "rows": groups[1],
+        }
         feed = {n: np.ascontiguousarray(values[n].numpy()) for n in self._enc_names}
         out = dict(zip(self._cond_names, self._encode.run(None, feed)))
         out["firsts"], out["rows"] = values["firsts"].numpy(), values["rows"].numpy()
@@ -307,9 +352,14 @@ class OnnxAligner:
             path = self.directory / f"aligner_L{length}.onnx"
             if not path.is_file():
                 K, M = self.cfg.num_codebooks, self.cfg.window_motion_frames
-                example = (torch.zeros(1, length, K, dtype=torch.int64), torch.zeros(1, length, dtype=torch.bool),
-                           torch.full((M, length), 1.0 / length))  # fmt: skip
-                _export(_AlignerGraph(self.model), example, path, ["codes", "code_pad", "resample"], list(ALIGNER_OUTPUTS))
+                example = (
+                    torch.zeros(1, length, K, dtype=torch.int64),
+                    torch.zeros(1, length, dtype=torch.bool),
+                    torch.full((M, length), 1.0 / length),
+                )
+                _export(
+                    _AlignerGraph(self.model), example, path, ["codes", "code_pad", "resample"], list(ALIGNER_OUTPUTS)
+                )
                 self.exported = True
             os.utime(self.directory)  # in use: the newest for the cache's pruning
             self._sessions[length] = _session(path, self.num_threads)
@@ -326,10 +376,26 @@ class OnnxAligner:
                 raise ValueError(f"window of {L} token frames needs an explicit resample matrix")
             resample = self.model.default_resample
         pad = torch.zeros(1, L, dtype=torch.bool) if code_pad is None else code_pad
-        feed = {"codes": codes.numpy().astype(np.int64), "code_pad": pad.numpy(),
-                "resample": np.ascontiguousarray(resample.numpy(), dtype=np.float32)}  # fmt: skip
+        feed = {
+            "codes": codes.numpy().astype(np.int64),
+            "code_pad": pad.numpy(),
+            "resample": np.ascontiguousarray(resample.numpy(), dtype=np.float32),
+        }
         sess = self.session(L)
         names = {i.name for i in sess.get_inputs()}
-        out = dict(zip(ALIGNER_OUTPUTS, (torch.from_numpy(a) for a in sess.run(None, {k: v for k, v in feed.items() if k in names}))))
-        return AlignerOutput(out["first"], out["shallow"], out["deep"], out["beat"], out["logits"],
-                             out["global_semantic"], None, out["pooled"])  # fmt: skip
+        out = dict(
+            zip(
+                ALIGNER_OUTPUTS,
+                (torch.from_numpy(a) for a in sess.run(None, {k: v for k, v in feed.items() if k in names})),
+            )
+        )
+        return AlignerOutput(
+            out["first"],
+            out["shallow"],
+            out["deep"],
+            out["beat"],
+            out["logits"],
+            out["global_semantic"],
+            None,
+            out["pooled"],
+        )

@@ -33,7 +33,11 @@ class RunRecord:
             raise FileNotFoundError(f"{path} is missing: not a `robogesture train` run directory")
         self.log: dict[str, Any] = json.loads(path.read_text())
         cmds = self.dir / "commands.txt"
-        self.commands = [ln.split("  ", 1)[-1].strip() for ln in cmds.read_text().splitlines() if ln.strip()] if cmds.is_file() else []  # fmt: skip
+        self.commands = (
+            [ln.split("  ", 1)[-1].strip() for ln in cmds.read_text().splitlines() if ln.strip()]
+            if cmds.is_file()
+            else []
+        )
 
     @property
     def stage(self) -> int:
@@ -131,8 +135,11 @@ def _eval_section(report: dict[str, Any] | None, keys: Sequence[str]) -> str:
     if not report:
         return "No evaluation report was given (`robogesture eval`)."
     meta = report.get("meta", {})
-    lines = [f"From `{meta.get('command')}` ({meta.get('created')}, {meta.get('wall_s')} s), test split, "
-             f"{report.get('details', {}).get('utterances')} utterances:", ""]  # fmt: skip
+    lines = [
+        f"From `{meta.get('command')}` ({meta.get('created')}, {meta.get('wall_s')} s), test split, "
+        f"{report.get('details', {}).get('utterances')} utterances:",
+        "",
+    ]
     lines += ["| metric | value |", "|---|---|"]
     for k in keys:
         v = report.get(k)
@@ -166,13 +173,17 @@ def shipping_problems(report: dict[str, Any]) -> list[str]:
     raw = _number(lv.get(key))
     if raw is None or raw > 0:
         what = f"beyond {LIMIT_TOLERANCE} rad " if key != "raw" else ""
-        problems.append(f"joint-limit violations {what}before the filter: {'not measured' if raw is None else int(raw)}")
+        problems.append(
+            f"joint-limit violations {what}before the filter: {'not measured' if raw is None else int(raw)}"
+        )
     col = _number(report.get("col_filtered"))
     if col is None or col > 0:
         problems.append(f"collisions after the filter: {'not measured' if col is None else f'{col:.4%}'}")
     bc, bc_gt = _number(report.get("bc")), _number(report.get("bc_gt"))
     if bc is None or bc_gt is None or bc < bc_gt:
-        problems.append(f"beat consistency {_fmt(report.get('bc'))} below the ground truth's {_fmt(report.get('bc_gt'))}")
+        problems.append(
+            f"beat consistency {_fmt(report.get('bc'))} below the ground truth's {_fmt(report.get('bc_gt'))}"
+        )
     return problems
 
 
@@ -220,57 +231,91 @@ def write_cards(
     )
     common_data = _data_section([r1, r2])
     training = _training_section([r1, r2])
-    reproduce_text = (f"`{repro}` (the whole chain: corpora, stage 1, stage 2, evaluation, these cards), "
-                      "or the commands above." + exact)  # fmt: skip
+    reproduce_text = (
+        f"`{repro}` (the whole chain: corpora, stage 1, stage 2, evaluation, these cards), "
+        "or the commands above." + exact
+    )
     aligner_sections = [
-        ("Model", "\n".join([
-            f"- {params.get('aligner')} parameters, {a_mb:.1f} MB (`model.safetensors`, sha256 "
-            f"`{file_sha256(out / 'aligner' / WEIGHTS)[:16]}...`).",
-            f"- Config: {a_cfg['aligner']}.",
-            f"- Tokenizer: {a_cfg.get('meta', {}).get('tokenizer', {}).get('name', 'see config/tokenizer.yaml')}; "
-            f"classes: {len(a_cfg.get('meta', {}).get('classes', {}).get('names', [])) or a_cfg['aligner'].get('num_classes')} "
-            "(id 0 = none).",
-        ])),
+        (
+            "Model",
+            "\n".join(
+                [
+                    f"- {params.get('aligner')} parameters, {a_mb:.1f} MB (`model.safetensors`, sha256 "
+                    f"`{file_sha256(out / 'aligner' / WEIGHTS)[:16]}...`).",
+                    f"- Config: {a_cfg['aligner']}.",
+                    f"- Tokenizer: {a_cfg.get('meta', {}).get('tokenizer', {}).get('name', 'see config/tokenizer.yaml')}; "
+                    f"classes: {len(a_cfg.get('meta', {}).get('classes', {}).get('names', [])) or a_cfg['aligner'].get('num_classes')} "
+                    "(id 0 = none).",
+                ]
+            ),
+        ),
         ("Data", common_data),
-        ("Training", "\n".join([
-            "Stage 1 trains the aligner alone (lambda_beat MSE + CE); stage 2 fine-tunes it jointly with the "
-            "generator at a reduced learning rate (`aligner_lr_scale`); the shipped weights are stage 2's "
-            "(its EMA when EMA is on).",
-            training,
-        ])),
+        (
+            "Training",
+            "\n".join(
+                [
+                    "Stage 1 trains the aligner alone (lambda_beat MSE + CE); stage 2 fine-tunes it jointly with the "
+                    "generator at a reduced learning rate (`aligner_lr_scale`); the shipped weights are stage 2's "
+                    "(its EMA when EMA is on).",
+                    training,
+                ]
+            ),
+        ),
         ("Test-split results", "\n".join([_eval_section(report, ["semantic"]), "", _semantic_baseline_line(report)])),
         ("Reproduce", reproduce_text),
-    ]  # fmt: skip
+    ]
     generator_sections = [
-        ("Model", "\n".join([
-            f"- {params.get('generator')} parameters, {g_mb:.1f} MB (`model.safetensors`).",
-            f"- Config: {g_cfg['generator']}.",
-            f"- Inference defaults (config.json, overridable in config/model.yaml and the node params): "
-            f"{g_cfg.get('inference')}.",
-            f"- Output: {len(g_cfg['joints']['names'])} joints in config/robot.yaml order, 30 fps, 1-s chunks.",
-        ])),
+        (
+            "Model",
+            "\n".join(
+                [
+                    f"- {params.get('generator')} parameters, {g_mb:.1f} MB (`model.safetensors`).",
+                    f"- Config: {g_cfg['generator']}.",
+                    f"- Inference defaults (config.json, overridable in config/model.yaml and the node params): "
+                    f"{g_cfg.get('inference')}.",
+                    f"- Output: {len(g_cfg['joints']['names'])} joints in config/robot.yaml order, 30 fps, 1-s chunks.",
+                ]
+            ),
+        ),
         ("Data", common_data),
         ("Training", training),
-        ("Test-split results (generated motion)", "\n".join([
-            _eval_section(report, ["fgd", "bc", "bc_gt", "div", "mse", "col_raw", "col_filtered",
-                                   "semantic_hit_rate", "eclipse"]),
-            "",
-            _limits_line(report),
-            "",
-            _diversity_line(report),
-        ])),
+        (
+            "Test-split results (generated motion)",
+            "\n".join(
+                [
+                    _eval_section(
+                        report,
+                        ["fgd", "bc", "bc_gt", "div", "mse", "col_raw", "col_filtered", "semantic_hit_rate", "eclipse"],
+                    ),
+                    "",
+                    _limits_line(report),
+                    "",
+                    _diversity_line(report),
+                ]
+            ),
+        ),
         ("Reproduce", reproduce_text),
-    ]  # fmt: skip
-    write_model_card(out / "aligner", "Semantic-acoustic aligner", aligner_sections, intro=[
-        "The hierarchical aligner of the paper, trained on this project's semi-synthetic corpora. "
-        "Code: `robogesture/models/aligner.py`; docs/MODELS.md. Used by the `aligner` node and "
-        "`robogesture eval`/`render` through `robogesture.models.inference.AlignerStage`.",
-    ])  # fmt: skip
-    write_model_card(out / "generator", "Streaming DiT flow-matching generator", generator_sections, intro=[
-        "The paper's streaming conditional motion generator (DiT + conditional flow matching), trained on "
-        "this project's semi-synthetic corpora. Code: `robogesture/models/dit.py`, `flow.py`, "
-        "`inference.py`; docs/MODELS.md. Needs the aligner beside it (its sha256 is checked).",
-    ])  # fmt: skip
+    ]
+    write_model_card(
+        out / "aligner",
+        "Semantic-acoustic aligner",
+        aligner_sections,
+        intro=[
+            "The hierarchical aligner of the paper, trained on this project's semi-synthetic corpora. "
+            "Code: `robogesture/models/aligner.py`; docs/MODELS.md. Used by the `aligner` node and "
+            "`robogesture eval`/`render` through `robogesture.models.inference.AlignerStage`.",
+        ],
+    )
+    write_model_card(
+        out / "generator",
+        "Streaming DiT flow-matching generator",
+        generator_sections,
+        intro=[
+            "The paper's streaming conditional motion generator (DiT + conditional flow matching), trained on "
+            "this project's semi-synthetic corpora. Code: `robogesture/models/dit.py`, `flow.py`, "
+            "`inference.py`; docs/MODELS.md. Needs the aligner beside it (its sha256 is checked).",
+        ],
+    )
     return written
 
 
@@ -285,7 +330,7 @@ def _semantic_baseline_line(report: dict[str, Any] | None) -> str:
     none_rate = classes["none"]["support"] / chunks
     verdict = "above" if top1 > none_rate + 0.01 else "NOT above"
     return (
-        f"Always answering \"none\" scores top-1 {none_rate:.4f} on these {chunks} chunks; the head's "
+        f'Always answering "none" scores top-1 {none_rate:.4f} on these {chunks} chunks; the head\'s '
         f"{top1:.4f} is {verdict} that baseline."
     )
 

@@ -58,8 +58,15 @@ class TemplateBank:
         return np.where(w.any(axis=2), last, 0)
 
 
-def build_template_bank(num_outputs: int, robot=None, library=None, samples_per_variant: int | None = None,
-                        cache_dir=None, seed: int = 0, classes: Sequence[str] | None = None) -> TemplateBank:  # fmt: skip
+def build_template_bank(
+    num_outputs: int,
+    robot=None,
+    library=None,
+    samples_per_variant: int | None = None,
+    cache_dir=None,
+    seed: int = 0,
+    classes: Sequence[str] | None = None,
+) -> TemplateBank:
     """The bank for class ids 0..num_outputs-1 from the gesture library (IK solved or read from the
     synthesis cache: the same key poses the corpus was made with). ``classes``: only these get a
     template (the others none); solving every class from scratch takes minutes."""
@@ -73,8 +80,12 @@ def build_template_bank(num_outputs: int, robot=None, library=None, samples_per_
     lib = library or load_library()
     if samples_per_variant is None:
         samples_per_variant = int(load_synth_config()["gestures"]["samples_per_variant"])
-    gen = GestureGenerator(lib, robot, samples_per_variant=samples_per_variant,
-                           cache_dir=out_dir() / "cache" if cache_dir is None else cache_dir)  # fmt: skip
+    gen = GestureGenerator(
+        lib,
+        robot,
+        samples_per_variant=samples_per_variant,
+        cache_dir=out_dir() / "cache" if cache_dir is None else cache_dir,
+    )
     instances: dict[tuple[int, int], object] = {}
     variants: list[list[str]] = [[] for _ in range(num_outputs)]
     for cls in lib if classes is None else [lib[n] for n in classes]:
@@ -86,9 +97,13 @@ def build_template_bank(num_outputs: int, robot=None, library=None, samples_per_
         for s, variant in enumerate(names):
             rng = np.random.default_rng((seed, cls.id, s))
             instances[(cls.id, s)] = gen.instance(
-                cls.name, rng, variant=variant, tempo=0.5 * (cls.tempo.lo + cls.tempo.hi),
-                hold=0.5 * (cls.hold.lo + cls.hold.hi), repeat=cls.repeat[0],
-            )  # fmt: skip
+                cls.name,
+                rng,
+                variant=variant,
+                tempo=0.5 * (cls.tempo.lo + cls.tempo.hi),
+                hold=0.5 * (cls.hold.lo + cls.hold.hi),
+                repeat=cls.repeat[0],
+            )
     gen.save_cache()  # key poses solved here are not solved again
     L = max(len(i) for i in instances.values()) + 1  # the last frame is always past every template
     D = robot.dim

@@ -34,19 +34,37 @@ def scripted_collisions(cfg: RobotConfig, frames_each: int = 90) -> np.ndarray:
     """Sweep through the torso, arms crossing, fingers closing: (3 x frames_each, D)."""
     out_l = _pose(cfg, left_shoulder_pitch=-0.3, left_shoulder_roll=0.3, left_elbow=1.5)
     in_l = _pose(cfg, left_shoulder_pitch=-0.3, left_shoulder_roll=-1.2, left_shoulder_yaw=0.5, left_elbow=1.5)
-    open_arms = _pose(cfg, left_shoulder_pitch=-1.0, left_shoulder_roll=0.4, left_elbow=1.2,
-                      right_shoulder_pitch=-1.0, right_shoulder_roll=-0.4, right_elbow=1.2)  # fmt: skip
-    crossed = _pose(cfg, left_shoulder_pitch=-1.0, left_shoulder_roll=-0.3, left_shoulder_yaw=-0.3, left_elbow=1.5,
-                    right_shoulder_pitch=-1.0, right_shoulder_roll=0.3, right_shoulder_yaw=0.3, right_elbow=1.5)  # fmt: skip
+    open_arms = _pose(
+        cfg,
+        left_shoulder_pitch=-1.0,
+        left_shoulder_roll=0.4,
+        left_elbow=1.2,
+        right_shoulder_pitch=-1.0,
+        right_shoulder_roll=-0.4,
+        right_elbow=1.2,
+    )
+    crossed = _pose(
+        cfg,
+        left_shoulder_pitch=-1.0,
+        left_shoulder_roll=-0.3,
+        left_shoulder_yaw=-0.3,
+        left_elbow=1.5,
+        right_shoulder_pitch=-1.0,
+        right_shoulder_roll=0.3,
+        right_shoulder_yaw=0.3,
+        right_elbow=1.5,
+    )
     thumbs = {f"{s}_thumb_{j}": v for s in ("left", "right") for j, v in (("metacarpal", 1.25), ("proximal", 0.25))}
     hand_open = cfg.apply_coupling(_pose(cfg, **thumbs))
     curled = {f"{s}_{f}_proximal": 1.4 for s in ("left", "right") for f in ("index", "middle")}
     hand_closed = cfg.apply_coupling(_pose(cfg, **thumbs, **curled))
-    return np.concatenate([
-        _there_and_back(out_l, in_l, frames_each),
-        _there_and_back(open_arms, crossed, frames_each),
-        _there_and_back(hand_open, hand_closed, frames_each, dwell=0.5),
-    ])  # fmt: skip
+    return np.concatenate(
+        [
+            _there_and_back(out_l, in_l, frames_each),
+            _there_and_back(open_arms, crossed, frames_each),
+            _there_and_back(hand_open, hand_closed, frames_each, dwell=0.5),
+        ]
+    )
 
 
 def random_smooth_motion(cfg: RobotConfig, frames: int, seed: int = 0, key_every: int = 20) -> np.ndarray:
@@ -54,8 +72,14 @@ def random_smooth_motion(cfg: RobotConfig, frames: int, seed: int = 0, key_every
     rng = np.random.default_rng(seed)
     lo = cfg.rest.copy()
     hi = cfg.rest.copy()
-    ranges = {"shoulder_pitch": (-1.6, 0.3), "shoulder_yaw": (-0.8, 0.8), "elbow": (0.0, 2.0),
-              "wrist_roll": (-0.8, 0.8), "wrist_pitch": (-0.6, 0.6), "wrist_yaw": (-0.6, 0.6)}  # fmt: skip
+    ranges = {
+        "shoulder_pitch": (-1.6, 0.3),
+        "shoulder_yaw": (-0.8, 0.8),
+        "elbow": (0.0, 2.0),
+        "wrist_roll": (-0.8, 0.8),
+        "wrist_pitch": (-0.6, 0.6),
+        "wrist_yaw": (-0.6, 0.6),
+    }
     for side, sign in (("left", 1.0), ("right", -1.0)):
         for joint, (a, b) in ranges.items():
             lo[cfg.index(f"{side}_{joint}")], hi[cfg.index(f"{side}_{joint}")] = a, b

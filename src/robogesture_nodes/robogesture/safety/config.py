@@ -15,11 +15,25 @@ SMOOTHING_TARGETS = ("extrapolated", "previous")
 NONFINITE_POLICIES = ("previous", "hold")
 # OSQP 1.x settings the filter lets the YAML set (anything else is rejected with a clear message)
 SOLVER_KEYS = {
-    "eps_abs": float, "eps_rel": float, "eps_prim_inf": float, "eps_dual_inf": float, "max_iter": int,
-    "rho": float, "sigma": float, "alpha": float, "adaptive_rho": bool, "adaptive_rho_interval": int,
-    "adaptive_rho_tolerance": float, "check_termination": int, "polishing": bool, "polish_refine_iter": int,
-    "scaling": int, "warm_starting": bool, "scaled_termination": bool, "delta": float,
-}  # fmt: skip
+    "eps_abs": float,
+    "eps_rel": float,
+    "eps_prim_inf": float,
+    "eps_dual_inf": float,
+    "max_iter": int,
+    "rho": float,
+    "sigma": float,
+    "alpha": float,
+    "adaptive_rho": bool,
+    "adaptive_rho_interval": int,
+    "adaptive_rho_tolerance": float,
+    "check_termination": int,
+    "polishing": bool,
+    "polish_refine_iter": int,
+    "scaling": int,
+    "warm_starting": bool,
+    "scaled_termination": bool,
+    "delta": float,
+}
 
 
 class FilterConfigError(ValueError):
@@ -103,8 +117,10 @@ class FilterConfig:
         if not isinstance(raw, dict):
             raise FilterConfigError(f"{source or 'filter config'}: expected a mapping")
         try:
-            weights = {t: {str(g): float(w) for g, w in (raw["weights"][t] or {}).items()}
-                       for t in ("velocity", "tracking", "smoothing")}  # fmt: skip
+            weights = {
+                t: {str(g): float(w) for g, w in (raw["weights"][t] or {}).items()}
+                for t in ("velocity", "tracking", "smoothing")
+            }
             slack = raw.get("slack", {}) or {}
             corr = raw.get("corrective", {}) or {}
             fb = raw.get("fallback", {}) or {}

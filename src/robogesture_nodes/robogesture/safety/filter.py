@@ -236,8 +236,9 @@ class SafetyFilter:
                 break
             if CORRECTIVE not in fallbacks:
                 fallbacks.append(CORRECTIVE)
-            sol2, active2, ns, it = self._solve(lin_cost, lo, hi, lin, dq, dq_free, fallbacks,
-                                                soft_first=RETRY_SOFT in fallbacks)  # fmt: skip
+            sol2, active2, ns, it = self._solve(
+                lin_cost, lo, hi, lin, dq, dq_free, fallbacks, soft_first=RETRY_SOFT in fallbacks
+            )
             n_solves, iters = n_solves + ns, iters + it
             if not sol2.solved:
                 break
@@ -294,8 +295,9 @@ class SafetyFilter:
     def _acceptable(self, lin: Linearization, lin0: Linearization) -> bool:
         return lin.min_dist >= min(self.config.accept_min_distance, lin0.min_dist)
 
-    def _select_rows(self, lin: Linearization, dq_at: np.ndarray, dq_free: np.ndarray,
-                     fallbacks: list[str]) -> tuple[int, np.ndarray, np.ndarray, np.ndarray]:  # fmt: skip
+    def _select_rows(
+        self, lin: Linearization, dq_at: np.ndarray, dq_free: np.ndarray, fallbacks: list[str]
+    ) -> tuple[int, np.ndarray, np.ndarray, np.ndarray]:
         """Pick the pairs that get a constraint row and assign them to QP rows.
 
         Candidates are the pairs within ``activation_margin``; a candidate gets a row when it is, or
@@ -333,8 +335,17 @@ class SafetyFilter:
         order = np.searchsorted(active, pairs)  # active is sorted
         return tier, rows, pairs, g[order]
 
-    def _solve(self, lin_cost, lo, hi, lin: Linearization, dq_at: np.ndarray, dq_free: np.ndarray,
-               fallbacks: list[str], soft_first: bool = False):  # fmt: skip
+    def _solve(
+        self,
+        lin_cost,
+        lo,
+        hi,
+        lin: Linearization,
+        dq_at: np.ndarray,
+        dq_free: np.ndarray,
+        fallbacks: list[str],
+        soft_first: bool = False,
+    ):
         """One QP with rows linearised at ``lin`` (whose pose is q0 + ``dq_at``).
 
         The hard problem first (unless ``soft_first``: this frame's hard problem already failed);
@@ -391,8 +402,9 @@ class SafetyFilter:
             report.frames.append(self.last_report)
         return out, report
 
-    def filter_trajectory(self, Q_ref: np.ndarray, q0: np.ndarray | None = None,
-                          progress: bool = False) -> tuple[np.ndarray, TrajectoryReport]:  # fmt: skip
+    def filter_trajectory(
+        self, Q_ref: np.ndarray, q0: np.ndarray | None = None, progress: bool = False
+    ) -> tuple[np.ndarray, TrajectoryReport]:
         """Filter a whole trajectory (T, D) from state ``q0`` (None: its own first frame).
 
         ``reset(q0)``, then :meth:`step` on every frame: the streaming code path, so the frames are

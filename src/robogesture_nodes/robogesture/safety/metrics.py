@@ -85,8 +85,9 @@ class LimitViolations:
         return self.position + self.velocity + self.nonfinite
 
 
-def limit_violations(Q, cfg: RobotConfig | None = None, q_start=None, tol: float = 1e-9,
-                     velocity_scale: float = 1.0, stamps=None) -> LimitViolations:  # fmt: skip
+def limit_violations(
+    Q, cfg: RobotConfig | None = None, q_start=None, tol: float = 1e-9, velocity_scale: float = 1.0, stamps=None
+) -> LimitViolations:
     """Joint-limit and velocity-limit (|q_t - q_{t-1}| <= vmax / fps) violations of ``Q`` (T, D).
 
     ``q_start``: the state before frame 0, if the first step should be checked too. ``stamps``

@@ -53,8 +53,14 @@ class CollisionQP:
         OSQP settings passed to ``setup``.
     """
 
-    def __init__(self, hess_diag: np.ndarray, rows: int, slack_linear: float, slack_quadratic: float,
-                 settings: dict | None = None) -> None:  # fmt: skip
+    def __init__(
+        self,
+        hess_diag: np.ndarray,
+        rows: int,
+        slack_linear: float,
+        slack_quadratic: float,
+        settings: dict | None = None,
+    ) -> None:
         hess_diag = np.asarray(hess_diag, dtype=np.float64)
         self.n = n = hess_diag.size
         self.rows = k = int(rows)
@@ -101,15 +107,23 @@ class CollisionQP:
         """Fresh OSQP solver (identical internal state every time: needed for batch == streaming)."""
         self._prob = osqp.OSQP()
         # copies: the osqp wrapper keeps the matrices it was given and writes later updates into them
-        self._prob.setup(self._P.copy(), self._q.copy(), self._A.copy(), self._l.copy(), self._u.copy(),
-                         **self.settings)  # fmt: skip
+        self._prob.setup(
+            self._P.copy(), self._q.copy(), self._A.copy(), self._l.copy(), self._u.copy(), **self.settings
+        )
 
     def cold_start(self) -> None:
         """Forget the warm start (next solve starts from x = 0, y = 0)."""
         self._prob.warm_start(x=np.zeros(self.n + self.rows), y=np.zeros(self.n + 2 * self.rows))
 
-    def solve(self, c: np.ndarray, box_lower: np.ndarray, box_upper: np.ndarray, jac: np.ndarray,
-              lower: np.ndarray, soft: bool = False) -> QPSolution:  # fmt: skip
+    def solve(
+        self,
+        c: np.ndarray,
+        box_lower: np.ndarray,
+        box_upper: np.ndarray,
+        jac: np.ndarray,
+        lower: np.ndarray,
+        soft: bool = False,
+    ) -> QPSolution:
         """Solve with linear cost ``c`` (D,), box bounds (D,), collision rows ``jac`` (K, D) with lower
         bounds ``lower`` (K,); rows whose bound is -inf are unused (their Jacobian must be zero).
         ``soft``: couple the slacks into the collision rows (else they are decoupled and stay 0)."""

@@ -178,13 +178,27 @@ def generate_mjcf(cfg: RobotConfig) -> str:
 
     asset = ET.SubElement(root, "asset")
     ET.SubElement(
-        asset, "texture", name="sky", type="skybox", builtin="gradient",
-        rgb1="0.93 0.95 0.97", rgb2="0.68 0.72 0.78", width="256", height="256",
-    )  # fmt: skip
+        asset,
+        "texture",
+        name="sky",
+        type="skybox",
+        builtin="gradient",
+        rgb1="0.93 0.95 0.97",
+        rgb2="0.68 0.72 0.78",
+        width="256",
+        height="256",
+    )
     ET.SubElement(
-        asset, "texture", name="checker", type="2d", builtin="checker",
-        rgb1="0.86 0.87 0.89", rgb2="0.76 0.78 0.81", width="512", height="512",
-    )  # fmt: skip
+        asset,
+        "texture",
+        name="checker",
+        type="2d",
+        builtin="checker",
+        rgb1="0.86 0.87 0.89",
+        rgb2="0.76 0.78 0.81",
+        width="512",
+        height="512",
+    )
     ET.SubElement(asset, "material", name="floor", texture="checker", texrepeat="6 6", reflectance="0")
     for mname, (rgba, spec, shin) in MATERIALS.items():
         ET.SubElement(asset, "material", name=mname, rgba=rgba, specular=_fmt(spec), shininess=_fmt(shin))
@@ -199,18 +213,30 @@ def generate_mjcf(cfg: RobotConfig) -> str:
 
     world = ET.SubElement(root, "worldbody")
     ET.SubElement(
-        world, "light", name="key", pos="2.0 1.2 2.6", dir="-0.6 -0.35 -0.72", directional="true",
-        castshadow="true", diffuse="0.55 0.55 0.55", specular="0.2 0.2 0.2",
-    )  # fmt: skip
+        world,
+        "light",
+        name="key",
+        pos="2.0 1.2 2.6",
+        dir="-0.6 -0.35 -0.72",
+        directional="true",
+        castshadow="true",
+        diffuse="0.55 0.55 0.55",
+        specular="0.2 0.2 0.2",
+    )
     ET.SubElement(
-        world, "light", name="fill", pos="-1 -1.5 2.5", dir="0.4 0.6 -0.6", directional="true",
-        castshadow="false", diffuse="0.25 0.25 0.27", specular="0 0 0",
-    )  # fmt: skip
+        world,
+        "light",
+        name="fill",
+        pos="-1 -1.5 2.5",
+        dir="0.4 0.6 -0.6",
+        directional="true",
+        castshadow="false",
+        diffuse="0.25 0.25 0.27",
+        specular="0 0 0",
+    )
     ET.SubElement(world, "geom", name="floor", type="plane", size="0 0 0.05", material="floor", group="2")
     for cname, (pos, target) in CAMERAS.items():
-        ET.SubElement(
-            world, "camera", name=cname, pos=_fmt(pos), xyaxes=_fmt(_camera_xyaxes(pos, target)), fovy="40"
-        )
+        ET.SubElement(world, "camera", name=cname, pos=_fmt(pos), xyaxes=_fmt(_camera_xyaxes(pos, target)), fovy="40")
 
     children: dict[str, list[dict]] = {}
     for b in bodies:
@@ -233,12 +259,17 @@ def generate_mjcf(cfg: RobotConfig) -> str:
             jd = dyn.get(joint_kind(cfg.groups[j]), {})
             user = [cfg.vel_limit[j], cfg.kp[j], cfg.kd[j], cfg.rest[j]]
             ET.SubElement(
-                el, "joint", name=body["joint"], type="hinge", axis=_fmt(body.get("axis", [0, 0, 1])),
+                el,
+                "joint",
+                name=body["joint"],
+                type="hinge",
+                axis=_fmt(body.get("axis", [0, 0, 1])),
                 range=_fmt([cfg.lower[j], cfg.upper[j]]),
                 actuatorfrcrange=_fmt([-cfg.effort[j], cfg.effort[j]]),
-                damping=_fmt(jd.get("damping", 0.0)), armature=_fmt(jd.get("armature", 0.0)),
+                damping=_fmt(jd.get("damping", 0.0)),
+                armature=_fmt(jd.get("armature", 0.0)),
                 user=_fmt(user),
-            )  # fmt: skip
+            )
         total_vol = sum(_volume(g) for g in col)
         for g in geoms:
             ga = {"name": g["name"], "type": g["type"], "size": _fmt(g["size"])}

@@ -232,9 +232,14 @@ def write_mp4(frames: Iterable[np.ndarray], fps: float, out: str | Path, audio=N
     with tempfile.TemporaryDirectory() as tmp:
         video = out if audio is None else Path(tmp) / "video.mp4"
         writer = imageio.get_writer(
-            video, fps=fps, codec="libx264", pixelformat="yuv420p", macro_block_size=16,
-            ffmpeg_log_level="error", output_params=["-preset", "veryfast", "-crf", "20"],
-        )  # fmt: skip
+            video,
+            fps=fps,
+            codec="libx264",
+            pixelformat="yuv420p",
+            macro_block_size=16,
+            ffmpeg_log_level="error",
+            output_params=["-preset", "veryfast", "-crf", "20"],
+        )
         n = 0
         try:
             for frame in frames:
@@ -262,9 +267,26 @@ def mux_audio(video: Path, audio: tuple[np.ndarray, int], out: Path, tmp: Path) 
     wav = tmp / "audio.wav"
     sf.write(wav, samples, int(sr), subtype="PCM_16")
     cmd = [
-        imageio_ffmpeg.get_ffmpeg_exe(), "-y", "-loglevel", "error", "-i", str(video), "-i", str(wav),
-        "-map", "0:v:0", "-map", "1:a:0", "-c:v", "copy", "-c:a", "aac", "-b:a", "128k", str(out),
-    ]  # fmt: skip
+        imageio_ffmpeg.get_ffmpeg_exe(),
+        "-y",
+        "-loglevel",
+        "error",
+        "-i",
+        str(video),
+        "-i",
+        str(wav),
+        "-map",
+        "0:v:0",
+        "-map",
+        "1:a:0",
+        "-c:v",
+        "copy",
+        "-c:a",
+        "aac",
+        "-b:a",
+        "128k",
+        str(out),
+    ]
     res = subprocess.run(cmd, capture_output=True, text=True)
     if res.returncode != 0:
         raise RenderError(f"ffmpeg could not mux the audio: {res.stderr.strip()[-500:]}")
@@ -307,5 +329,10 @@ def bench_render(quick: bool = False) -> dict:
             r.render_pose(q)
             samples.append((time.perf_counter() - t0) * 1e3)
     ms = summarize_ms(samples)
-    return {"per_frame_ms": ms, "fps_median": 1e3 / ms["median"], "size": "640x480", "quality": "fast",
-            "backend": os.environ.get("MUJOCO_GL", "")}  # fmt: skip
+    return {
+        "per_frame_ms": ms,
+        "fps_median": 1e3 / ms["median"],
+        "size": "640x480",
+        "quality": "fast",
+        "backend": os.environ.get("MUJOCO_GL", ""),
+    }

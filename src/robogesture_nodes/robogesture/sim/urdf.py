@@ -64,11 +64,13 @@ def joint_name(name: str) -> str:
 def quat_to_matrix(q) -> np.ndarray:
     """Rotation matrix of quaternion (w, x, y, z) (normalised first, like MuJoCo does)."""
     w, x, y, z = np.asarray(q, dtype=float) / np.linalg.norm(q)
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-    ])  # fmt: skip
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+        ]
+    )
 
 
 def matrix_to_rpy(R: np.ndarray) -> list[float]:
@@ -207,9 +209,13 @@ def generate_urdf(cfg: RobotConfig) -> str:
         el = joint(by_joint[name], cfg.ros_joint_names[i], "revolute")
         ET.SubElement(el, "axis", xyz=_fmt(by_joint[name].get("axis", [0, 0, 1])))
         ET.SubElement(
-            el, "limit", lower=_fmt(cfg.lower[i]), upper=_fmt(cfg.upper[i]),
-            effort=_fmt(cfg.effort[i]), velocity=_fmt(cfg.vel_limit[i]),
-        )  # fmt: skip
+            el,
+            "limit",
+            lower=_fmt(cfg.lower[i]),
+            upper=_fmt(cfg.upper[i]),
+            effort=_fmt(cfg.effort[i]),
+            velocity=_fmt(cfg.vel_limit[i]),
+        )
     for body in bodies:
         if "joint" not in body and body["name"] not in roots:
             joint(body, joint_name(body["name"]), "fixed")

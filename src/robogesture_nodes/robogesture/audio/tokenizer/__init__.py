@@ -80,7 +80,9 @@ def make_tokenizer(config: dict | str | Path | None = None) -> Tokenizer:
             "tokenizer backend 'mimi' needs mimi.weights: a local Mimi safetensors file "
             "(tokenizer-e351c8d8-checkpoint125.safetensors); see docs/AUDIO.md"
         )
-    return MimiTokenizer(paths.resolve(m["weights"]), int(m.get("num_codebooks", 8)), m.get("device", "cpu"), m.get("threads"))
+    return MimiTokenizer(
+        paths.resolve(m["weights"]), int(m.get("num_codebooks", 8)), m.get("device", "cpu"), m.get("threads")
+    )
 
 
 def tokenizer_spec(config: dict | str | Path | None = None) -> TokenizerSpec:
@@ -92,14 +94,17 @@ def tokenizer_spec(config: dict | str | Path | None = None) -> TokenizerSpec:
         if not path.is_file():
             raise FileNotFoundError(f"rvq_mel tokenizer config not found: {path}")
         c = json.loads(path.read_text())
-        return TokenizerSpec("rvq_mel", int(c["sample_rate"]), int(c["hop"]), int(c["num_codebooks"]), int(c["codebook_size"]))
+        return TokenizerSpec(
+            "rvq_mel", int(c["sample_rate"]), int(c["hop"]), int(c["num_codebooks"]), int(c["codebook_size"])
+        )
     if cfg["backend"] == "whisper_rvq":
         path = paths.resolve(cfg["whisper_rvq"]["model_dir"]) / "config.json"
         if not path.is_file():
             raise FileNotFoundError(f"whisper_rvq tokenizer config not found: {path}")
         c = json.loads(path.read_text())
-        return TokenizerSpec("whisper_rvq", int(c["sample_rate"]), int(c["frame_size"]), int(c["num_codebooks"]),
-                             int(c["codebook_size"]))  # fmt: skip
+        return TokenizerSpec(
+            "whisper_rvq", int(c["sample_rate"]), int(c["frame_size"]), int(c["num_codebooks"]), int(c["codebook_size"])
+        )
     from .mimi import CODEBOOK_SIZE, FRAME_SIZE, SAMPLE_RATE
 
     return TokenizerSpec("mimi", SAMPLE_RATE, FRAME_SIZE, int(cfg["mimi"].get("num_codebooks", 8)), CODEBOOK_SIZE)

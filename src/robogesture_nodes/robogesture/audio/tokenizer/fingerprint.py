@@ -17,8 +17,11 @@ from ... import paths
 
 
 def _files(directory: Path) -> dict[str, str]:
-    return {p.name: hashlib.sha256(p.read_bytes()).hexdigest()
-            for p in sorted(directory.glob("*")) if p.suffix in (".json", ".safetensors")}  # fmt: skip
+    return {
+        p.name: hashlib.sha256(p.read_bytes()).hexdigest()
+        for p in sorted(directory.glob("*"))
+        if p.suffix in (".json", ".safetensors")
+    }
 
 
 def tokenizer_fingerprint(tok_cfg: Mapping[str, Any]) -> dict[str, Any]:

@@ -78,9 +78,7 @@ class MimiTokenizer(Tokenizer):
         self.device = device
         self.model = load_mimi(weights, num_codebooks, device)
         if int(self.model.sample_rate) != SAMPLE_RATE or int(self.model.frame_size) != FRAME_SIZE:
-            raise RuntimeError(
-                f"unexpected Mimi geometry: {self.model.sample_rate} Hz, frame {self.model.frame_size}"
-            )
+            raise RuntimeError(f"unexpected Mimi geometry: {self.model.sample_rate} Hz, frame {self.model.frame_size}")
         self.weights = Path(weights)
         self._active: _MimiStream | None = None
         self.spec = TokenizerSpec(

@@ -209,7 +209,12 @@ class RvqMelTokenizer(Tokenizer):
         )
         (model_dir / MODEL_FILE).chmod(0o644)
         # frame_rate / frame_size / backend are derived, for readers that do not know this class
-        record = {"backend": "rvq_mel", "frame_rate": self.frame_rate, "frame_size": self.frame_size, **asdict(self.cfg)}
+        record = {
+            "backend": "rvq_mel",
+            "frame_rate": self.frame_rate,
+            "frame_size": self.frame_size,
+            **asdict(self.cfg),
+        }
         (model_dir / CONFIG_FILE).write_text(json.dumps(record, indent=2) + "\n")
         return model_dir
 

@@ -51,7 +51,9 @@ class WhisperRvqConfig:
         if self.semantic_codebooks < 1 or self.acoustic_codebooks < 1:
             raise ValueError("need at least one semantic and one acoustic codebook")
         if not 1 <= self.hop_frames <= self.window_frames <= 1500:
-            raise ValueError(f"need 1 <= hop_frames <= window_frames <= 1500, got {self.hop_frames}, {self.window_frames}")
+            raise ValueError(
+                f"need 1 <= hop_frames <= window_frames <= 1500, got {self.hop_frames}, {self.window_frames}"
+            )
 
 
 class WhisperEncoder:
@@ -62,8 +64,9 @@ class WhisperEncoder:
 
         from ...dialogue.asr import whisper_base_dir
 
-        self.model = WhisperModel(str(whisper_base_dir()), device="cpu", compute_type=compute_type,
-                                  cpu_threads=max(1, int(threads)))  # fmt: skip
+        self.model = WhisperModel(
+            str(whisper_base_dir()), device="cpu", compute_type=compute_type, cpu_threads=max(1, int(threads))
+        )
         self.features = self.model.feature_extractor
 
     def __call__(self, wav: np.ndarray, frame_size: int) -> np.ndarray:
@@ -113,8 +116,14 @@ class _State:
 class WhisperRvqTokenizer(Tokenizer):
     """Semantic codebooks (whisper-base states, in blocks) + acoustic codebooks (rvq_mel): the module docstring."""
 
-    def __init__(self, cfg: WhisperRvqConfig, semantic_books: np.ndarray, acoustic: RvqMelTokenizer,
-                 encoder: WhisperEncoder | None = None, threads: int = 1) -> None:  # fmt: skip
+    def __init__(
+        self,
+        cfg: WhisperRvqConfig,
+        semantic_books: np.ndarray,
+        acoustic: RvqMelTokenizer,
+        encoder: WhisperEncoder | None = None,
+        threads: int = 1,
+    ) -> None:
         S, C = cfg.semantic_codebooks, cfg.codebook_size
         if semantic_books.shape != (S, C, FEATURE_DIM):
             raise ValueError(f"semantic codebooks shape {semantic_books.shape} != {(S, C, FEATURE_DIM)}")
@@ -160,7 +169,9 @@ class WhisperRvqTokenizer(Tokenizer):
     def _emit(self, state: _State) -> np.ndarray:
         m = state.pending
         states = self.encoder(state.audio, self.frame_size)[-m:]
-        codes = np.concatenate([quantize(self.semantic_books, states, self._norms), np.concatenate(state.codes)], axis=1)
+        codes = np.concatenate(
+            [quantize(self.semantic_books, states, self._norms), np.concatenate(state.codes)], axis=1
+        )
         state.codes, state.pending = [], 0
         return codes.astype(np.int32)
 
@@ -179,10 +190,19 @@ class WhisperRvqTokenizer(Tokenizer):
 
         model_dir = Path(model_dir)
         model_dir.mkdir(parents=True, exist_ok=True)
-        save_file({"semantic_codebooks": self.semantic_books}, str(model_dir / MODEL_FILE),
-                  metadata={"format": "robogesture.whisper_rvq", "version": "1"})  # fmt: skip
-        record = {"backend": "whisper_rvq", "sample_rate": self.sample_rate, "frame_rate": self.frame_rate,
-                  "frame_size": self.frame_size, "num_codebooks": self.num_codebooks, **asdict(self.cfg)}  # fmt: skip
+        save_file(
+            {"semantic_codebooks": self.semantic_books},
+            str(model_dir / MODEL_FILE),
+            metadata={"format": "robogesture.whisper_rvq", "version": "1"},
+        )
+        record = {
+            "backend": "whisper_rvq",
+            "sample_rate": self.sample_rate,
+            "frame_rate": self.frame_rate,
+            "frame_size": self.frame_size,
+            "num_codebooks": self.num_codebooks,
+            **asdict(self.cfg),
+        }
         (model_dir / CONFIG_FILE).write_text(json.dumps(record, indent=2) + "\n")
         return model_dir
 

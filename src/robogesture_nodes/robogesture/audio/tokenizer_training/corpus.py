@@ -31,8 +31,9 @@ class Clip:
     held_out: bool
 
 
-def tts_corpus(n: int, seed: int, sample_rate: int, engines: tuple[str, ...] = TTS_ENGINES,
-               progress: bool = True) -> Iterator[Clip]:  # fmt: skip
+def tts_corpus(
+    n: int, seed: int, sample_rate: int, engines: tuple[str, ...] = TTS_ENGINES, progress: bool = True
+) -> Iterator[Clip]:
     """``n`` synthesised utterances (alternating engines), each clean and once augmented."""
     from tqdm import tqdm
 

@@ -58,7 +58,9 @@ def train_whisper_rvq(
     train_states, held_states, seconds, sources = [], [], 0.0, {}
     for clip in count_sources(tts_corpus(tts_utterances, seed, acoustic.sample_rate), sources):
         seconds += clip.samples.size / acoustic.sample_rate
-        z = block_states(encoder, clip.samples.astype(np.float32), acoustic.frame_size, cfg.hop_frames, cfg.window_frames)
+        z = block_states(
+            encoder, clip.samples.astype(np.float32), acoustic.frame_size, cfg.hop_frames, cfg.window_frames
+        )
         (held_states if clip.held_out else train_states).append(z)
     x_train, x_held = np.concatenate(train_states), np.concatenate(held_states)
     if len(x_train) > max_frames:
@@ -76,15 +78,24 @@ def train_whisper_rvq(
     corpus = {"seed": seed, "tts_utterances": tts_utterances, "clips": sources, "tts_engines": TTS_ENGINE_NOTES}
     report = SemanticReport(len(x_train), len(x_held), round(seconds, 1), residual, usage, perplexity, corpus)
     report.wall_s = round(time.perf_counter() - t_start, 1)
-    cfg.extra = {"trained": time.strftime("%Y-%m-%d"), "seed": seed, "kmeans_iters": iters, "corpus": corpus,
-                 "residual_heldout": [round(e, 4) for e in residual], "frames_train": report.frames_train,
-                 "frames_heldout": report.frames_heldout, "seconds_audio": report.seconds_audio,
-                 "wall_s": report.wall_s}  # fmt: skip
+    cfg.extra = {
+        "trained": time.strftime("%Y-%m-%d"),
+        "seed": seed,
+        "kmeans_iters": iters,
+        "corpus": corpus,
+        "residual_heldout": [round(e, 4) for e in residual],
+        "frames_train": report.frames_train,
+        "frames_heldout": report.frames_heldout,
+        "seconds_audio": report.seconds_audio,
+        "wall_s": report.wall_s,
+    }
     tok = WhisperRvqTokenizer(cfg, books, acoustic, encoder=encoder)
     tok.save(out_dir)
     write_card(out_dir, tok, report)
-    log(f"wrote {out_dir} in {report.wall_s:.0f} s; held-out residual by stages: "
-        + ", ".join(f"{q}:{e:.3f}" for q, e in enumerate(residual)))
+    log(
+        f"wrote {out_dir} in {report.wall_s:.0f} s; held-out residual by stages: "
+        + ", ".join(f"{q}:{e:.3f}" for q, e in enumerate(residual))
+    )
     return report
 
 
@@ -103,8 +114,8 @@ def write_card(out_dir: Path, tok, r: SemanticReport) -> Path:
 last {cfg.window_frames} frames of audio (robogesture/audio/tokenizer/whisper_rvq.py has the design)."""
     weights = """Weights: whisper-base from the PyPI packages (`robogesture.dialogue.asr.whisper_base_dir`, assembled
 once, no download); this folder holds only the semantic codebooks and this config."""
-    data = f"""{r.corpus.get('tts_utterances')} synthesised sentences (seed {r.corpus.get('seed')}; the train split of the corpora's
-script generator, robogesture/data/scripts.py), each clean and once augmented: clips {json.dumps(r.corpus.get('clips'))};
+    data = f"""{r.corpus.get("tts_utterances")} synthesised sentences (seed {r.corpus.get("seed")}; the train split of the corpora's
+script generator, robogesture/data/scripts.py), each clean and once augmented: clips {json.dumps(r.corpus.get("clips"))};
 {r.seconds_audio:.0f} s of audio, {r.frames_train} training frames, {r.frames_heldout} held-out frames (every tenth
 sentence). Not the gesture corpus: its audio and its val/test sentences stay unseen."""
     held_out = f"""| stages | residual |
@@ -117,7 +128,13 @@ sentence). Not the gesture corpus: its audio and its val/test sentences stay uns
 
 Wall time: {r.wall_s:.0f} s on this 2-core machine.
 
-Reproduce: `robogesture train-tokenizer --backend whisper_rvq --tts {r.corpus.get('tts_utterances')} --seed {r.corpus.get('seed')} --out models/tokenizer_whisper_rvq`"""
-    return write_model_card(out_dir, "whisper_rvq audio tokenizer", [
-        ("Data", data), ("Held-out quantisation (residual energy / state energy)", held_out),
-    ], intro=[geometry, weights])  # fmt: skip
+Reproduce: `robogesture train-tokenizer --backend whisper_rvq --tts {r.corpus.get("tts_utterances")} --seed {r.corpus.get("seed")} --out models/tokenizer_whisper_rvq`"""
+    return write_model_card(
+        out_dir,
+        "whisper_rvq audio tokenizer",
+        [
+            ("Data", data),
+            ("Held-out quantisation (residual energy / state energy)", held_out),
+        ],
+        intro=[geometry, weights],
+    )
