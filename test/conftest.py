@@ -64,6 +64,7 @@ def tiny_gesture_model(tmp_path_factory) -> dict:
     Returns {"cfg", "aligner", "generator", "names", "joints"}.
     """
     import numpy as np
+
     from robogesture.audio.tokenizer import make_tokenizer
     from robogesture.gestures.library import load_library
     from robogesture.models.checkpoint import export_stages

@@ -2,8 +2,8 @@
 
 The project venv has no WebSocket client package, so this speaks RFC 6455 itself: the HTTP upgrade
 offering the ``foxglove.sdk.v1`` and ``foxglove.websocket.v1`` subprotocols (the same protocol under
-two names; foxglove-sdk 0.30.3 accepts only the first, older servers only the second), masked client frames, unmasked server frames
-(fragmented or not), ping/pong and close. On top of it the Foxglove protocol's server side as a
+two names; foxglove-sdk 0.30.3 accepts only the first, older servers only the second), masked client frames, unmasked
+server frames (fragmented or not), ping/pong and close. On top of it the Foxglove protocol's server side as a
 viewer sees it: ``serverInfo``, ``advertise`` / ``unadvertise`` (the channels), ``subscribe``, and
 binary message data (opcode 1: subscription id u32, log time u64, payload, little-endian) and
 ``fetchAsset`` (answered with binary opcode 4).
@@ -61,7 +61,8 @@ class FoxgloveClient:
         key = base64.b64encode(os.urandom(16)).decode()
         request = (
             f"GET / HTTP/1.1\r\nHost: {self.host}:{self.port}\r\nUpgrade: websocket\r\nConnection: Upgrade\r\n"
-            f"Sec-WebSocket-Key: {key}\r\nSec-WebSocket-Version: 13\r\nSec-WebSocket-Protocol: {', '.join(SUBPROTOCOLS)}\r\n\r\n"
+            f"Sec-WebSocket-Key: {key}\r\nSec-WebSocket-Version: 13\r\n"
+            f"Sec-WebSocket-Protocol: {', '.join(SUBPROTOCOLS)}\r\n\r\n"
         )
         self._sock.sendall(request.encode())
         while b"\r\n\r\n" not in self._buf:

@@ -31,16 +31,16 @@ import pytest
 import torch
 
 rclpy = pytest.importorskip("rclpy")
-from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
-from rclpy.node import Node  # noqa: E402
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.node import Node
 
-from robogesture.audio import tts  # noqa: E402
-from robogesture.audio.resample import resample  # noqa: E402
-from robogesture.audio.tokenizer import make_tokenizer  # noqa: E402
-from robogesture.models.inference import AlignerStage, GeneratorStage, generate_clip, utterance_seed_of  # noqa: E402
-from robogesture_msgs.msg import AlignerFeatures, AudioTokens, MotionChunk  # noqa: E402
-from robogesture_nodes.common import QOS_CHUNKS, QOS_DIAGNOSTICS, diagnostic_values, to_sec, to_stamp  # noqa: E402
-from ros_wait import wait_for as spin_wait  # noqa: E402
+from robogesture.audio import tts
+from robogesture.audio.resample import resample
+from robogesture.audio.tokenizer import make_tokenizer
+from robogesture.models.inference import AlignerStage, GeneratorStage, generate_clip, utterance_seed_of
+from robogesture_msgs.msg import AlignerFeatures, AudioTokens, MotionChunk
+from robogesture_nodes.common import QOS_CHUNKS, QOS_DIAGNOSTICS, diagnostic_values, to_sec, to_stamp
+from ros_wait import wait_for as spin_wait
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 REPO = Path(__file__).resolve().parents[1]

@@ -14,8 +14,15 @@ import numpy as np
 import pytest
 import torch
 
-from robogesture.aligner_stream import AlignerStream, ChunkOut, TextSteering, class_labels, class_names_from
-from robogesture.aligner_stream import expected_tokenizer, token_codes
+from robogesture.aligner_stream import (
+    AlignerStream,
+    ChunkOut,
+    TextSteering,
+    class_labels,
+    class_names_from,
+    expected_tokenizer,
+    token_codes,
+)
 from robogesture.models.aligner import Aligner
 from robogesture.models.inference import AlignerStage
 from robogesture.models.synthetic import tiny_model_config

@@ -324,7 +324,7 @@ def test_caps_hold_for_a_2_rad_step_and_random_targets_on_what_leaves_the_bridge
     br = G1Bridge(cfg, BridgeConfig(resume_duration=0.0, delay=0.0))
     t, out, dts = 0.0, [br.tick(0.0, cfg.rest).q], []
     target = cfg.rest
-    for k in range(6000):
+    for _ in range(6000):
         dt = DT * (1.0 if rng.random() > 0.02 else rng.uniform(1.0, 4.0))  # a few stalled ticks
         t += dt
         if rng.random() < 0.15:

@@ -33,25 +33,27 @@ import soundfile as sf
 import torch
 
 rclpy = pytest.importorskip("rclpy")
-from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
-from rclpy.node import Node  # noqa: E402
-from sensor_msgs.msg import JointState  # noqa: E402
-from std_msgs.msg import String  # noqa: E402
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from std_msgs.msg import String
 
-from robogesture.audio import tts  # noqa: E402
-from robogesture.audio.resample import resample  # noqa: E402
-from robogesture.dialogue.responder import TAGS  # noqa: E402
-from robogesture.robot import RobotConfig  # noqa: E402
-from robogesture_msgs.msg import AudioChunk  # noqa: E402
-from robogesture_nodes import dialogue_topics as dt  # noqa: E402
-from robogesture_nodes.common import QOS_DIAGNOSTICS, QOS_JOINT_CMD, diagnostic_values, sub_qos, to_sec  # noqa: E402
+from robogesture.audio import tts
+from robogesture.audio.resample import resample
+from robogesture.dialogue.responder import TAGS
+from robogesture.robot import RobotConfig
+from robogesture_msgs.msg import AudioChunk
+from robogesture_nodes import dialogue_topics as dt
+from robogesture_nodes.common import QOS_DIAGNOSTICS, QOS_JOINT_CMD, diagnostic_values, sub_qos, to_sec
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 REPO = Path(__file__).resolve().parents[1]
 GRAPH = REPO / "scripts" / "graph.sh"
 SR = 16000
 FPS = 30.0
-PLAYOUT = 3.5  # s, set on every node that uses it (config: 1.5 s). Measured need here: p99 1.7 s (the 1 s chunk + TTS, ASR and the chain sharing 2 cores); headroom for a machine twice as slow
+# s, set on every node that uses it (config: 1.5 s). Measured need here: p99 1.7 s (the 1 s chunk + TTS, ASR and the
+# chain sharing 2 cores); headroom for a machine twice as slow
+PLAYOUT = 3.5
 torch.set_num_threads(1)
 
 
@@ -398,7 +400,7 @@ def test_question_in_tagged_reply_and_gestures_out(tmp_path, model, question_wav
         assert "no speech recognized" in listener_log.read_text() or int(lst["dropped_short"]) >= 1
         # the question: recognized, answered once, in a tagged reply
         assert len(utts) == 1 and len(replies) == 1, (utts, replies)
-        (t_utt, u), (t_rep, r) = utts[0], replies[0]
+        (_, u), (_, r) = utts[0], replies[0]
         words = set(re.findall(r"[a-z]+", u["text"].lower()))
         assert u["status"] == "ok" and {"help", "find", "keys"} <= words, u
         assert r["utterance_id"] == u["utterance_id"] and r["tag"] in TAGS and r["intent"] in ("find", "help")

@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
+
 from robogesture.audio.tokenizer import make_tokenizer
 from robogesture.data.blending import chunk_labels
 from robogesture.data.corpus import CorpusWriter, Sample, audio_to_int16

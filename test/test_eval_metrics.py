@@ -380,7 +380,9 @@ def test_audio_shuffle_fgd_of_an_audio_driven_and_a_deaf_generator():
     def deaf(order):
         return [context[k] for k in range(len(order))]
 
-    feats = lambda clips: np.stack(clips)  # noqa: E731 - features = the clip vectors here
+    def feats(clips):  # features = the clip vectors here
+        return np.stack(clips)
+
     r = ecl.audio_shuffle_fgd(driven, N, real, feats, seed=0)
     # shuffling breaks the audio-motion correlation: the variance drops from ~9 to ~5 per dimension
     assert r.normal_fgd == pytest.approx(0.0, abs=1e-6) and r.delta > 1.0
@@ -483,9 +485,9 @@ def test_fgd_autoencoder_round_trip_and_loss_decrease(tmp_path):
 
 
 def test_classifier_training_windows_from_the_gesture_library():
+    from robogesture.evaluation.motion_classifier import library_training_set
     from robogesture.gestures.generator import GestureGenerator
     from robogesture.gestures.library import load_library
-    from robogesture.evaluation.motion_classifier import library_training_set
     from robogesture.paths import out_dir
 
     lib = load_library()

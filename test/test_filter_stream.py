@@ -71,7 +71,10 @@ def push(stream, clock, utt, seq, Q, stamp, end=False, ready_after=0.0):
 
 def test_start_pose_choice():
     rest, measured = np.zeros(3), np.full(3, 2.0)
-    f = lambda stamp, v: PlayoutFrame(stamp, np.full(3, v), None, "u", 0, 0)  # noqa: E731
+
+    def f(stamp, v):
+        return PlayoutFrame(stamp, np.full(3, v), None, "u", 0, 0)
+
     queued, played = f(10.0, 1.0), f(9.0, 3.0)
     # still to come when the new utterance starts: continue from it, whatever is measured
     assert choose_start_pose(queued, played, 10.05, 0.2, measured, rest)[0] == 1.0

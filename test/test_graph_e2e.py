@@ -34,18 +34,18 @@ import soundfile as sf
 import torch
 
 rclpy = pytest.importorskip("rclpy")
-from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
-from rclpy.node import Node  # noqa: E402
-from sensor_msgs.msg import JointState  # noqa: E402
-from std_msgs.msg import Bool  # noqa: E402
-from std_srvs.srv import Trigger  # noqa: E402
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Bool
+from std_srvs.srv import Trigger
 
-from robogesture.audio import tts  # noqa: E402
-from robogesture.audio.resample import resample  # noqa: E402
-from robogesture.demo_summary import arrival_rate_hz  # noqa: E402
-from robogesture.robot import RobotConfig  # noqa: E402
-from robogesture_msgs.msg import AudioChunk, MotorCommand  # noqa: E402
-from robogesture_nodes.common import (  # noqa: E402
+from robogesture.audio import tts
+from robogesture.audio.resample import resample
+from robogesture.demo_summary import arrival_rate_hz
+from robogesture.robot import RobotConfig
+from robogesture_msgs.msg import AudioChunk, MotorCommand
+from robogesture_nodes.common import (
     QOS_DIAGNOSTICS,
     QOS_ESTOP,
     QOS_JOINT_CMD,
@@ -182,10 +182,12 @@ class Probe(Node):
         self.wait_for(quiet, timeout, f"/robot/joint_cmd to pause for {seconds} s")
 
 
+# s, the demo test's playout delay: its first chunk needed up to 1.64 s here and 2.44 s on a CI machine; headroom for
+# a machine twice as slow
+DEMO_DELAY = 3.5
+
+
 # runs before `running` starts: two graphs on one ROS domain would hear each other
-DEMO_DELAY = 3.5  # s, the demo test's playout delay: its first chunk needed up to 1.64 s here and 2.44 s on a CI machine; headroom for a machine twice as slow
-
-
 def test_demo_writes_video_bag_and_summary(tmp_path, model, wav):
     from rosbags.highlevel import AnyReader
 

@@ -141,8 +141,8 @@ def test_a_hung_node_is_killed_and_restarted_and_a_no_restart_node_waits_for_res
 def test_a_node_that_cannot_hear_the_graph_leaves_and_is_restarted(tmp_path):
     """robogesture/hearing.py, on the `safety` profile (sim, g1_bridge, mpc_filter): g1_bridge's
     /diagnostics remapped away, it neither hears the others nor is heard by them, who hear each
-    other (as a node cut off by its transport): it exits 75 and the supervisor restarts it. The sim and the filter stay: not hearing
-    the bridge is not their fault (nobody hears it)."""
+    other (as a node cut off by its transport): it exits 75 and the supervisor restarts it. The sim and the filter stay:
+    not hearing the bridge is not their fault (nobody hears it)."""
     run = tmp_path / "graph"
     env = {**os.environ, "ROBOGESTURE_HEARING_TIMEOUT": "3"}
     up = subprocess.run(

@@ -141,8 +141,13 @@ def test_a_lost_input_topic_is_deaf_although_diagnostics_arrive():
     """The generator publishes a chunk every second (t=0.2, 1.2 ...); the mpc_filter hears its
     /diagnostics, but no chunk arrives after the one of t=20.2."""
     check = HearingCheck("mpc_filter", timeout=6.0)
-    view = lambda t: {**peers(ALL, HEARS_ALL), "generator": generator(t, int(t - 0.1 - 0.2) + 1)}  # noqa: E731
-    inputs = lambda t: {"/gesture/motion_raw": Topic(("generator",), last=min(int(t - 0.2) + 0.2, 20.2))}  # noqa: E731
+
+    def view(t):
+        return {**peers(ALL, HEARS_ALL), "generator": generator(t, int(t - 0.1 - 0.2) + 1)}
+
+    def inputs(t):
+        return {"/gesture/motion_raw": Topic(("generator",), last=min(int(t - 0.2) + 0.2, 20.2))}
+
     verdicts = traffic_run(check, 0, 40, view, inputs=inputs)
     assert verdicts, "a lost input topic was not noticed"
     t, reason = verdicts[0]
@@ -153,15 +158,23 @@ def test_a_lost_input_topic_is_deaf_although_diagnostics_arrive():
 def test_an_idle_input_topic_or_one_that_arrives_is_fine():
     # chunks every second that all arrive, 0.05 s after they are published
     check = HearingCheck("mpc_filter", timeout=6.0)
-    view = lambda t: {**peers(ALL, HEARS_ALL), "generator": generator(t, int(t - 0.1 - 0.2) + 1)}  # noqa: E731
-    inputs = lambda t: {"/gesture/motion_raw": Topic(("generator",), last=int(t - 0.25) + 0.25)}  # noqa: E731
+
+    def view(t):
+        return {**peers(ALL, HEARS_ALL), "generator": generator(t, int(t - 0.1 - 0.2) + 1)}
+
+    def inputs(t):
+        return {"/gesture/motion_raw": Topic(("generator",), last=int(t - 0.25) + 0.25)}
+
     assert traffic_run(check, 0, 40, view, inputs=inputs) == []
     # one utterance (5 chunks at t=3) and then nothing; then one chunk after a long silence
     check = HearingCheck("mpc_filter", timeout=6.0)
-    view = lambda t: {**peers(ALL, HEARS_ALL), "generator": generator(t, (5 if t > 3.2 else 0) + (t > 30.2))}  # noqa: E731
-    inputs = lambda t: {
-        "/gesture/motion_raw": Topic(("generator",), last=30.05 if t > 30.05 else 3.05 if t > 3.05 else 0.0)
-    }  # noqa: E731
+
+    def view(t):
+        return {**peers(ALL, HEARS_ALL), "generator": generator(t, (5 if t > 3.2 else 0) + (t > 30.2))}
+
+    def inputs(t):
+        return {"/gesture/motion_raw": Topic(("generator",), last=30.05 if t > 30.05 else 3.05 if t > 3.05 else 0.0)}
+
     assert traffic_run(check, 0, 45, view, inputs=inputs) == []
 
 
@@ -169,18 +182,29 @@ def test_an_output_nobody_receives_is_mute_after_three_timeouts():
     """The generator publishes every second; the mpc_filter's heartbeat says it received the last
     chunk at t=10 (its own transport is fine: it hears the graph's /diagnostics)."""
     check = HearingCheck("generator", timeout=6.0)
-    mpc = lambda t: Peer(
-        True, frozenset({"sim", "generator"}), {}, {"/gesture/motion_raw": min(t - 0.5, 10.0)}, t - 0.1
-    )  # noqa: E731
-    view = lambda t: {**peers(ALL, HEARS_ALL), "mpc_filter": mpc(t)}  # noqa: E731
-    outputs = lambda t: {"/gesture/motion_raw": Topic(("mpc_filter",), count=int(t))}  # noqa: E731
+
+    def mpc(t):
+        return Peer(True, frozenset({"sim", "generator"}), {}, {"/gesture/motion_raw": min(t - 0.5, 10.0)}, t - 0.1)
+
+    def view(t):
+        return {**peers(ALL, HEARS_ALL), "mpc_filter": mpc(t)}
+
+    def outputs(t):
+        return {"/gesture/motion_raw": Topic(("mpc_filter",), count=int(t))}
+
     verdicts = traffic_run(check, 0, 60, view, outputs=outputs)
     assert verdicts and verdicts[0][1].startswith("mute: none of mpc_filter received /gesture/motion_raw")
     assert 10 + 18 <= verdicts[0][0] <= 10 + 18 + 3, verdicts[0][0]
     # the same while the chunks arrive: nothing to say
     check = HearingCheck("generator", timeout=6.0)
-    mpc = lambda t: Peer(True, frozenset({"sim", "generator"}), {}, {"/gesture/motion_raw": t - 0.5}, t - 0.1)  # noqa: E731
-    assert traffic_run(check, 0, 60, lambda t: {**peers(ALL, HEARS_ALL), "mpc_filter": mpc(t)}, outputs=outputs) == []
+
+    def mpc_receiving(t):
+        return Peer(True, frozenset({"sim", "generator"}), {}, {"/gesture/motion_raw": t - 0.5}, t - 0.1)
+
+    assert (
+        traffic_run(check, 0, 60, lambda t: {**peers(ALL, HEARS_ALL), "mpc_filter": mpc_receiving(t)}, outputs=outputs)
+        == []
+    )
 
 
 def test_what_was_published_while_no_subscriber_ran_is_not_mute():
@@ -199,7 +223,9 @@ def test_what_was_published_while_no_subscriber_ran_is_not_mute():
         )
         return {**peers(running, HEARS_ALL), "mpc_filter": mpc}
 
-    outputs = lambda t: {"/gesture/motion_raw": Topic(("mpc_filter",), count=int(min(t, 14)))}  # noqa: E731
+    def outputs(t):
+        return {"/gesture/motion_raw": Topic(("mpc_filter",), count=int(min(t, 14)))}
+
     assert traffic_run(check, 0, 60, view, outputs=outputs) == []
 
 
@@ -213,7 +239,9 @@ def test_a_publisher_whose_subscribers_keep_coming_back_deaf_is_mute():
         mpc = Peer(up, frozenset({"sim", "generator"}), {}, {"/gesture/motion_raw": 4.0}, t - 0.1)
         return {**peers({**ALL, "mpc_filter": up}, HEARS_ALL), "mpc_filter": mpc}
 
-    outputs = lambda t: {"/gesture/motion_raw": Topic(("mpc_filter",), count=int(t))}  # noqa: E731
+    def outputs(t):
+        return {"/gesture/motion_raw": Topic(("mpc_filter",), count=int(t))}
+
     verdicts = traffic_run(check, 0, 60, view, outputs=outputs)
     assert verdicts and verdicts[0][1].startswith("mute: none of mpc_filter received /gesture/motion_raw")
     assert verdicts[0][0] <= 4 + 18 + 8 + 3, verdicts[0][0]
@@ -229,5 +257,7 @@ def test_a_hung_subscriber_replaced_while_the_publisher_is_silent_is_not_mute():
         mpc = Peer(up, frozenset({"sim", "generator"}), {}, {"/gesture/motion_raw": 9.5 if t < 15 else 0.0}, t - 0.1)
         return {**peers({**ALL, "mpc_filter": up}, HEARS_ALL), "mpc_filter": mpc}
 
-    outputs = lambda t: {"/gesture/motion_raw": Topic(("mpc_filter",), count=int(min(t, 12)))}  # noqa: E731
+    def outputs(t):
+        return {"/gesture/motion_raw": Topic(("mpc_filter",), count=int(min(t, 12)))}
+
     assert traffic_run(check, 0, 60, view, outputs=outputs) == []

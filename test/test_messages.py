@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 
 rclpy = pytest.importorskip("rclpy")
-from builtin_interfaces.msg import Time  # noqa: E402
-from rclpy.node import Node  # noqa: E402
+from builtin_interfaces.msg import Time
+from rclpy.node import Node
 
-from robogesture_msgs.msg import AlignerFeatures, AudioChunk, AudioTokens, MotionChunk, MotorCommand  # noqa: E402
+from robogesture_msgs.msg import AlignerFeatures, AudioChunk, AudioTokens, MotionChunk, MotorCommand
 
 pytestmark = pytest.mark.ros
 COUNT = 3

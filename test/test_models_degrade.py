@@ -7,6 +7,7 @@ import dataclasses
 import numpy as np
 import pytest
 import torch
+
 from robogesture.models.config import InferenceConfig
 from robogesture.models.degrade import Degrader, Level, ladder
 from robogesture.models.dit import Generator

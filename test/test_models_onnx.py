@@ -7,6 +7,7 @@ import dataclasses
 import numpy as np
 import pytest
 import torch
+
 from robogesture.models.aligner import Aligner
 from robogesture.models.config import Ablations, InferenceConfig, default_runtime
 from robogesture.models.dit import Generator

@@ -12,6 +12,7 @@ import math
 import numpy as np
 import pytest
 import torch
+
 from robogesture.models.aligner import Aligner
 from robogesture.models.checkpoint import export_stages, load_gesture_model, save_gesture_model
 from robogesture.models.config import Ablations, LossConfig, TrainConfig

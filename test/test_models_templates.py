@@ -8,6 +8,7 @@ import dataclasses
 import numpy as np
 import pytest
 import torch
+
 from robogesture.gestures.library import load_library
 from robogesture.models.checkpoint import load_generator, save_generator
 from robogesture.models.config import Ablations, ModelConfig
@@ -147,7 +148,10 @@ def _template_generator(tiny: ModelConfig, seed: int = 0) -> tuple[Generator, Te
 def _inputs(cfg, B: int, template=None) -> GeneratorInputs:
     g = torch.Generator().manual_seed(1)
     M = cfg.history_frames + cfg.chunk_frames
-    r = lambda *s: torch.randn(*s, generator=g)  # noqa: E731
+
+    def r(*s):
+        return torch.randn(*s, generator=g)
+
     return GeneratorInputs(
         r(B, cfg.history_frames, cfg.num_joints),
         r(B, M, cfg.audio_dim),
@@ -163,7 +167,10 @@ def test_template_input_changes_the_output_and_no_template_means_none():
     gen, bank = _template_generator(tiny)
     cfg = gen.cfg
     T = cfg.chunk_frames
-    track = lambda c, start: torch.tensor([[[c, 0, i - start] for i in range(T)]] * 2)  # noqa: E731
+
+    def track(c, start):
+        return torch.tensor([[[c, 0, i - start] for i in range(T)]] * 2)
+
     feats = gen.template_features(track(2, 5))
     assert feats.shape == (2, T, 2 * cfg.num_joints)
     assert float(feats[:, :5].abs().sum()) == 0.0 and float(feats[:, 6:].abs().sum()) > 0  # before the onset: nothing
@@ -200,7 +207,9 @@ def test_the_stage_tracks_templates_and_the_checkpoint_keeps_the_bank(tmp_path):
     rng = np.random.default_rng(0)
 
     def feats(k: int, cls: int) -> AlignerFeatures:
-        a = lambda *s: rng.normal(size=s).astype(np.float32)  # noqa: E731
+        def a(*s):
+            return rng.normal(size=s).astype(np.float32)
+
         return AlignerFeatures(
             k,
             a(M, cfg.audio_dim),

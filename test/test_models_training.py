@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 import torch
 import yaml
+
 from robogesture.cli import main as cli_main
 from robogesture.models.batch import GestureBatch
 from robogesture.models.checkpoint import load_aligner, load_generator, read_config

@@ -9,6 +9,7 @@ import re
 import numpy as np
 import pytest
 import torch
+
 from robogesture.models import flow, losses
 from robogesture.models.aligner import Aligner, chunk_code_window, window_resample_matrix
 from robogesture.models.config import (
@@ -48,7 +49,10 @@ def _randomize(module: torch.nn.Module, seed: int = 0, std: float = 0.2) -> None
 def _inputs(cfg: GeneratorConfig, B: int, seed: int = 0) -> GeneratorInputs:
     g = torch.Generator().manual_seed(seed)
     M = cfg.history_frames + cfg.chunk_frames
-    r = lambda *s: torch.randn(*s, generator=g)  # noqa: E731
+
+    def r(*s):
+        return torch.randn(*s, generator=g)
+
     return GeneratorInputs(
         r(B, cfg.history_frames, cfg.num_joints),
         r(B, M, cfg.audio_dim),
@@ -355,7 +359,10 @@ def test_linear_path_and_velocity_target():
 def test_ode_solvers_on_an_analytic_field():
     # dx/dtau = x  ->  x(1) = e * x(0); midpoint is second order, Euler first order
     x0 = torch.ones(1, 2, 2)
-    f = lambda x, t: x  # noqa: E731
+
+    def f(x, t):
+        return x
+
     e4 = float(flow.integrate(f, x0, 4, "euler")[0, 0, 0])
     m4 = float(flow.integrate(f, x0, 4, "midpoint")[0, 0, 0])
     assert e4 == pytest.approx(1.25**4)

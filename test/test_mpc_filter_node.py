@@ -15,15 +15,15 @@ import numpy as np
 import pytest
 
 rclpy = pytest.importorskip("rclpy")
-from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
-from rclpy.node import Node  # noqa: E402
-from sensor_msgs.msg import JointState, TimeReference  # noqa: E402
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.node import Node
+from sensor_msgs.msg import JointState, TimeReference
 
-from robogesture.collision import CollisionModel  # noqa: E402
-from robogesture.safety import collision_fraction, collision_frames  # noqa: E402
-from robogesture_msgs.msg import MotionChunk  # noqa: E402
-from robogesture_nodes.common import QOS_CHUNKS, QOS_DIAGNOSTICS, QOS_JOINT_CMD, diagnostic_values, to_sec, to_stamp  # noqa: E402
-from robogesture_nodes.pipeline_timing import QOS_TIMING  # noqa: E402
+from robogesture.collision import CollisionModel
+from robogesture.safety import collision_fraction, collision_frames
+from robogesture_msgs.msg import MotionChunk
+from robogesture_nodes.common import QOS_CHUNKS, QOS_DIAGNOSTICS, QOS_JOINT_CMD, diagnostic_values, to_sec, to_stamp
+from robogesture_nodes.pipeline_timing import QOS_TIMING
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 FPS = 30

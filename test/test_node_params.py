@@ -3,7 +3,8 @@
 First without ROS: the params files load into the dataclasses, every parameter has a description,
 and the run-time ones are the expected few; list parameters (the responder's styles, the
 tokenizer's paths) are typed and checked element by element. Then each of g1_bridge, mpc_filter,
-generator, responder and aligner (which has no run-time parameters) runs as the installed executable with its params file, and the test calls
+generator, responder and aligner (which has no run-time parameters) runs as the installed executable with its params
+file, and the test calls
 its /<node>/set_parameters service from this process (rclpy's AsyncParameterClient): a value out of
 range, of the wrong type or not among the choices is refused with a reason, and so is a read-only
 parameter; a valid change is accepted, reported on /diagnostics and acts on the next control tick
@@ -140,17 +141,17 @@ def test_list_parameters_are_typed_and_checked_element_by_element():
 
 # ---------------------------------------------------------------------------------------------- processes
 rclpy = pytest.importorskip("rclpy")
-from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
-from rclpy.node import Node  # noqa: E402
-from rclpy.parameter import Parameter  # noqa: E402
-from rclpy.parameter_client import AsyncParameterClient  # noqa: E402
-from sensor_msgs.msg import JointState  # noqa: E402
-from std_msgs.msg import String  # noqa: E402
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.parameter_client import AsyncParameterClient
+from sensor_msgs.msg import JointState
+from std_msgs.msg import String
 
-from robogesture.robot import RobotConfig  # noqa: E402
-from robogesture_msgs.msg import AlignerFeatures, MotionChunk, MotorCommand  # noqa: E402
-from robogesture_nodes import dialogue_topics as dt  # noqa: E402
-from robogesture_nodes.common import (  # noqa: E402
+from robogesture.robot import RobotConfig
+from robogesture_msgs.msg import AlignerFeatures, MotionChunk, MotorCommand
+from robogesture_nodes import dialogue_topics as dt
+from robogesture_nodes.common import (
     QOS_CHUNKS,
     QOS_DIAGNOSTICS,
     QOS_JOINT_CMD,
@@ -160,7 +161,7 @@ from robogesture_nodes.common import (  # noqa: E402
     to_sec,
     to_stamp,
 )
-from ros_wait import wait_for as spin_wait  # noqa: E402
+from ros_wait import wait_for as spin_wait
 
 
 class Probe(Node):

@@ -1,5 +1,6 @@
 """robogesture.realtime: SCHED_FIFO for every thread of a process, or the reason it was not applied."""
 
+import ast
 import os
 import subprocess
 import sys
@@ -29,7 +30,7 @@ def run(prio: int) -> tuple[str, list]:
         env={**os.environ, "PRIO": str(prio)},
         check=True,
     ).stdout.splitlines()
-    return eval(out[0]), eval(out[1])  # noqa: S307 - our own child's repr output
+    return ast.literal_eval(out[0]), ast.literal_eval(out[1])  # our own child's repr output
 
 
 def test_zero_leaves_scheduling_alone_and_bad_values_are_refused():

@@ -20,15 +20,15 @@ import pytest
 import yaml
 
 rclpy = pytest.importorskip("rclpy")
-from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
-from rclpy.node import Node  # noqa: E402
-from rosbags.highlevel import AnyReader  # noqa: E402
-from sensor_msgs.msg import JointState  # noqa: E402
-from std_msgs.msg import Bool  # noqa: E402
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.node import Node
+from rosbags.highlevel import AnyReader
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Bool
 
-from robogesture_msgs.msg import AudioChunk  # noqa: E402
-from robogesture_nodes.common import QOS_CHUNKS, QOS_DIAGNOSTICS, QOS_ESTOP, QOS_JOINT_CMD, diagnostic_values, to_stamp  # noqa: E402
-from ros_wait import wait_for as spin_wait  # noqa: E402
+from robogesture_msgs.msg import AudioChunk
+from robogesture_nodes.common import QOS_CHUNKS, QOS_DIAGNOSTICS, QOS_ESTOP, QOS_JOINT_CMD, diagnostic_values, to_stamp
+from ros_wait import wait_for as spin_wait
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 REPO = Path(__file__).resolve().parents[1]

@@ -124,7 +124,7 @@ def test_cli_render(cfg, tmp_path):
 
 def _has_pyav() -> bool:
     try:
-        import av  # noqa: F401
+        import av  # noqa: F401 - imported only to learn whether PyAV is installed
 
         return True
     except ImportError:

@@ -23,19 +23,19 @@ import pytest
 import yaml
 
 rclpy = pytest.importorskip("rclpy")
-from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
-from rclpy.node import Node  # noqa: E402
-from rclpy.qos import QoSProfile  # noqa: E402
-from sensor_msgs.msg import JointState  # noqa: E402
-from std_msgs.msg import Bool, String  # noqa: E402
-from std_srvs.srv import Trigger  # noqa: E402
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.node import Node
+from rclpy.qos import QoSProfile
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Bool, String
+from std_srvs.srv import Trigger
 
-from robogesture.bridge.bridge import move_duration  # noqa: E402
-from robogesture.robot import RobotConfig  # noqa: E402
-from robogesture_msgs.msg import MotorCommand  # noqa: E402
-from robogesture_nodes.common import QOS_ESTOP, QOS_JOINT_CMD, QOS_STATE_SUB, diagnostic_values, to_sec, to_stamp  # noqa: E402
-from robogesture_nodes.description_pub import QOS_ROBOT_DESCRIPTION  # noqa: E402
-from ros_wait import wait_for as spin_wait  # noqa: E402
+from robogesture.bridge.bridge import move_duration
+from robogesture.robot import RobotConfig
+from robogesture_msgs.msg import MotorCommand
+from robogesture_nodes.common import QOS_ESTOP, QOS_JOINT_CMD, QOS_STATE_SUB, diagnostic_values, to_sec, to_stamp
+from robogesture_nodes.description_pub import QOS_ROBOT_DESCRIPTION
+from ros_wait import wait_for as spin_wait
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 REPO = Path(__file__).resolve().parents[1]
@@ -312,7 +312,8 @@ def test_sim_and_bridge_processes(launch_node, tmp_path):
         probe.wait_for(
             lambda: len(descriptions) >= 2,
             20,
-            f"/robot_description from the sim and the bridge (publishers: {probe.count_publishers('/robot_description')})",
+            "/robot_description from the sim and the bridge "
+            f"(publishers: {probe.count_publishers('/robot_description')})",
             procs,
         )
         urdf = ET.fromstring(descriptions[0])
@@ -458,7 +459,10 @@ def test_sim_and_bridge_processes(launch_node, tmp_path):
         t_hold = t_stop + bp["command_timeout"]
         t_ramp = t_hold + bp["hold_duration"]
         t_rest = t_ramp + bp["ramp_duration"]
-        rest_err = lambda: np.abs(probe.js[-1][2] - cfg.rest).max()  # noqa: E731
+
+        def rest_err():
+            return np.abs(probe.js[-1][2] - cfg.rest).max()
+
         probe.wait_for(
             lambda: probe.js[-1][1] > t_rest and rest_err() < 0.02,
             t_rest - t_stop + 15,

@@ -136,7 +136,10 @@ def test_files_stream_in_realtime_on_the_clock_after_the_consumers(two_files):
     paths, data = two_files
     clock, log = SimClock(100.0), Log()
     sink = Sink(clock)
-    consumers = lambda: 2 if clock.now() >= 101.3 else 1  # noqa: E731 - the second one comes 0.3 s late
+
+    def consumers():  # the second one comes 0.3 s late
+        return 2 if clock.now() >= 101.3 else 1
+
     runner = SourceRunner(
         sink,
         clock,

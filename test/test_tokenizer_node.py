@@ -22,16 +22,16 @@ import pytest
 import soundfile as sf
 
 rclpy = pytest.importorskip("rclpy")
-from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
-from rclpy.node import Node  # noqa: E402
-from sensor_msgs.msg import TimeReference  # noqa: E402
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.node import Node
+from sensor_msgs.msg import TimeReference
 
-from robogesture.audio import tts  # noqa: E402
-from robogesture.audio.resample import resample  # noqa: E402
-from robogesture.audio.tokenizer import make_tokenizer  # noqa: E402
-from robogesture_msgs.msg import AudioChunk, AudioTokens  # noqa: E402
-from robogesture_nodes.common import QOS_CHUNKS, QOS_DIAGNOSTICS, diagnostic_values, to_sec, to_stamp  # noqa: E402
-from robogesture_nodes.pipeline_timing import QOS_TIMING  # noqa: E402
+from robogesture.audio import tts
+from robogesture.audio.resample import resample
+from robogesture.audio.tokenizer import make_tokenizer
+from robogesture_msgs.msg import AudioChunk, AudioTokens
+from robogesture_nodes.common import QOS_CHUNKS, QOS_DIAGNOSTICS, diagnostic_values, to_sec, to_stamp
+from robogesture_nodes.pipeline_timing import QOS_TIMING
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 REPO = Path(__file__).resolve().parents[1]

@@ -24,22 +24,25 @@ import pytest
 
 rclpy = pytest.importorskip("rclpy")
 cyclonedds = pytest.importorskip("cyclonedds")
-from cyclonedds.domain import Domain, DomainParticipant  # noqa: E402
-from cyclonedds.idl import IdlStruct, types  # noqa: E402
-from cyclonedds.idl import annotations as annotate  # noqa: E402
-from cyclonedds.pub import DataWriter  # noqa: E402
-from cyclonedds.sub import DataReader  # noqa: E402
-from cyclonedds.topic import Topic  # noqa: E402
-from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
-from rclpy.node import Node  # noqa: E402
-from sensor_msgs.msg import JointState  # noqa: E402
+from cyclonedds.domain import Domain, DomainParticipant
+from cyclonedds.idl import IdlStruct, types
+from cyclonedds.idl import annotations as annotate
+from cyclonedds.pub import DataWriter
+from cyclonedds.sub import DataReader
+from cyclonedds.topic import Topic
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
 
-from robogesture.robot import RobotConfig  # noqa: E402
+from robogesture.robot import RobotConfig
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 REPO = Path(__file__).resolve().parents[1]
 BRIDGE_EXE = REPO / "install/robogesture_nodes/lib/robogesture_nodes/g1_bridge"
-LOOPBACK = '<CycloneDDS><Domain Id="any"><General><Interfaces><NetworkInterface name="lo"/></Interfaces></General></Domain></CycloneDDS>'  # noqa: E501
+LOOPBACK = (
+    '<CycloneDDS><Domain Id="any"><General><Interfaces><NetworkInterface name="lo"/></Interfaces></General>'
+    "</Domain></CycloneDDS>"
+)
 TAKEOVER, RELEASE = 1.0, 0.6
 
 

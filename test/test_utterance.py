@@ -1,6 +1,9 @@
 """robogesture.utterance: a stage started mid-utterance joins it under a new id."""
 
-from robogesture.utterance import JoinNamer, base_id
+import numpy as np
+import pytest
+
+from robogesture.utterance import FrameTimeline, InputRejected, JoinNamer, UtteranceTracker, base_id
 
 
 def test_a_node_started_mid_utterance_goes_on_under_a_new_id_and_only_for_that_utterance():
@@ -19,10 +22,6 @@ def test_base_id_is_the_announced_id():
 
 
 # ---------------------------------------------------------------------------------------------- tracker
-import numpy as np  # noqa: E402
-import pytest  # noqa: E402
-
-from robogesture.utterance import FrameTimeline, InputRejected, UtteranceTracker  # noqa: E402
 
 
 def feed(tracker: UtteranceTracker, utt: str, seq: int, end: bool = False):

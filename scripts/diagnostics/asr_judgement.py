@@ -26,11 +26,11 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT / "src" / "robogesture_nodes"))
 
-from robogesture.audio import tts  # noqa: E402
-from robogesture.audio.augment import add_reverb, telephone  # noqa: E402
-from robogesture.audio.resample import resample  # noqa: E402
-from robogesture.config_files import ros_parameters  # noqa: E402
-from robogesture.dialogue.asr import AsrConfig, SpeechRecognizer  # noqa: E402
+from robogesture.audio import tts
+from robogesture.audio.augment import add_reverb, telephone
+from robogesture.audio.resample import resample
+from robogesture.config_files import ros_parameters
+from robogesture.dialogue.asr import AsrConfig, SpeechRecognizer
 
 PHRASES = [
     "hello",

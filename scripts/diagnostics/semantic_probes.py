@@ -170,7 +170,7 @@ def oracle(split: str = "test") -> None:
     rules = {"keyword started": lambda g, end: g["keyword_start"] < end}
     rules.update(
         {
-            f"keyword ended + {la:g} s": (lambda la: lambda g, end: g["keyword_end"] <= end + la)(la)
+            f"keyword ended + {la:g} s": (lambda lag: lambda g, end: g["keyword_end"] <= end + lag)(la)
             for la in (0.0, 0.25, 0.5, 1.0)
         }
     )
@@ -214,7 +214,10 @@ def asr(utterances: int = 40) -> None:
     model = WhisperModel(str(whisper_base_dir()), device="cpu", compute_type="int8", cpu_threads=1)
     sr, chunk_s = corpus.sample_rate, corpus.chunk / corpus.fps
     window = int(round(3 * chunk_s * sr))  # the aligner's window: the chunk + 2 chunks of history
-    words = lambda text: " " + re.sub(r"[^a-z' ]", " ", text.lower()) + " "  # noqa: E731
+
+    def words(text):
+        return " " + re.sub(r"[^a-z' ]", " ", text.lower()) + " "
+
     hit = miss = 0
     seconds = []
     for e in corpus.split("test")[:utterances]:

@@ -55,7 +55,8 @@ def main(argv: list[str]) -> int:
         v = np.asarray(vals)
         print(f"  {name:16s} mean joint speed: arms {v[:, 0].mean():.3f} rad/s, hands {v[:, 1].mean():.3f} rad/s")
     print(
-        f"  mean |q| difference: speech vs silence {np.mean(d_sil):.4f} rad, seed a vs seed b {np.mean(d_seed):.4f} rad "
+        f"  mean |q| difference: speech vs silence {np.mean(d_sil):.4f} rad, "
+        f"seed a vs seed b {np.mean(d_seed):.4f} rad "
         f"(ratio {np.mean(d_sil) / max(np.mean(d_seed), 1e-12):.2f})"
     )
     return 0

@@ -24,7 +24,6 @@ from pathlib import Path
 from robogesture.config_files import read_mapping
 from robogesture.paths import config_dir
 
-
 DEFAULT_HEARTBEAT_TIMEOUT = 10.0  # s without a heartbeat before the supervisor treats a node as hung
 DEFAULT_HEARING_TIMEOUT = 6.0  # s a node may hear none of the running peers before it leaves (robogesture.hearing)
 

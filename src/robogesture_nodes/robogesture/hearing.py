@@ -14,8 +14,8 @@ The rules (``timeout`` seconds, default 6: six diagnostics periods):
 - A peer counts once it has been *running* for ``timeout``: its heartbeat file newer than
   ``fresh_s`` the whole time (a hung or stopped peer is not running, so its silence is not ours).
 - **deaf**: this node heard none of the running peers' /diagnostics for ``timeout`` while one of
-  them hears it, or it did not hear a peer that another running node hears; or, on one of its input topics, nothing arrived
-  for ``timeout`` although a running publisher published messages (its heartbeat's count rose)
+  them hears it, or it did not hear a peer that another running node hears; or, on one of its input topics, nothing
+  arrived for ``timeout`` although a running publisher published messages (its heartbeat's count rose)
   that had ``GRACE_S`` to arrive (a large message can be lost where a small /diagnostics one
   still gets through).
 - **mute**: no running peer hears this node's /diagnostics while they hear each other (a node cut

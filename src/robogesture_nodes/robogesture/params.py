@@ -14,7 +14,8 @@ A nested dataclass field is a group: its parameters are named ``<field>.<name>``
 scalar types a parameter may be a list: ``Strings`` (a list of strings), ``Floats`` (a list of
 floats; ``lo`` / ``hi`` bound every element) or ``StringOrList`` (one string or a list of them, as a
 file path or several; ROS declares it with dynamic typing since no static type is both). A list's
-value is a tuple (the dataclasses are frozen). Parameters are read-only unless ``runtime=True``: a node must apply a run-time one when it changes (the ROS side,
+value is a tuple (the dataclasses are frozen). Parameters are read-only unless ``runtime=True``: a node must apply a
+run-time one when it changes (the ROS side,
 ``robogesture_nodes.params``, declares them with these descriptors and refuses the rest).
 
 :func:`load_params` reads a node's ROS params file (``<node>: ros__parameters:``) into the same
@@ -56,7 +57,8 @@ def param(
     """A dataclass field describing one parameter.
 
     ``lo`` / ``hi``: the inclusive range of a number, or of every element of a ``Floats`` list
-    (``lo_open``: ``lo`` itself excluded); ``choices``: the values a string may take; ``runtime``: the node applies changes while it runs
+    (``lo_open``: ``lo`` itself excluded); ``choices``: the values a string may take; ``runtime``: the node applies
+    changes while it runs
     (otherwise the parameter is read-only: read once at start).
     """
     meta = {

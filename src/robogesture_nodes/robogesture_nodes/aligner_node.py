@@ -24,8 +24,16 @@ import numpy as np
 from rclpy.node import Node
 from std_msgs.msg import String
 
-from robogesture.aligner_stream import SPEC_REASONS, AlignerStream, ChunkOut, TextSteering, class_labels
-from robogesture.aligner_stream import expected_tokenizer, open_aligner, token_codes
+from robogesture.aligner_stream import (
+    SPEC_REASONS,
+    AlignerStream,
+    ChunkOut,
+    TextSteering,
+    class_labels,
+    expected_tokenizer,
+    open_aligner,
+    token_codes,
+)
 from robogesture.dialogue.text_semantics import TextSemantics
 from robogesture.models.checkpoint import WEIGHTS, file_sha256, resolve_checkpoint
 from robogesture.models.inference import AlignerFeatures as StageFeatures
@@ -35,8 +43,18 @@ from robogesture.timing import RollingStats
 from robogesture.utterance import InputRejected
 from robogesture_msgs.msg import AlignerFeatures, AudioTokens
 from robogesture_nodes import dialogue_topics as dt
-from robogesture_nodes.common import ERROR, OK, WARN, DiagnosticsPublisher, now_sec, pub_qos, run_node, sub_qos
-from robogesture_nodes.common import to_sec, to_stamp
+from robogesture_nodes.common import (
+    ERROR,
+    OK,
+    WARN,
+    DiagnosticsPublisher,
+    now_sec,
+    pub_qos,
+    run_node,
+    sub_qos,
+    to_sec,
+    to_stamp,
+)
 from robogesture_nodes.params import NodeParams
 
 

@@ -56,8 +56,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from sensor_msgs.msg import JointState
 
 from robogesture.hearing import HearingCheck, Peer, Topic
-from robogesture.robot import JointOrder  # noqa: F401 - ROS-free; here for the nodes that import it from common
-from robogesture.utterance import InputRejected  # noqa: F401 - the nodes' rejection, defined with the stream logic
+from robogesture.robot import JointOrder  # ROS-free; here for the nodes that import it from common
 
 
 def _qos(depth: int, reliable: bool = True, latched: bool = False) -> QoSProfile:

@@ -30,8 +30,14 @@ from rclpy.node import Node
 from std_msgs.msg import String
 
 from robogesture.dialogue.style import GestureStyle
-from robogesture.generator_stream import GUIDANCE_FIELDS, GeneratorStream, degrade_levels, open_generator
-from robogesture.generator_stream import FEATURE_ARRAYS, stage_features
+from robogesture.generator_stream import (
+    FEATURE_ARRAYS,
+    GUIDANCE_FIELDS,
+    GeneratorStream,
+    degrade_levels,
+    open_generator,
+    stage_features,
+)
 from robogesture.models.checkpoint import resolve_checkpoint
 from robogesture.models.degrade import Degrader
 from robogesture.models.inference import thread_choice
@@ -41,8 +47,7 @@ from robogesture.timing import RollingStats
 from robogesture.utterance import InputRejected
 from robogesture_msgs.msg import AlignerFeatures, MotionChunk
 from robogesture_nodes import dialogue_topics as dt
-from robogesture_nodes.common import ERROR, OK, WARN, DiagnosticsPublisher, now_sec, pub_qos, run_node, sub_qos
-from robogesture_nodes.common import to_sec
+from robogesture_nodes.common import ERROR, OK, WARN, DiagnosticsPublisher, now_sec, pub_qos, run_node, sub_qos, to_sec
 from robogesture_nodes.params import NodeParams
 from robogesture_nodes.pipeline_timing import PlayoutDelayFollower
 

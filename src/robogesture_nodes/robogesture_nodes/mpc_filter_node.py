@@ -37,8 +37,19 @@ from robogesture.node_params import MpcFilterParams
 from robogesture.robot import RobotConfig
 from robogesture.utterance import InputRejected
 from robogesture_msgs.msg import MotionChunk
-from robogesture_nodes.common import ERROR, OK, WARN, DiagnosticsPublisher, JointStateConverter
-from robogesture_nodes.common import now_sec, pub_qos, run_node, sub_qos, to_sec, to_stamp
+from robogesture_nodes.common import (
+    ERROR,
+    OK,
+    WARN,
+    DiagnosticsPublisher,
+    JointStateConverter,
+    now_sec,
+    pub_qos,
+    run_node,
+    sub_qos,
+    to_sec,
+    to_stamp,
+)
 from robogesture_nodes.params import NodeParams
 from robogesture_nodes.pipeline_timing import DELAY_TOPIC, QOS_DELAY, QOS_TIMING, AudioArrivalLog, delay_msg
 from robogesture_nodes.pipeline_timing import TOPIC as TIMING_TOPIC

@@ -3,7 +3,8 @@
 ``augment(wav, sr, rng)`` applies a random chain: speed and pitch together (resampling, like a tape
 running faster or slower), gain, additive white or pink noise at a random SNR, a simple synthetic
 room (exponentially decaying noise impulse response) and random leading/trailing pauses. Each
-step is also available on its own, and :func:`telephone` (an 8 kHz phone line) for tests. Output stays float32 at ``sr``, peak below 1.
+step is also available on its own, and :func:`telephone` (an 8 kHz phone line) for tests. Output stays float32 at
+``sr``, peak below 1.
 """
 
 from __future__ import annotations

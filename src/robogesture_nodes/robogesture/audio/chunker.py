@@ -42,7 +42,6 @@ import numpy as np
 
 from .resample import StreamResampler, to_float32, to_mono
 
-
 MESSAGE_RATES = (8000, 96000)  # Hz: the sample rates an audio message (AudioChunk) may have
 
 

@@ -121,7 +121,10 @@ def relative_spans(text: str, audio: np.ndarray, sr: int) -> list[tuple[int, int
     if len(ref.words) == len(words) and ref.words:
         r0, r1 = voiced_extent(ref.samples, ref.sample_rate, float(np.max(np.abs(ref.samples))))
         scale = (a1 - a0) / max(r1 - r0, 1)
-        to_audio = lambda t: int(round(a0 + (t * ref.sample_rate - r0) * scale * sr / ref.sample_rate))  # noqa: E731
+
+        def to_audio(t):
+            return int(round(a0 + (t * ref.sample_rate - r0) * scale * sr / ref.sample_rate))
+
         return [(to_audio(s), to_audio(e)) for _, s, e in ref.words]
     lengths = np.asarray([len(w) + 1 for w in words], dtype=np.float64)
     edges = a0 + np.concatenate([[0.0], np.cumsum(lengths)]) / lengths.sum() * (a1 - a0)

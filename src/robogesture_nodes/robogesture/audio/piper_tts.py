@@ -103,7 +103,7 @@ class PiperEngine:
                 with self.lock:
                     out = self.session.run(None, feeds)
                 break
-            except Exception as exc:  # noqa: BLE001 - onnxruntime raises its own types
+            except Exception as exc:  # onnxruntime raises its own types
                 if attempt == 3 or not self.noise_inputs:
                     raise RuntimeError(f"Piper synthesis failed: {exc}") from exc
         audio = np.asarray(out[0], dtype=np.float32).reshape(-1)

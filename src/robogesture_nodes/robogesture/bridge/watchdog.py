@@ -25,7 +25,7 @@ def min_jerk(s: float) -> float:
     return s * s * s * (10 - 15 * s + 6 * s * s)
 
 
-class State(str, enum.Enum):
+class State(str, enum.Enum):  # noqa: UP042 - StrEnum would change str(State.X) from "State.X" to "X"
     ACTIVE = "ACTIVE"
     HOLD = "HOLD"
     RAMP_TO_REST = "RAMP_TO_REST"

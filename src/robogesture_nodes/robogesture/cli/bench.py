@@ -22,9 +22,9 @@ def add_parser(sub) -> None:
 
 
 def run(args) -> int:
-    from robogesture import benchmarks
-
     import os
+
+    from robogesture import benchmarks
 
     names = [n.strip() for n in args.only.split(",") if n.strip()] or None
     if args.generators:

@@ -329,8 +329,10 @@ def _train_classifier(args) -> int:
             (
                 "What it is",
                 "The judge of the semantic gesture hit rate: motion window "
-                f"({cfg.window_frames} frames x {cfg.num_joints} joints) -> one of {cfg.num_outputs - 1} gesture classes "
-                "or none. Temporal conv + BiGRU. Code: robogesture/evaluation/motion_classifier.py. It never sees audio.",
+                f"({cfg.window_frames} frames x {cfg.num_joints} joints) -> "
+                f"one of {cfg.num_outputs - 1} gesture classes "
+                "or none. Temporal conv + BiGRU. Code: robogesture/evaluation/motion_classifier.py. "
+                "It never sees audio.",
             ),
             (
                 "Training data",

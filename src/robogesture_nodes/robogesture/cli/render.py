@@ -110,7 +110,7 @@ def run(args) -> int:
             return _fail(f"cannot read audio {args.audio}: {exc}")
         audio = (samples, sr)
 
-    from robogesture.sim.render import RenderError, Renderer
+    from robogesture.sim.render import Renderer, RenderError
 
     quality = args.quality or ("pretty" if suffix == ".png" else "fast")
     try:

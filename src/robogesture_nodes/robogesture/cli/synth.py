@@ -88,7 +88,8 @@ def run(args) -> int:
         + (f" ({s['skipped_other_splits']} of other splits skipped)" if splits else "")
     )
     print(
-        f"  engines: {s['engines']}; rejected: {sum(s['failures'].values())} {s['failures']}; dropped tags: {s['dropped_tags']}"
+        f"  engines: {s['engines']}; rejected: {sum(s['failures'].values())} {s['failures']}; "
+        f"dropped tags: {s['dropped_tags']}"
     )
     if args.corpus == "semantic":
         print(
@@ -99,10 +100,12 @@ def run(args) -> int:
         )
     print(
         f"  collision frames: before filter {s['collision_frames_before']} ({s['collision_pct_before']:.2f} %), "
-        f"after {s['collision_frames_after']} ({s['collision_pct_after']:.2f} %) of {s['frames']} frames; filter: {s['filter']}"
+        f"after {s['collision_frames_after']} ({s['collision_pct_after']:.2f} %) of {s['frames']} frames; "
+        f"filter: {s['filter']}"
     )
     print(
-        f"  wall {wall:.0f} s with {s['workers']} workers: {s['audio_hours_per_wall_hour']:.2f} audio hours per wall hour "
+        f"  wall {wall:.0f} s with {s['workers']} workers: "
+        f"{s['audio_hours_per_wall_hour']:.2f} audio hours per wall hour "
         f"(1 h of audio in {60 / max(s['audio_hours_per_wall_hour'], 1e-9):.1f} min)"
     )
     return 0

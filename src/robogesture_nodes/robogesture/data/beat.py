@@ -163,7 +163,7 @@ class BeatMotion:
         keep_p = float(np.clip(rng.uniform(0.55, 0.85) * dens_f, 0.3, 0.95))
         dominant = "right" if rng.random() < 0.7 else "left"
         out = []
-        for k, f in enumerate(peaks):
+        for f in peaks:
             if rng.random() > keep_p:
                 continue
             u = rng.random()

@@ -187,7 +187,7 @@ class SamplePipeline:
         tts_seed = int(rng.integers(0, 2**31 - 1))
         try:
             utt = synthesize(script.text, engine=setting.engine, seed=tts_seed, **tts_kwargs)
-        except Exception as exc:  # any engine failure is this sample's failure, never the run's
+        except Exception as exc:  # noqa: BLE001 - any engine failure is this sample's failure, never the run's
             raise SampleError("tts", f"{setting.id}: {type(exc).__name__}: {exc}") from None
         if utt.samples.size == 0 or not utt.words or not np.all(np.isfinite(utt.samples)):
             raise SampleError("tts", f"{setting.id}: empty or invalid audio / no word times")

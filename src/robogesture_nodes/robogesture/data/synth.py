@@ -60,7 +60,7 @@ def _run_one(pipe: SamplePipeline, index: int):
         return "skip", {"index": index}
     except SampleError as exc:
         return "fail", {"index": index, "stage": exc.stage, "error": exc.message}
-    except Exception as exc:  # a bug in one sample must not kill the run; it is reported
+    except Exception as exc:  # noqa: BLE001 - a bug in one sample must not kill the run; it is reported
         return "fail", {"index": index, "stage": "internal", "error": f"{type(exc).__name__}: {exc}"}
 
 

@@ -43,7 +43,7 @@ def bench_dialogue(quick: bool = False) -> dict:
         r.transcribe(audio[0])  # warm-up
         times, ok = [], 0
         for _ in range(reps):
-            for q, a in zip(QUESTIONS, audio):
+            for _q, a in zip(QUESTIONS, audio):
                 tr = r.transcribe(a)
                 times.append(tr.compute_s * 1e3)
                 ok += tr.status == "ok"

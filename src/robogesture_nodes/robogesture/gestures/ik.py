@@ -140,7 +140,7 @@ class ArmIK:
         lo, hi = self.cfg.lower[cfg_idx], self.cfg.upper[cfg_idx]
         n = len(cfg_idx)
         it = 0
-        for it in range(1, iterations + 1):
+        for it in range(1, iterations + 1):  # noqa: B007 - the count of iterations run is returned below
             rows, errs = self._task_rows(q, targets, sides, dofs)
             J = np.vstack(rows)
             e = np.concatenate(errs)

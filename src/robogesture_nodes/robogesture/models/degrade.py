@@ -40,8 +40,13 @@ def ladder(steps: int, guidance: str, passes: int, fewer_steps: int = 2, order: 
         raise ValueError("fewer_steps must be >= 1")
     full = Level(steps, guidance, passes)
     levels = [full]
-    cut_steps = lambda lv: Level(min(fewer_steps, lv.steps), lv.guidance, lv.passes)  # noqa: E731
-    cut_passes = lambda lv: Level(lv.steps, "none", 1)  # noqa: E731
+
+    def cut_steps(lv):
+        return Level(min(fewer_steps, lv.steps), lv.guidance, lv.passes)
+
+    def cut_passes(lv):
+        return Level(lv.steps, "none", 1)
+
     for cut in (cut_steps, cut_passes) if order == "steps,passes" else (cut_passes, cut_steps):
         nxt = cut(levels[-1])
         if nxt != levels[-1]:

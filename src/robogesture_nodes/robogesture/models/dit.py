@@ -123,7 +123,9 @@ class GeneratorInputs:
     beat: torch.Tensor | None = None  # (B, T, 2) the aligner's beat-head prediction: beat_input generators
 
     def repeat(self, n: int) -> GeneratorInputs:
-        rep = lambda t: None if t is None else t.repeat(n, *([1] * (t.dim() - 1)))  # noqa: E731
+        def rep(t):
+            return None if t is None else t.repeat(n, *([1] * (t.dim() - 1)))
+
         return GeneratorInputs(
             rep(self.history),
             rep(self.first),

@@ -70,7 +70,10 @@ class Guidance:
         """(history_drop, audio_drop) bool vectors for the stacked batch of ``passes * batch``."""
         hist = {"none": [False], "history": [False, True], "history_audio": [False, True, True]}[self.mode]
         audio = {"none": [False], "history": [False, False], "history_audio": [False, False, True]}[self.mode]
-        rep = lambda flags: torch.tensor(flags, device=device).repeat_interleave(batch)  # noqa: E731
+
+        def rep(flags):
+            return torch.tensor(flags, device=device).repeat_interleave(batch)
+
         return rep(hist), rep(audio)
 
     def combine(self, v: torch.Tensor) -> torch.Tensor:

@@ -411,7 +411,10 @@ class GeneratorStage:
         cfg = self.model.cfg
         rng = np.random.default_rng(0)
         M = cfg.history_frames + cfg.chunk_frames
-        r = lambda *shape: rng.standard_normal(shape).astype(np.float32)  # noqa: E731
+
+        def r(*shape):
+            return rng.standard_normal(shape).astype(np.float32)
+
         n_out = max(cfg.num_class_outputs, 1)
         probs = np.full(n_out, 1.0 / n_out, np.float32)
         feats = AlignerFeatures(

@@ -218,6 +218,8 @@ def write_cards(
             shutil.copy2(src / f, dst / f)
         written.append(dst)
     a_cfg, g_cfg = read_config(out / "aligner"), read_config(out / "generator")
+    a_meta = a_cfg.get("meta", {})
+    a_classes = len(a_meta.get("classes", {}).get("names", [])) or a_cfg["aligner"].get("num_classes")
     a_mb = (out / "aligner" / WEIGHTS).stat().st_size / 1e6
     g_mb = (out / "generator" / WEIGHTS).stat().st_size / 1e6
     params = r2.log.get("params", {})
@@ -243,8 +245,8 @@ def write_cards(
                     f"- {params.get('aligner')} parameters, {a_mb:.1f} MB (`model.safetensors`, sha256 "
                     f"`{file_sha256(out / 'aligner' / WEIGHTS)[:16]}...`).",
                     f"- Config: {a_cfg['aligner']}.",
-                    f"- Tokenizer: {a_cfg.get('meta', {}).get('tokenizer', {}).get('name', 'see config/tokenizer.yaml')}; "
-                    f"classes: {len(a_cfg.get('meta', {}).get('classes', {}).get('names', [])) or a_cfg['aligner'].get('num_classes')} "
+                    f"- Tokenizer: {a_meta.get('tokenizer', {}).get('name', 'see config/tokenizer.yaml')}; "
+                    f"classes: {a_classes} "
                     "(id 0 = none).",
                 ]
             ),

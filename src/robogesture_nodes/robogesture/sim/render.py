@@ -52,7 +52,7 @@ def _close_all() -> None:
     for r in list(_LIVE):
         try:
             r.close()
-        except Exception:
+        except Exception:  # noqa: BLE001 - at exit: a context half torn down may raise anything
             pass
 
 

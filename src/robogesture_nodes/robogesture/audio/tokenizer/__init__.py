@@ -6,8 +6,8 @@
 
 Backends: ``rvq_mel`` (the project's embedded residual VQ over causal log-mel, 16 kHz, 50 Hz,
 8 x 256), ``whisper_rvq`` (3 semantic codebooks over whisper-base encoder states + 5 of rvq_mel's,
-16 kHz, 50 Hz, 8 x 256, codes in 1 s blocks) and ``mimi`` (moshi's Mimi, 24 kHz, 12.5 Hz, 8 x 2048). Consumers such as the aligner
-size themselves from ``tokenizer_spec`` so a backend switch is one config value.
+16 kHz, 50 Hz, 8 x 256, codes in 1 s blocks) and ``mimi`` (moshi's Mimi, 24 kHz, 12.5 Hz, 8 x 2048). Consumers such as
+the aligner size themselves from ``tokenizer_spec`` so a backend switch is one config value.
 """
 
 from __future__ import annotations

@@ -147,11 +147,13 @@ def write_card(out_dir: Path, tok: RvqMelTokenizer, r: TrainReport) -> Path:
     interface = f"""- input: mono audio at {cfg.sample_rate} Hz (the chunker resamples and mixes down)
 - frames: {cfg.hop} samples = {1e3 * cfg.hop / cfg.sample_rate:.0f} ms ({cfg.sample_rate / cfg.hop:g} Hz); causal
   analysis window {cfg.window} samples (the frame and {cfg.window - cfg.hop} samples of left context)
-- output: {cfg.num_codebooks} codes per frame, each in [0, {cfg.codebook_size}); codebook 1 coarse, 2..{cfg.num_codebooks} residual
+- output: {cfg.num_codebooks} codes per frame, each in [0, {cfg.codebook_size}); \
+codebook 1 coarse, 2..{cfg.num_codebooks} residual
 - streaming equals offline bit for bit (test/test_audio_tokenizer.py)"""
     front_end = f"""Periodic Hann window, {cfg.window}-point power spectrum, {cfg.n_mels} Slaney mel bands
 {cfg.fmin:g}-{cfg.fmax:g} Hz, `log(mel + {cfg.log_floor:g})`, per-band mean/std from the training frames."""
-    training = f"""Residual k-means ({cfg.num_codebooks} stages x {cfg.codebook_size}, k-means++ seeding, Lloyd iterations)
+    training = f"""Residual k-means ({cfg.num_codebooks} stages x {cfg.codebook_size}, \
+k-means++ seeding, Lloyd iterations)
 over {r.frames_train} frames; {r.seconds_audio:.0f} s of audio in total; wall time {r.wall_s:.0f} s on 2 CPU cores.
 
 Corpus (synthetic speech: train-split sentences of the corpora's script generator, robogesture/data/scripts.py,
@@ -162,7 +164,8 @@ speed/pitch, reverb, noise, gain and pauses; every tenth utterance held out):
 {json.dumps(r.corpus, indent=1)}
 ```
 
-Reproduce: `robogesture train-tokenizer --tts {r.corpus.get("tts_utterances", 0) or "N"} --seed {r.corpus.get("seed", 0)} --out models/tokenizer_rvq`
+Reproduce: `robogesture train-tokenizer --tts {r.corpus.get("tts_utterances", 0) or "N"} \
+--seed {r.corpus.get("seed", 0)} --out models/tokenizer_rvq`
 (or `--corpus DIR` for a folder of wav/flac/ogg files)."""
     errors = f"""Mean squared error of the normalised log-mel (unit variance per band) reconstructed from the
 first q codebooks; q = 0 is the error of predicting zero (the feature variance).

@@ -106,7 +106,8 @@ def write_card(out_dir: Path, tok, r: SemanticReport) -> Path:
     usage = "\n".join(
         f"| {s + 1} | {u * 100:.0f} % | {p:.0f} |" for s, (u, p) in enumerate(zip(r.codebook_usage, r.perplexity))
     )
-    geometry = f"""{tok.num_codebooks} codebooks x {tok.codebook_size} at {tok.frame_rate:g} Hz ({tok.sample_rate} Hz audio,
+    geometry = f"""{tok.num_codebooks} codebooks x {tok.codebook_size} at {tok.frame_rate:g} Hz \
+({tok.sample_rate} Hz audio,
 {tok.frame_size}-sample frames): codebooks 1-{cfg.semantic_codebooks} semantic (residual k-means over the
 512-d encoder states of whisper-base, CTranslate2 {cfg.compute_type}), codebooks
 {cfg.semantic_codebooks + 1}-{tok.num_codebooks} the first {cfg.acoustic_codebooks} codebooks of the rvq_mel tokenizer
@@ -114,8 +115,10 @@ def write_card(out_dir: Path, tok, r: SemanticReport) -> Path:
 last {cfg.window_frames} frames of audio (robogesture/audio/tokenizer/whisper_rvq.py has the design)."""
     weights = """Weights: whisper-base from the PyPI packages (`robogesture.dialogue.asr.whisper_base_dir`, assembled
 once, no download); this folder holds only the semantic codebooks and this config."""
-    data = f"""{r.corpus.get("tts_utterances")} synthesised sentences (seed {r.corpus.get("seed")}; the train split of the corpora's
-script generator, robogesture/data/scripts.py), each clean and once augmented: clips {json.dumps(r.corpus.get("clips"))};
+    data = f"""{r.corpus.get("tts_utterances")} synthesised sentences (seed {r.corpus.get("seed")}; \
+the train split of the corpora's
+script generator, robogesture/data/scripts.py), each clean and once augmented: \
+clips {json.dumps(r.corpus.get("clips"))};
 {r.seconds_audio:.0f} s of audio, {r.frames_train} training frames, {r.frames_heldout} held-out frames (every tenth
 sentence). Not the gesture corpus: its audio and its val/test sentences stay unseen."""
     held_out = f"""| stages | residual |
@@ -128,7 +131,8 @@ sentence). Not the gesture corpus: its audio and its val/test sentences stay uns
 
 Wall time: {r.wall_s:.0f} s on this 2-core machine.
 
-Reproduce: `robogesture train-tokenizer --backend whisper_rvq --tts {r.corpus.get("tts_utterances")} --seed {r.corpus.get("seed")} --out models/tokenizer_whisper_rvq`"""
+Reproduce: `robogesture train-tokenizer --backend whisper_rvq --tts {r.corpus.get("tts_utterances")} \
+--seed {r.corpus.get("seed")} --out models/tokenizer_whisper_rvq`"""
     return write_model_card(
         out_dir,
         "whisper_rvq audio tokenizer",
