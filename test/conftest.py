@@ -94,7 +94,7 @@ def tiny_gesture_model(tmp_path_factory) -> dict:
     )
     out = tmp_path_factory.mktemp("tiny_model")
     bundle = DataBundle(data, joints, None, (mean, std, np.asarray(robot.rest, np.float32)))
-    trainer = Trainer(cfg, train_cfg, bundle, out / "run", progress=False, log=lambda m: None)
+    trainer = Trainer(cfg, train_cfg, bundle, out / "run", progress=False)
     trainer.run()
     names = ["none", *load_library().names[:4]]
     a_dir, g_dir = export_stages(

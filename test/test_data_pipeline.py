@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import copy
 import json
+import logging
 import os
 
 import numpy as np
@@ -232,7 +233,7 @@ def test_eval_subset_equals_the_full_corpus_test_and_val(tmp_path, cfg):
         synthesize_corpus("semantic", None, tmp_path / "x", seed=5, config=c, only_splits=("test",))
 
 
-def test_eval_corpus_choice_full_then_cached_subset(tmp_path):
+def test_eval_corpus_choice_full_then_cached_subset(tmp_path, caplog):
     """ensure_eval_corpus uses the standard corpus when it is on disk, else a cached test+val subset of
     the same seed and index range (made by synthesize_corpus, tested above); a foreign corpus is not used."""
     from robogesture.data.eval_corpus import ensure_eval_corpus, standard_corpus
@@ -255,10 +256,10 @@ def test_eval_corpus_choice_full_then_cached_subset(tmp_path):
         only_splits=["test", "val"],
     )
     fake("semantic", seed=7, target_hours=10.0)  # another seed: not the standard corpus
-    logs = []
-    assert ensure_eval_corpus(data_root=root, log=logs.append) == root / "corpus" / "semantic_eval"
-    assert "cached test + val" in logs[-1]
+    caplog.set_level(logging.INFO, logger="robogesture.data.eval_corpus")
+    assert ensure_eval_corpus(data_root=root) == root / "corpus" / "semantic_eval"
+    assert "cached test + val" in caplog.messages[-1]
     (root / "corpus" / "semantic" / "meta.json").write_text(
         json.dumps({"kind": "semantic", "seed": 1, "target_hours": 10.0})
     )
-    assert ensure_eval_corpus(data_root=root, log=logs.append) == root / "corpus" / "semantic"
+    assert ensure_eval_corpus(data_root=root) == root / "corpus" / "semantic"

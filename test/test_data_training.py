@@ -480,7 +480,7 @@ def test_real_trainer_runs_on_the_adapter(bundle2, model_cfg, tmp_path):
     )
     small.sync()
     cfg = _tcfg(2, max_steps=4, val_every=4, val_batches=2, ckpt_every=4, log_every=2, num_threads=1, warmup_steps=1)
-    result = train(small, cfg, bundle2, tmp_path / "run", progress=False, log=lambda m: None)
+    result = train(small, cfg, bundle2, tmp_path / "run", progress=False)
     assert result.step == 4 and np.isfinite(result.last_val["loss"])
     log = json.loads((tmp_path / "run" / "train_log.json").read_text())
     assert log["data"]["mixture_batches"] == {"semantic": 6, "beat": 18}

@@ -67,7 +67,7 @@ def test_generators_are_timed_side_by_side(tmp_path, monkeypatch):
 def test_bench_json_carries_a_machine_calibration():
     from robogesture.benchmarks import run
 
-    hw = run(["generator"], quick=True, log=lambda m: None)["hardware"]
+    hw = run(["generator"], quick=True)["hardware"]
     cal = hw["calibration"]
     for key in ("matmul_gflops_1t", "matmul_gflops_2t", "transformer_forward_ms_1t", "transformer_forward_ms_2t"):
         assert math.isfinite(cal[key]) and cal[key] > 0, key

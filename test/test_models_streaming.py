@@ -58,7 +58,6 @@ def trained(tmp_path_factory):
         DataBundle(data, JOINTS, None, (mean, std, mean)),
         tmp_path_factory.mktemp("trained"),
         progress=False,
-        log=lambda m: None,
     )
     trainer.run()
     return cfg, trainer.model

@@ -5,6 +5,7 @@ from __future__ import annotations
 import csv
 import dataclasses
 import json
+import logging
 
 import numpy as np
 import pytest
@@ -62,9 +63,7 @@ def _state(module: torch.nn.Module) -> dict[str, torch.Tensor]:
 def test_loss_decreases_on_a_fixed_batch(tiny, data, stage, tmp_path):
     batch = next(data.train(0))
     cfg = _cfg(stage, max_steps=40, lr=3e-3, warmup_steps=0, p_history_drop=0.0)
-    trainer = Trainer(
-        tiny, cfg, DataBundle([batch], JOINTS, None, data.normalization), tmp_path, progress=False, log=lambda m: None
-    )
+    trainer = Trainer(tiny, cfg, DataBundle([batch], JOINTS, None, data.normalization), tmp_path, progress=False)
 
     def loss_now() -> float:
         trainer.model.eval()
@@ -92,7 +91,7 @@ def test_limit_loss_pulls_the_prediction_inside_the_joint_limits(tiny, data, tmp
         losses=LossConfig(lambda_limit=20.0, limit_tau_min=0.0),
     )
     bundle = DataBundle([batch], narrow, None, data.normalization)
-    quiet = dict(progress=False, log=lambda m: None)
+    quiet = dict(progress=False)
     assert "limit" not in Trainer(tiny, off, bundle, tmp_path / "off", **quiet)._loss(batch, torch.Generator())[1]
     trainer = Trainer(tiny, on, bundle, tmp_path / "on", **quiet)
 
@@ -111,13 +110,13 @@ def test_limit_loss_pulls_the_prediction_inside_the_joint_limits(tiny, data, tmp
 def test_training_is_deterministic_for_a_seed(tiny, data, tmp_path):
     runs = []
     for name in ("a", "b"):
-        t = Trainer(tiny, _cfg(2, max_steps=8, seed=3), data, tmp_path / name, progress=False, log=lambda m: None)
+        t = Trainer(tiny, _cfg(2, max_steps=8, seed=3), data, tmp_path / name, progress=False)
         t.run()
         runs.append((_state(t.model), [r["loss"] for r in t.rows if r["kind"] == "train"]))
     (sa, la), (sb, lb) = runs
     assert la == lb
     assert all(torch.equal(sa[k], sb[k]) for k in sa)
-    t = Trainer(tiny, _cfg(2, max_steps=8, seed=4), data, tmp_path / "c", progress=False, log=lambda m: None)
+    t = Trainer(tiny, _cfg(2, max_steps=8, seed=4), data, tmp_path / "c", progress=False)
     t.run()
     assert not all(torch.equal(sa[k], v) for k, v in _state(t.model).items())
 
@@ -128,7 +127,7 @@ class _Interrupt(Exception):
 
 def test_resume_continues_exactly_where_the_checkpoint_left_off(tiny, data, tmp_path):
     cfg = _cfg(2, max_steps=12, ckpt_every=6, ema_decay=0.9)
-    full = Trainer(tiny, cfg, data, tmp_path / "full", progress=False, log=lambda m: None)
+    full = Trainer(tiny, cfg, data, tmp_path / "full", progress=False)
     full.run()
 
     served = [0]
@@ -140,13 +139,11 @@ def test_resume_continues_exactly_where_the_checkpoint_left_off(tiny, data, tmp_
             served[0] += 1
             yield b
 
-    cut = Trainer(
-        tiny, cfg, dataclasses.replace(data, train=interrupted), tmp_path / "cut", progress=False, log=lambda m: None
-    )
+    cut = Trainer(tiny, cfg, dataclasses.replace(data, train=interrupted), tmp_path / "cut", progress=False)
     with pytest.raises(_Interrupt):
         cut.run()
     assert (tmp_path / "cut" / "checkpoints" / "latest").read_text().strip() == "step_0000006"
-    resumed = Trainer(tiny, cfg, data, tmp_path / "cut", progress=False, log=lambda m: None)
+    resumed = Trainer(tiny, cfg, data, tmp_path / "cut", progress=False)
     result = resumed.run(resume=True)
     assert result.step == 12
     fs, rs = _state(full.model), _state(resumed.model)
@@ -160,9 +157,7 @@ def test_resume_continues_exactly_where_the_checkpoint_left_off(tiny, data, tmp_
 
 
 def test_outputs_logs_and_exported_stages(tiny, data, tmp_path):
-    result = train(
-        tiny, _cfg(2, max_steps=6, keep_checkpoints=1, ckpt_every=3), data, tmp_path, progress=False, log=lambda m: None
-    )
+    result = train(tiny, _cfg(2, max_steps=6, keep_checkpoints=1, ckpt_every=3), data, tmp_path, progress=False)
     summary = json.loads((tmp_path / "train_log.json").read_text())
     assert summary["status"] == "done" and summary["step"] == 6 and summary["samples_per_s"] > 0
     assert {r["kind"] for r in summary["rows"]} == {"train", "val"}
@@ -176,11 +171,11 @@ def test_outputs_logs_and_exported_stages(tiny, data, tmp_path):
     load_aligner(tmp_path / "aligner")
 
 
-def test_best_metric_exports_the_best_validation_step_across_a_resume(tiny, data, tmp_path):
-    logs: list[str] = []
+def test_best_metric_exports_the_best_validation_step_across_a_resume(tiny, data, tmp_path, caplog):
+    caplog.set_level(logging.INFO, logger="robogesture.models.train")
     cfg = _cfg(1, max_steps=6, val_every=2, ckpt_every=2, best_metric="ce")
-    train(tiny, cfg, data, tmp_path, progress=False, log=logs.append)
-    train(tiny, dataclasses.replace(cfg, max_steps=10), data, tmp_path, resume=True, progress=False, log=logs.append)
+    train(tiny, cfg, data, tmp_path, progress=False)
+    train(tiny, dataclasses.replace(cfg, max_steps=10), data, tmp_path, resume=True, progress=False)
     rows = [r for r in json.loads((tmp_path / "train_log.json").read_text())["rows"] if r["kind"] == "val"]
     assert [int(r["step"]) for r in rows] == [2, 4, 6, 8, 10]
     ce = {int(r["step"]): float(r["ce"]) for r in rows}
@@ -190,7 +185,7 @@ def test_best_metric_exports_the_best_validation_step_across_a_resume(tiny, data
         and best["step"] == min(ce, key=ce.get)
         and best["value"] == pytest.approx(min(ce.values()))
     )
-    exported = sum("best val ce so far" in m for m in logs)
+    exported = sum("best val ce so far" in m for m in caplog.messages)
     assert 1 <= exported <= 5  # once per new best (the first validation always is one)
     load_aligner(tmp_path / "best" / "aligner")
     with pytest.raises(ValueError, match="no 'nope'"):
@@ -200,7 +195,6 @@ def test_best_metric_exports_the_best_validation_step_across_a_resume(tiny, data
             data,
             tmp_path / "bad",
             progress=False,
-            log=lambda m: None,
         )
 
 
@@ -215,7 +209,7 @@ def test_lr_schedule_warmup_then_cosine():
 @pytest.mark.parametrize("field", [f.name for f in dataclasses.fields(Ablations)])
 def test_every_ablation_trains(tiny, data, tmp_path, field):
     cfg = _cfg(2, max_steps=3, val_every=100, ckpt_every=100, log_every=1, ablations=Ablations(**{field: True}))
-    t = Trainer(tiny, cfg, data, tmp_path, progress=False, log=lambda m: None)
+    t = Trainer(tiny, cfg, data, tmp_path, progress=False)
     t.run()
     rows = [r for r in t.rows if r["kind"] == "train"]
     assert len(rows) == 3 and all(np.isfinite(r["loss"]) for r in rows)
@@ -234,16 +228,12 @@ def test_every_ablation_trains(tiny, data, tmp_path, field):
 
 
 def test_stage2_freezes_or_slows_the_aligner(tiny, data, tmp_path):
-    frozen = Trainer(
-        tiny, _cfg(2, max_steps=3, freeze_aligner=True), data, tmp_path / "f", progress=False, log=lambda m: None
-    )
+    frozen = Trainer(tiny, _cfg(2, max_steps=3, freeze_aligner=True), data, tmp_path / "f", progress=False)
     before = _state(frozen.model.aligner)
     frozen.run()
     after = _state(frozen.model.aligner)
     assert all(torch.equal(before[k], after[k]) for k in before)
-    slow = Trainer(
-        tiny, _cfg(2, max_steps=3, aligner_lr_scale=0.1), data, tmp_path / "s", progress=False, log=lambda m: None
-    )
+    slow = Trainer(tiny, _cfg(2, max_steps=3, aligner_lr_scale=0.1), data, tmp_path / "s", progress=False)
     lrs = sorted({g["lr"] for g in slow.optimizer.param_groups})
     assert lrs[0] == pytest.approx(lrs[-1] * 0.1)
 
@@ -402,7 +392,7 @@ def test_cli_trains_both_stages_and_resumes(tiny, tmp_path, repo_root, capsys):
 
 def test_stage1_metrics_and_losses_config(tiny, data, tmp_path):
     cfg = _cfg(1, max_steps=4, losses=LossConfig(lambda_beat=2.0))
-    t = Trainer(tiny, cfg, data, tmp_path, progress=False, log=lambda m: None)
+    t = Trainer(tiny, cfg, data, tmp_path, progress=False)
     t.run()
     val = t.last_val
     assert {"loss", "beat_mse", "ce", "top1", "top5"} <= set(val)

@@ -250,6 +250,9 @@ def asr(utterances: int = 40) -> None:
 
 
 if __name__ == "__main__":
+    from robogesture.cli import log_to_stderr
+
+    log_to_stderr()  # the library's [data] cache messages, as under the robogesture CLI
     cmd, *args = sys.argv[1:] or ["-h"]
     if cmd == "test-split" and len(args) == 2:
         test_split(*args)

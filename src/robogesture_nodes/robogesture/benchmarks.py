@@ -8,10 +8,13 @@ they never assert wall-clock limits.
 from __future__ import annotations
 
 import importlib
+import logging
 import os
 import platform
 import sys
 import time
+
+log = logging.getLogger(__name__)
 
 # component -> "module:function"; the function takes (quick: bool) and returns a dict
 COMPONENTS: dict[str, str] = {
@@ -89,7 +92,7 @@ def calibration(quick: bool = False) -> dict[str, object]:
     return out
 
 
-def run(components: list[str] | None = None, quick: bool = False, log=print) -> dict[str, object]:
+def run(components: list[str] | None = None, quick: bool = False) -> dict[str, object]:
     names = components or list(COMPONENTS)
     unknown = [n for n in names if n not in COMPONENTS]
     if unknown:
@@ -100,11 +103,11 @@ def run(components: list[str] | None = None, quick: bool = False, log=print) -> 
     }
     for name in names:
         module, func = COMPONENTS[name].split(":")
-        log(f"[bench] {name} ...")
+        log.info(f"[bench] {name} ...")
         t0 = time.perf_counter()
         try:
             result[name] = getattr(importlib.import_module(module), func)(quick=quick)
         except ImportError as exc:
             result[name] = {"error": f"unavailable: {exc}"}
-        log(f"[bench] {name} done in {time.perf_counter() - t0:.1f} s")
+        log.info(f"[bench] {name} done in {time.perf_counter() - t0:.1f} s")
     return result

@@ -147,9 +147,9 @@ class SimNode(Node):
             w, _, h = self.video_size.partition("x")
             try:
                 out = self.sim.write_video(self.video_path, int(w), int(h), self.video_camera)
-                print(f"sim: wrote {len(self.sim.video_frames)} frames to {out}", flush=True)
+                self.get_logger().info(f"wrote {len(self.sim.video_frames)} frames to {out}")
             except Exception as exc:  # noqa: BLE001 - report, do not lose the shutdown
-                print(f"sim: could not write the video {self.video_path}: {exc}", flush=True)
+                self.get_logger().error(f"could not write the video {self.video_path}: {exc}")
         super().destroy_node()
 
 

@@ -3,12 +3,16 @@
 Each subcommand is a module in this package exposing ``add_parser(subparsers)`` (which registers its
 parser and sets ``func``) and is listed in ``SUBCOMMANDS``. Modules are imported lazily so that
 ``robogesture --help`` stays fast and one broken optional dependency does not break every command.
+
+What a subcommand reports is its output (print); what the library says while it works (``logging``
+under ``robogesture``, INFO and up) goes to stderr as plain lines, set up by :func:`main`.
 """
 
 from __future__ import annotations
 
 import argparse
 import importlib
+import logging
 import sys
 
 # subcommand name -> module (relative to this package) defining add_parser(subparsers)
@@ -47,7 +51,30 @@ def _unavailable(exc: Exception) -> int:
     return 2
 
 
+class _StderrHandler(logging.StreamHandler):
+    """Writes to ``sys.stderr`` as it is when a record comes (a redirect or a test's capture included)."""
+
+    def emit(self, record: logging.LogRecord) -> None:
+        self.stream = sys.stderr
+        super().emit(record)
+
+
+def log_to_stderr() -> None:
+    """The library's log records (``robogesture.*``, INFO and up) on stderr, one plain line each.
+
+    Only the ``robogesture`` logger gets the handler, so other packages' INFO chatter stays off; calling
+    this again (the CLI run twice in one process) adds no second handler.
+    """
+    logger = logging.getLogger("robogesture")
+    logger.setLevel(logging.INFO)
+    if not any(isinstance(h, _StderrHandler) for h in logger.handlers):
+        handler = _StderrHandler()
+        handler.setFormatter(logging.Formatter("%(message)s"))
+        logger.addHandler(handler)
+
+
 def main(argv: list[str] | None = None) -> int:
+    log_to_stderr()
     args = build_parser().parse_args(argv)
     args.argv = list(sys.argv[1:] if argv is None else argv)  # the command line, for the records
     try:

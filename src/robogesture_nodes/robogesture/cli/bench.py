@@ -30,7 +30,7 @@ def run(args) -> int:
     if args.generators:
         os.environ["ROBOGESTURE_BENCH_GENERATORS"] = args.generators
     try:
-        result = benchmarks.run(names, quick=args.quick, log=lambda m: print(m, file=sys.stderr))
+        result = benchmarks.run(names, quick=args.quick)
     except ValueError as exc:
         print(f"robogesture bench: {exc}", file=sys.stderr)
         return 2

@@ -149,7 +149,7 @@ def _evaluate(args) -> int:
     if args.corpus is None:  # the standard corpus' held-out utterances, made and cached when missing
         from robogesture.data.eval_corpus import ensure_eval_corpus
 
-        args.corpus = ensure_eval_corpus(progress=not args.no_progress, log=lambda m: print(m, file=sys.stderr))
+        args.corpus = ensure_eval_corpus(progress=not args.no_progress)
     models = args.models or paths.models_dir()
     cfg = EvalConfig(
         split=args.split,
@@ -174,7 +174,6 @@ def _evaluate(args) -> int:
         config=cfg,
         backend=backend,
         progress=not args.no_progress,
-        log=lambda m: print(m, file=sys.stderr),
         command=command,
     )
     if backend is not None:

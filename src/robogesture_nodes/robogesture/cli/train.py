@@ -125,7 +125,6 @@ def run(args) -> int:
         out_dir,
         resume=args.resume,
         progress=not args.no_progress,
-        log=lambda m: print(m, file=sys.stderr),
     )
     print(
         f"stage {args.stage}: {result.step} steps, {result.samples_per_s:.1f} samples/s; "

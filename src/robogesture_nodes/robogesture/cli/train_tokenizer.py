@@ -71,7 +71,6 @@ def run(args) -> int:
             cfg,
             iters=args.iters,
             max_frames=args.max_frames,
-            log=lambda m: print(m, file=sys.stderr),
         )
     except (FileNotFoundError, ValueError, RuntimeError) as exc:
         print(f"robogesture train-tokenizer: {exc}", file=sys.stderr)
@@ -102,7 +101,6 @@ def run_whisper_rvq(args) -> int:
             cfg,
             iters=args.iters,
             max_frames=args.max_frames,
-            log=lambda m: print(m, file=sys.stderr),
         )
     except (FileNotFoundError, ValueError, RuntimeError) as exc:
         print(f"robogesture train-tokenizer: {exc}", file=sys.stderr)

@@ -11,9 +11,11 @@ range, caches them under ``$ROBOGESTURE_DATA/corpus/<kind>_eval`` and says how l
 from __future__ import annotations
 
 import json
+import logging
 import time
-from collections.abc import Callable
 from pathlib import Path
+
+log = logging.getLogger(__name__)
 
 EVAL_SPLITS = ("test", "val")
 
@@ -53,7 +55,6 @@ def ensure_eval_corpus(
     kind: str = "semantic",
     data_root: Path | None = None,
     progress: bool = True,
-    log: Callable[[str], None] = print,
     workers: int | None = None,
 ) -> Path:
     """The folder of a corpus holding the standard corpus' test and val utterances (made if missing)."""
@@ -64,7 +65,7 @@ def ensure_eval_corpus(
     spec = standard_corpus(kind)
     full = root / "corpus" / kind
     if is_standard(full, kind, spec):
-        log(f"evaluation corpus: the standard {kind} corpus at {full}")
+        log.info(f"evaluation corpus: the standard {kind} corpus at {full}")
         return full
     if not spec["indices"]:
         raise FileNotFoundError(
@@ -80,9 +81,9 @@ def ensure_eval_corpus(
         and meta.get("only_splits") == list(EVAL_SPLITS)
         and meta.get("kind") == kind
     ):
-        log(f"evaluation corpus: {sub} (cached test + val of the standard {kind} corpus)")
+        log.info(f"evaluation corpus: {sub} (cached test + val of the standard {kind} corpus)")
         return sub
-    log(
+    log.info(
         f"evaluation corpus: making the test + val utterances of the standard {kind} corpus (seed {spec['seed']}, "
         f"indices 0..{int(spec['indices']) - 1}) into {sub} ..."
     )
@@ -102,7 +103,7 @@ def ensure_eval_corpus(
         indices=int(spec["indices"]),
         only_splits=EVAL_SPLITS,
     )
-    log(
+    log.info(
         f"evaluation corpus: {stats['utterances']} utterances ({stats['utterances_by_split']}) made in "
         f"{time.perf_counter() - t0:.0f} s; cached in {sub}"
     )

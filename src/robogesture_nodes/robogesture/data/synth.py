@@ -10,9 +10,9 @@ they are never written. The gesture IK cache is built once up front so the worke
 
 from __future__ import annotations
 
+import logging
 import multiprocessing as mp
 import os
-import sys
 import time
 from collections import Counter
 from pathlib import Path
@@ -22,6 +22,7 @@ import numpy as np
 from robogesture.data.corpus import CorpusWriter
 from robogesture.data.pipeline import CORPUS_KINDS, SampleError, SamplePipeline, SampleSkipped, load_synth_config
 
+log = logging.getLogger(__name__)
 _WORKER: SamplePipeline | None = None
 _STOP = None  # multiprocessing Event: set when the target is reached, queued tasks then return at once
 
@@ -164,9 +165,7 @@ def synthesize_corpus(
     failed = gen.build_all(progress=progress)
     if failed:
         names = ", ".join(f"{n}[{v}]" for n, v in failed)
-        print(
-            f"synth: {len(failed)} class variants unusable (their samples will be rejected): {names}", file=sys.stderr
-        )
+        log.warning(f"synth: {len(failed)} class variants unusable (their samples will be rejected): {names}")
     grid = SettingsGrid(cfg["tts"])
     meta = {
         "kind": kind,

@@ -14,8 +14,8 @@ from __future__ import annotations
 
 import hashlib
 import json
+import logging
 import os
-import sys
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -29,10 +29,7 @@ from robogesture.data.corpus import Corpus
 
 CACHE_VERSION = 1
 PARTIAL_EVERY = 250  # utterances between two saves of a cache being built (an interrupted build resumes)
-
-
-def _log(msg: str) -> None:
-    print(f"[data] {msg}", file=sys.stderr)
+log = logging.getLogger(__name__)
 
 
 def _sha(data: bytes) -> str:
@@ -103,7 +100,10 @@ def _compute_targets(
     entries = corpus.entries
     done = len(codes)
     if done:
-        _log(f"{corpus.root}: resuming the cache build after {done} of {len(entries)} utterances ({partial[0].name})")
+        log.info(
+            f"[data] {corpus.root}: resuming the cache build after {done} of {len(entries)} utterances "
+            f"({partial[0].name})"
+        )
     c_off, f_off = [0], [0]
     for c, e in zip(codes, entries):
         c_off.append(c_off[-1] + len(c))
@@ -230,7 +230,7 @@ def load_targets(
         tok = make_tokenizer(dict(tok_cfg))
     else:
         tok = tokenizer()
-    _log(f"{corpus.root}: tokenizing {len(corpus)} utterances ({tok.name}) + beat targets -> {path}")
+    log.info(f"[data] {corpus.root}: tokenizing {len(corpus)} utterances ({tok.name}) + beat targets -> {path}")
     partial = path.with_name(f"{path.stem}.partial.npz")
     targets = _compute_targets(corpus, tok, beat_cfg, progress, (partial, key))
     _write_cache(path, key, targets)

@@ -16,7 +16,7 @@ so the first ``val_batches`` batches are a spread sample), every window once. Th
 
 from __future__ import annotations
 
-import sys
+import logging
 from collections.abc import Mapping
 from typing import Any
 
@@ -34,9 +34,7 @@ from robogesture.models.joints import JointSpace
 from robogesture.models.templates import build_template_bank
 from robogesture.models.train import DataBundle
 
-
-def _log(msg: str) -> None:
-    print(f"[data] {msg}", file=sys.stderr)
+log = logging.getLogger(__name__)
 
 
 def _tokenizer_config(model_cfg: ModelConfig) -> dict[str, Any]:
@@ -88,8 +86,9 @@ def gesture_data(options: Mapping[str, Any] | None, model_cfg: ModelConfig, trai
     if train_cfg.stage == 2 and model_cfg.generator.with_ablations(train_cfg.ablations).template_input:
         templates = build_template_bank(cfg.num_outputs, robot)
         info["templates"] = {"classes": templates.num_classes, "frames": templates.frames}
-        _log(
-            f"gesture templates: {templates.num_classes - 1} classes x 2 variants, up to {templates.frames - 1} frames"
+        log.info(
+            f"[data] gesture templates: {templates.num_classes - 1} classes x 2 variants, "
+            f"up to {templates.frames - 1} frames"
         )
 
     def tokenizer():  # loaded once, and only when some cache must be (re)built
@@ -138,12 +137,14 @@ def gesture_data(options: Mapping[str, Any] | None, model_cfg: ModelConfig, trai
                 val_sources[name] = v
                 entry["val"] = {"utterances": len(v.entries), "windows": v.num_windows, "batches": len(v)}
             else:
-                _log(f"{name}: no {split_val!r} utterances in {path}; validating on the other sources only")
+                log.warning(
+                    f"[data] {name}: no {split_val!r} utterances in {path}; validating on the other sources only"
+                )
         info["sources"][name] = entry
         if "classes" not in info and corpus.meta.get("classes"):
             info["classes"] = corpus.meta["classes"]  # exported with the model: the aligner node's labels
-        _log(
-            f"{name}: {path} ({status} codes: {cache_path.name}); {split_train} {len(src.entries)} utt / "
+        log.info(
+            f"[data] {name}: {path} ({status} codes: {cache_path.name}); {split_train} {len(src.entries)} utt / "
             f"{src.num_windows} windows / {len(src)} batches"
             + (f"; {split_val} {val_sources[name].num_windows} windows" if name in val_sources else "")
         )

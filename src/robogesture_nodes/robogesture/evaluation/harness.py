@@ -21,6 +21,7 @@ after the filter. The eclipse probes use validation chunks with a full ground-tr
 
 from __future__ import annotations
 
+import logging
 import math
 import time
 from collections.abc import Callable
@@ -33,6 +34,8 @@ import numpy as np
 from robogesture.evaluation import eclipse as ecl
 from robogesture.evaluation import motion_metrics as mm
 from robogesture.evaluation import semantic_metrics as sm
+
+log = logging.getLogger(__name__)
 
 METRIC_KEYS = (
     "fgd",
@@ -187,7 +190,6 @@ def evaluate(
     config: EvalConfig | None = None,
     backend: Any = None,
     progress: bool = True,
-    log: Callable[[str], None] = lambda m: None,
     command: str | None = None,
 ) -> dict:
     """Run the evaluation and return the report dict (see the module docstring).
@@ -321,7 +323,7 @@ def evaluate(
             u.filtered = filt.filter_trajectory(u.raw)[0] if filt is not None else u.raw
     except (ValueError, RuntimeError) as exc:  # a model that cannot run on this corpus: say why
         return without_model(f"generation failed: {exc}")
-    log(f"generated {len(utts)} utterances")
+    log.info(f"generated {len(utts)} utterances")
 
     gen = [u.filtered for u in utts]
     if real_features is not None:

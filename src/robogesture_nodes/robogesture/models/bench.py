@@ -363,7 +363,6 @@ def bench_training(quick: bool = False, batch_size: int = 64, threads: int = 2) 
                 DataBundle(data, joints, None, (mean, std, mean)),
                 tmp,
                 progress=False,
-                log=lambda m: None,
             )
             timing, cpu = _timed(lambda t=trainer: t.train_step(batch), repeats=3 if quick else 10, warmup=1)
         out[name] = {

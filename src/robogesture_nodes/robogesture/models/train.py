@@ -20,6 +20,7 @@ from __future__ import annotations
 import csv
 import dataclasses
 import json
+import logging
 import math
 import shutil
 import time
@@ -38,6 +39,8 @@ from .config import ModelConfig, TrainConfig, to_dict
 from .joints import JointSpace
 from .losses import topk_accuracy
 from .model import GestureModel
+
+log = logging.getLogger(__name__)
 
 DataSource = Callable[[int], Iterable[GestureBatch]] | Iterable[GestureBatch]
 TRAINER_STATE = "trainer_state.pt"
@@ -157,14 +160,12 @@ class Trainer:
         data: DataBundle,
         out_dir: str | Path,
         progress: bool = True,
-        log: Callable[[str], None] = print,
     ) -> None:
         self.model_cfg = model_cfg
         self.cfg = cfg
         self.data = data
         self.out_dir = Path(out_dir)
         self.progress = progress
-        self.log = log
         torch.set_num_threads(cfg.num_threads)
         torch.manual_seed(cfg.seed)
         gen_cfg = model_cfg.generator.with_ablations(cfg.ablations)
@@ -205,7 +206,7 @@ class Trainer:
                     raise ValueError(f"stage-1 aligner at {cfg.init_aligner} has a different config than model.yaml")
                 model.aligner.load_state_dict(loaded.state_dict())
             elif model.uses_aligner_in_generator:
-                self.log("[train] warning: stage 2 without init_aligner: the aligner starts from random weights")
+                log.warning("[train] warning: stage 2 without init_aligner: the aligner starts from random weights")
             norm = self.data.normalization or motion_statistics(self.data.train, model.generator.cfg.history_frames)
             model.generator.set_normalization(
                 *(torch.as_tensor(np.asarray(x)) if x is not None else None for x in norm)
@@ -431,10 +432,10 @@ class Trainer:
         if resume:
             d = self.latest_checkpoint()
             if d is None:
-                self.log(f"[train] --resume: no checkpoint in {self.ckpt_root}; starting from scratch")
+                log.info(f"[train] --resume: no checkpoint in {self.ckpt_root}; starting from scratch")
             else:
                 self.load_checkpoint(d)
-                self.log(f"[train] resumed from {d} (step {self.step})")
+                log.info(f"[train] resumed from {d} (step {self.step})")
         if not resume or not self.rows:
             self._load_rows(self.step if resume else -1)
         from tqdm import tqdm
@@ -531,7 +532,7 @@ class Trainer:
         best = self.out_dir / "best"
         self.export(best)
         (best / "best.json").write_text(json.dumps({"step": self.step, "metric": spec, "value": now}, indent=1) + "\n")
-        self.log(f"[train] step {self.step}: best val {key} so far ({now:.4f}) -> {best}")
+        log.info(f"[train] step {self.step}: best val {key} so far ({now:.4f}) -> {best}")
 
     def export(self, out_dir: Path | None = None) -> list[Path]:
         """Write the trained networks in the shipped layout (EMA weights when EMA is on)."""
@@ -572,10 +573,9 @@ def train(
     out_dir: str | Path,
     resume: bool = False,
     progress: bool = True,
-    log: Callable[[str], None] = print,
 ) -> TrainResult:
     """Run (or resume) one training stage; see the module docstring for the outputs."""
-    return Trainer(model_cfg, cfg, data, out_dir, progress, log).run(resume)
+    return Trainer(model_cfg, cfg, data, out_dir, progress).run(resume)
 
 
 __all__ = ["DataBundle", "Trainer", "TrainResult", "iterate_source", "lr_factor", "motion_statistics", "train"]

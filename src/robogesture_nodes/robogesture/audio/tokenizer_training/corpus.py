@@ -10,6 +10,7 @@ quantiser on.
 
 from __future__ import annotations
 
+import logging
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -18,6 +19,8 @@ import numpy as np
 
 from ..augment import augment
 from ..resample import resample, to_mono
+
+log = logging.getLogger(__name__)
 
 AUDIO_SUFFIXES = (".wav", ".flac", ".ogg")
 TTS_ENGINES = ("piper", "espeak")
@@ -66,11 +69,11 @@ def folder_corpus(folder: str | Path, sample_rate: int, progress: bool = True) -
         try:
             data, sr = sf.read(str(path), dtype="float32", always_2d=True)
         except (RuntimeError, sf.LibsndfileError) as exc:
-            print(f"skipping unreadable {path}: {exc}")
+            log.warning(f"skipping unreadable {path}: {exc}")
             continue
         mono, _ = to_mono(data)
         if not np.isfinite(mono).all() or mono.size < sr // 10:
-            print(f"skipping {path}: non-finite or shorter than 0.1 s")
+            log.warning(f"skipping {path}: non-finite or shorter than 0.1 s")
             continue
         yield Clip(resample(mono, sr, sample_rate), f"folder:{path}", i % 10 == 9)
 

@@ -7,9 +7,11 @@ frames). :func:`codebook_use` measures how a trained codebook is used on held-ou
 
 from __future__ import annotations
 
-from collections.abc import Callable
+import logging
 
 import numpy as np
+
+log = logging.getLogger(__name__)
 
 
 def assign(x: np.ndarray, centers: np.ndarray, block: int = 32768) -> tuple[np.ndarray, np.ndarray]:
@@ -55,9 +57,7 @@ def kmeans(x: np.ndarray, k: int, iters: int, rng: np.random.Generator, init_sam
     return centers
 
 
-def residual_kmeans(
-    x: np.ndarray, stages: int, k: int, iters: int, rng: np.random.Generator, log: Callable[[str], None] = print
-) -> np.ndarray:
+def residual_kmeans(x: np.ndarray, stages: int, k: int, iters: int, rng: np.random.Generator) -> np.ndarray:
     """``(stages, k, dim)`` codebooks: each stage's k-means over the residual the stages before leave."""
     from tqdm import tqdm
 
@@ -68,7 +68,7 @@ def residual_kmeans(
         labels, _ = assign(residual, cb)
         residual -= cb[labels]
         books.append(cb)
-        log(f"stage {s + 1}: residual MSE {float(np.mean(residual**2)):.4f}")
+        log.info(f"stage {s + 1}: residual MSE {float(np.mean(residual**2)):.4f}")
     return np.stack(books)
 
 

@@ -8,8 +8,9 @@ codebooks is measured on both and written to the tokenizer's config (``extra``) 
 from __future__ import annotations
 
 import json
+import logging
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -20,6 +21,8 @@ from robogesture.models.card import write_model_card
 from ..tokenizer.rvq_mel import LogMelFrontEnd, RvqMelConfig, RvqMelTokenizer, mel_filterbank
 from .corpus import TTS_ENGINE_NOTES, Clip, count_sources, folder_corpus, tts_corpus
 from .kmeans import codebook_use, residual_kmeans
+
+log = logging.getLogger(__name__)
 
 
 @dataclass
@@ -52,7 +55,6 @@ def train(
     cfg: RvqMelConfig | None = None,
     iters: int = 20,
     max_frames: int = 200_000,
-    log: Callable[[str], None] = print,
 ) -> TrainReport:
     """Train and save an rvq_mel tokenizer to ``out_dir``; returns the report written to its card."""
     t_start = time.perf_counter()
@@ -86,12 +88,12 @@ def train(
     x_held = np.concatenate(held_feats) if held_feats else x_train[: max(1, len(x_train) // 10)]
     if len(x_train) > max_frames:
         x_train = x_train[rng.choice(len(x_train), size=max_frames, replace=False)]
-    log(f"corpus: {seconds:.0f} s of audio, {len(x_train)} training frames, {len(x_held)} held-out frames")
+    log.info(f"corpus: {seconds:.0f} s of audio, {len(x_train)} training frames, {len(x_held)} held-out frames")
 
     mean = x_train.mean(axis=0).astype(np.float32)
     std = np.maximum(x_train.std(axis=0), 1e-3).astype(np.float32)
     z_train = ((x_train - mean) / std).astype(np.float32)
-    books = residual_kmeans(z_train, cfg.num_codebooks, cfg.codebook_size, iters, rng, log)
+    books = residual_kmeans(z_train, cfg.num_codebooks, cfg.codebook_size, iters, rng)
     tok = RvqMelTokenizer(cfg, fb, mean, std, books)
     z_held = tok.normalize(x_held)
 
@@ -123,7 +125,7 @@ def train(
     out_dir = Path(out_dir)
     tok.save(out_dir)
     write_card(out_dir, tok, report)
-    log(
+    log.info(
         f"wrote {out_dir} in {report.wall_s:.0f} s; held-out MSE by codebooks: "
         + ", ".join(f"{q}:{e:.3f}" for q, e in enumerate(report.recon_mse_heldout))
     )

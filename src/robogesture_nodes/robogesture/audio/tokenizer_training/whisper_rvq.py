@@ -9,8 +9,8 @@ tokenizer in ``cfg.acoustic_model_dir``.
 from __future__ import annotations
 
 import json
+import logging
 import time
-from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -21,6 +21,8 @@ from robogesture.models.card import write_model_card
 from ..tokenizer.rvq_mel import RvqMelTokenizer
 from .corpus import TTS_ENGINE_NOTES, count_sources, tts_corpus
 from .kmeans import codebook_use, residual_kmeans
+
+log = logging.getLogger(__name__)
 
 
 @dataclass
@@ -43,7 +45,6 @@ def train_whisper_rvq(
     iters: int = 20,
     max_frames: int = 200_000,
     threads: int = 2,
-    log: Callable[[str], None] = print,
 ) -> SemanticReport:
     """Fit the semantic codebooks of a ``whisper_rvq`` tokenizer on synthesised speech and save it."""
     from ..tokenizer.whisper_rvq import WhisperEncoder, WhisperRvqConfig, WhisperRvqTokenizer, block_states, quantize
@@ -65,8 +66,8 @@ def train_whisper_rvq(
     x_train, x_held = np.concatenate(train_states), np.concatenate(held_states)
     if len(x_train) > max_frames:
         x_train = x_train[rng.choice(len(x_train), size=max_frames, replace=False)]
-    log(f"corpus: {seconds:.0f} s of audio, {len(x_train)} training frames, {len(x_held)} held-out frames")
-    books = residual_kmeans(x_train, cfg.semantic_codebooks, cfg.codebook_size, iters, rng, log)
+    log.info(f"corpus: {seconds:.0f} s of audio, {len(x_train)} training frames, {len(x_held)} held-out frames")
+    books = residual_kmeans(x_train, cfg.semantic_codebooks, cfg.codebook_size, iters, rng)
 
     codes = quantize(books, x_held)
     energy = float(np.mean(x_held.astype(np.float64) ** 2))
@@ -92,7 +93,7 @@ def train_whisper_rvq(
     tok = WhisperRvqTokenizer(cfg, books, acoustic, encoder=encoder)
     tok.save(out_dir)
     write_card(out_dir, tok, report)
-    log(
+    log.info(
         f"wrote {out_dir} in {report.wall_s:.0f} s; held-out residual by stages: "
         + ", ".join(f"{q}:{e:.3f}" for q, e in enumerate(residual))
     )
