@@ -2,8 +2,8 @@
 
 The project venv has no WebSocket client package, so this speaks RFC 6455 itself: the HTTP upgrade
 offering the ``foxglove.sdk.v1`` and ``foxglove.websocket.v1`` subprotocols (the same protocol under
-two names; foxglove-sdk 0.30.3 accepts only the first, older servers only the second), masked client frames, unmasked server frames
-(fragmented or not), ping/pong and close. On top of it the Foxglove protocol's server side as a
+two names; foxglove-sdk 0.30.3 accepts only the first, older servers only the second), masked client frames, unmasked
+server frames (fragmented or not), ping/pong and close. On top of it the Foxglove protocol's server side as a
 viewer sees it: ``serverInfo``, ``advertise`` / ``unadvertise`` (the channels), ``subscribe``, and
 binary message data (opcode 1: subscription id u32, log time u64, payload, little-endian) and
 ``fetchAsset`` (answered with binary opcode 4).
@@ -61,7 +61,8 @@ class FoxgloveClient:
         key = base64.b64encode(os.urandom(16)).decode()
         request = (
             f"GET / HTTP/1.1\r\nHost: {self.host}:{self.port}\r\nUpgrade: websocket\r\nConnection: Upgrade\r\n"
-            f"Sec-WebSocket-Key: {key}\r\nSec-WebSocket-Version: 13\r\nSec-WebSocket-Protocol: {', '.join(SUBPROTOCOLS)}\r\n\r\n"
+            f"Sec-WebSocket-Key: {key}\r\nSec-WebSocket-Version: 13\r\n"
+            f"Sec-WebSocket-Protocol: {', '.join(SUBPROTOCOLS)}\r\n\r\n"
         )
         self._sock.sendall(request.encode())
         while b"\r\n\r\n" not in self._buf:
@@ -174,8 +175,8 @@ class FoxgloveClient:
     def _on_binary(self, data: bytes) -> None:
         if data[0] == 0x04:  # fetchAsset response: request id u32, status u8 (0 ok), error length u32, error, data
             request_id, status, n = struct.unpack_from("<IBI", data, 1)
-            error = data[10:10 + n].decode(errors="replace")
-            self.assets[request_id] = (status, error, data[10 + n:])
+            error = data[10 : 10 + n].decode(errors="replace")
+            self.assets[request_id] = (status, error, data[10 + n :])
             return
         if data[0] != 0x01:  # 0x02 = server time: not used here
             return
@@ -192,8 +193,10 @@ class FoxgloveClient:
         deadline = time.monotonic() + timeout
         while not set(topics) <= set(self.channels):
             if time.monotonic() > deadline:
-                raise TimeoutError(f"channels {sorted(set(topics) - set(self.channels))} not advertised; "
-                                   f"advertised: {sorted(self.channels)}")  # fmt: skip
+                raise TimeoutError(
+                    f"channels {sorted(set(topics) - set(self.channels))} not advertised; "
+                    f"advertised: {sorted(self.channels)}"
+                )
             self.poll(0.1)
 
     def subscribe(self, *topics: str) -> None:
@@ -203,7 +206,6 @@ class FoxgloveClient:
             self._subs[sub_id] = topic
             subs.append({"id": sub_id, "channelId": self.channels[topic]["id"]})
         self._send_frame(OP_TEXT, json.dumps({"op": "subscribe", "subscriptions": subs}).encode())
-
 
     def fetch_asset(self, uri: str, timeout: float) -> tuple[int, str, bytes]:
         """The server's answer to fetchAsset ``uri``: (status: 0 ok, 1 error; error text; data)."""

@@ -380,7 +380,9 @@ def test_audio_shuffle_fgd_of_an_audio_driven_and_a_deaf_generator():
     def deaf(order):
         return [context[k] for k in range(len(order))]
 
-    feats = lambda clips: np.stack(clips)  # noqa: E731 - features = the clip vectors here
+    def feats(clips):  # features = the clip vectors here
+        return np.stack(clips)
+
     r = ecl.audio_shuffle_fgd(driven, N, real, feats, seed=0)
     # shuffling breaks the audio-motion correlation: the variance drops from ~9 to ~5 per dimension
     assert r.normal_fgd == pytest.approx(0.0, abs=1e-6) and r.delta > 1.0
@@ -454,14 +456,19 @@ def test_fgd_autoencoder_round_trip_and_loss_decrease(tmp_path):
     rng = np.random.default_rng(0)
     t = np.arange(40) / FPS
     dirs = rng.normal(size=(3, D))  # clips: sums of three joint-space oscillation modes
-    clips = np.stack([
-        sum(rng.uniform(0.1, 0.4) * np.sin(2 * np.pi * rng.uniform(0.5, 1.5) * t + rng.uniform(0, 6.3))[:, None] * d
-            for d in dirs)
-        for _ in range(64)
-    ]).astype(np.float32)  # fmt: skip
+    clips = np.stack(
+        [
+            sum(
+                rng.uniform(0.1, 0.4) * np.sin(2 * np.pi * rng.uniform(0.5, 1.5) * t + rng.uniform(0, 6.3))[:, None] * d
+                for d in dirs
+            )
+            for _ in range(64)
+        ]
+    ).astype(np.float32)
     cfg = MotionEncoderConfig(clip_frames=40, channels=(16, 32), latent_dim=24)
-    run = train_autoencoder(clips, cfg, FitConfig(steps=40, batch_size=16, lr=3e-3, warmup=5), val_windows=clips[:8],
-                            progress=False)  # fmt: skip
+    run = train_autoencoder(
+        clips, cfg, FitConfig(steps=40, batch_size=16, lr=3e-3, warmup=5), val_windows=clips[:8], progress=False
+    )
     model = run.model
     assert model.reconstruct(clips[:5]).shape == (5, 40, D)
     feats = model.features(clips)
@@ -478,9 +485,9 @@ def test_fgd_autoencoder_round_trip_and_loss_decrease(tmp_path):
 
 
 def test_classifier_training_windows_from_the_gesture_library():
+    from robogesture.evaluation.motion_classifier import library_training_set
     from robogesture.gestures.generator import GestureGenerator
     from robogesture.gestures.library import load_library
-    from robogesture.evaluation.motion_classifier import library_training_set
     from robogesture.paths import out_dir
 
     lib = load_library()

@@ -24,7 +24,6 @@ from pathlib import Path
 from robogesture.config_files import read_mapping
 from robogesture.paths import config_dir
 
-
 DEFAULT_HEARTBEAT_TIMEOUT = 10.0  # s without a heartbeat before the supervisor treats a node as hung
 DEFAULT_HEARING_TIMEOUT = 6.0  # s a node may hear none of the running peers before it leaves (robogesture.hearing)
 
@@ -47,7 +46,9 @@ class NodeSpec:
     wave: int = 0  # start wave (0 first)
 
 
-def load_profile(profile: str, path: Path | None = None, extra: tuple[str, ...] = ()) -> tuple[list[NodeSpec], list[str]]:
+def load_profile(
+    profile: str, path: Path | None = None, extra: tuple[str, ...] = ()
+) -> tuple[list[NodeSpec], list[str]]:
     """The profile's nodes in start order and its ``NODE:PARAM:=VALUE`` overrides; ``extra`` nodes
     (not in the profile already) join its first wave."""
     raw, _ = read_mapping(path, "graph.yaml")

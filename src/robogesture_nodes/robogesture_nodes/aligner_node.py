@@ -24,8 +24,16 @@ import numpy as np
 from rclpy.node import Node
 from std_msgs.msg import String
 
-from robogesture.aligner_stream import SPEC_REASONS, AlignerStream, ChunkOut, TextSteering, class_labels
-from robogesture.aligner_stream import expected_tokenizer, open_aligner, token_codes
+from robogesture.aligner_stream import (
+    SPEC_REASONS,
+    AlignerStream,
+    ChunkOut,
+    TextSteering,
+    class_labels,
+    expected_tokenizer,
+    open_aligner,
+    token_codes,
+)
 from robogesture.dialogue.text_semantics import TextSemantics
 from robogesture.models.checkpoint import WEIGHTS, file_sha256, resolve_checkpoint
 from robogesture.models.inference import AlignerFeatures as StageFeatures
@@ -35,8 +43,18 @@ from robogesture.timing import RollingStats
 from robogesture.utterance import InputRejected
 from robogesture_msgs.msg import AlignerFeatures, AudioTokens
 from robogesture_nodes import dialogue_topics as dt
-from robogesture_nodes.common import ERROR, OK, WARN, DiagnosticsPublisher, now_sec, pub_qos, run_node, sub_qos
-from robogesture_nodes.common import to_sec, to_stamp
+from robogesture_nodes.common import (
+    ERROR,
+    OK,
+    WARN,
+    DiagnosticsPublisher,
+    now_sec,
+    pub_qos,
+    run_node,
+    sub_qos,
+    to_sec,
+    to_stamp,
+)
 from robogesture_nodes.params import NodeParams
 
 
@@ -100,8 +118,10 @@ class AlignerNode(Node):
             f"semantics {p.semantics}"
         )
         if not self.lookahead_trained:
-            warn(f"lookahead_s {stage.lookahead_s:g} but the aligner was trained with {c.lookahead_s:g}: "
-                 "its features are off its training distribution")  # fmt: skip
+            warn(
+                f"lookahead_s {stage.lookahead_s:g} but the aligner was trained with {c.lookahead_s:g}: "
+                "its features are off its training distribution"
+            )
 
     # ------------------------------------------------------------------ input
     def _on_speech(self, msg: String) -> None:
@@ -133,8 +153,9 @@ class AlignerNode(Node):
     def _on_tokens(self, msg: AudioTokens) -> None:
         self.stats["messages"] += 1
         try:
-            codes = token_codes(self.cfg, self.tokenizer_name, msg.tokenizer, msg.num_codebooks, msg.frame_rate,
-                                msg.frames, msg.codes)  # fmt: skip
+            codes = token_codes(
+                self.cfg, self.tokenizer_name, msg.tokenizer, msg.num_codebooks, msg.frame_rate, msg.frames, msg.codes
+            )
         except InputRejected as exc:
             self._reject(exc.reason, str(exc), msg)
             return
@@ -163,25 +184,44 @@ class AlignerNode(Node):
     # ------------------------------------------------------------------ diagnostics
     def _status(self):
         st = self.stream
-        s = {**self.stats, **st.stats, "utterances": st.utterances, **(self.steering.stats if self.steering else
-             {"text_chunks": 0, "text_gesture_chunks": 0})}  # fmt: skip
+        s = {
+            **self.stats,
+            **st.stats,
+            "utterances": st.utterances,
+            **(self.steering.stats if self.steering else {"text_chunks": 0, "text_gesture_chunks": 0}),
+        }
         spec = sum(self.rejected_by.get(r, 0) for r in SPEC_REASONS)
         ms, lag = st.aligner_ms.summary(), self.audio_lag_ms.summary()
         values: dict[str, object] = {
-            **s, "joined_utterances": st.tracker.joins, "last_reject": self.last_reject,
+            **s,
+            "joined_utterances": st.tracker.joins,
+            "last_reject": self.last_reject,
             "rejected_by_reason": ",".join(f"{k}:{v}" for k, v in sorted(self.rejected_by.items())),
-            "aligner_ms_median": ms["median"], "aligner_ms_p99": ms["p99"],
-            "audio_lag_ms_median": lag["median"], "audio_lag_ms_p99": lag["p99"],
-            "utterance_id": st.tracker.utterance_id or "", "checkpoint": str(self.checkpoint),
-            "checkpoint_sha256": self.checkpoint_sha, "tokenizer_expected": self.tokenizer_name or "?",
-            "num_codebooks": self.cfg.num_codebooks, "frame_rate": self.cfg.frame_rate,
-            "lookahead_s": st.stage.lookahead_s, "runtime": st.stage.runtime, "threads": st.stage.num_threads,
-            "threads_choice": thread_choice(self.threads_measured_ms), "lookahead_trained": self.lookahead_trained,
-            "labels_source": self.labels_source, "semantics": self.params.values.semantics,
-        }  # fmt: skip
+            "aligner_ms_median": ms["median"],
+            "aligner_ms_p99": ms["p99"],
+            "audio_lag_ms_median": lag["median"],
+            "audio_lag_ms_p99": lag["p99"],
+            "utterance_id": st.tracker.utterance_id or "",
+            "checkpoint": str(self.checkpoint),
+            "checkpoint_sha256": self.checkpoint_sha,
+            "tokenizer_expected": self.tokenizer_name or "?",
+            "num_codebooks": self.cfg.num_codebooks,
+            "frame_rate": self.cfg.frame_rate,
+            "lookahead_s": st.stage.lookahead_s,
+            "runtime": st.stage.runtime,
+            "threads": st.stage.num_threads,
+            "threads_choice": thread_choice(self.threads_measured_ms),
+            "lookahead_trained": self.lookahead_trained,
+            "labels_source": self.labels_source,
+            "semantics": self.params.values.semantics,
+        }
         prev = self._prev
-        self._prev = {"rejected": s["rejected"], "spec": spec, "gap_frames": s["gap_frames"],
-                      "processing_errors": s["processing_errors"]}  # fmt: skip
+        self._prev = {
+            "rejected": s["rejected"],
+            "spec": spec,
+            "gap_frames": s["gap_frames"],
+            "processing_errors": s["processing_errors"],
+        }
         if spec > prev["spec"]:
             return ERROR, f"{spec - prev['spec']} AudioTokens ignored: tokenizer does not fit the aligner", values
         if s["processing_errors"] > prev["processing_errors"]:

@@ -42,7 +42,6 @@ import numpy as np
 
 from .resample import StreamResampler, to_float32, to_mono
 
-
 MESSAGE_RATES = (8000, 96000)  # Hz: the sample rates an audio message (AudioChunk) may have
 
 
@@ -311,7 +310,11 @@ class Chunker:
             return block
         if t0 + dur <= self._next_in_t - tol:
             self.stats["out_of_order"] += 1
-            self._event("warn", "out_of_order", f"block at t0={t0:.3f} s lies before the timeline ({self._next_in_t:.3f} s): dropped")
+            self._event(
+                "warn",
+                "out_of_order",
+                f"block at t0={t0:.3f} s lies before the timeline ({self._next_in_t:.3f} s): dropped",
+            )
             return None
         return block
 

@@ -16,7 +16,7 @@ so the first ``val_batches`` batches are a spread sample), every window once. Th
 
 from __future__ import annotations
 
-import sys
+import logging
 from collections.abc import Mapping
 from typing import Any
 
@@ -34,9 +34,7 @@ from robogesture.models.joints import JointSpace
 from robogesture.models.templates import build_template_bank
 from robogesture.models.train import DataBundle
 
-
-def _log(msg: str) -> None:
-    print(f"[data] {msg}", file=sys.stderr)
+log = logging.getLogger(__name__)
 
 
 def _tokenizer_config(model_cfg: ModelConfig) -> dict[str, Any]:
@@ -77,14 +75,21 @@ def gesture_data(options: Mapping[str, Any] | None, model_cfg: ModelConfig, trai
     split_train, split_val = opts["split_train"], opts["split_val"]
     train_sources: dict[str, WindowSource] = {}
     val_sources: dict[str, WindowSource] = {}
-    info: dict[str, Any] = {"kind": "corpus", "sources": {}, "beat_norm": {"per_utterance": True, **beat_cfg},
-                            "tokenizer": {"name": _tokenizer_name(tok_cfg), "config": dict(tok_cfg)}}  # fmt: skip
+    info: dict[str, Any] = {
+        "kind": "corpus",
+        "sources": {},
+        "beat_norm": {"per_utterance": True, **beat_cfg},
+        "tokenizer": {"name": _tokenizer_name(tok_cfg), "config": dict(tok_cfg)},
+    }
     loaded: list = []
     templates = None
     if train_cfg.stage == 2 and model_cfg.generator.with_ablations(train_cfg.ablations).template_input:
         templates = build_template_bank(cfg.num_outputs, robot)
         info["templates"] = {"classes": templates.num_classes, "frames": templates.frames}
-        _log(f"gesture templates: {templates.num_classes - 1} classes x 2 variants, up to {templates.frames - 1} frames")
+        log.info(
+            f"[data] gesture templates: {templates.num_classes - 1} classes x 2 variants, "
+            f"up to {templates.frames - 1} frames"
+        )
 
     def tokenizer():  # loaded once, and only when some cache must be (re)built
         if not loaded:
@@ -99,8 +104,15 @@ def gesture_data(options: Mapping[str, Any] | None, model_cfg: ModelConfig, trai
         check_corpus(corpus, name, cfg)
         order = joint_order(corpus, robot.joint_names, name)
         targets, cache_path, status = load_targets(corpus, tok_cfg, cache, beat_cfg, bool(opts["progress"]), tokenizer)
-        common = dict(cfg=cfg, joint_order=order, batch_size=train_cfg.batch_size, seed=train_cfg.seed,
-                      source_index=index, source_names=names, templates=templates)  # fmt: skip
+        common = dict(
+            cfg=cfg,
+            joint_order=order,
+            batch_size=train_cfg.batch_size,
+            seed=train_cfg.seed,
+            source_index=index,
+            source_names=names,
+            templates=templates,
+        )
         src = WindowSource(name, corpus, targets, split_train, **common)
         if src.num_windows == 0:
             raise ValueError(
@@ -109,22 +121,30 @@ def gesture_data(options: Mapping[str, Any] | None, model_cfg: ModelConfig, trai
             )
         train_sources[name] = src
         entry: dict[str, Any] = {
-            "corpus": str(path), "cache": str(cache_path), "cache_status": status,
-            "train": {"utterances": len(src.entries), "windows": src.num_windows, "batches": len(src),
-                      "hours": round(src.seconds / 3600, 4)},
-        }  # fmt: skip
+            "corpus": str(path),
+            "cache": str(cache_path),
+            "cache_status": status,
+            "train": {
+                "utterances": len(src.entries),
+                "windows": src.num_windows,
+                "batches": len(src),
+                "hours": round(src.seconds / 3600, 4),
+            },
+        }
         if split_val:
             v = WindowSource(name, corpus, targets, split_val, fixed_order=True, **common)
             if v.num_windows:
                 val_sources[name] = v
                 entry["val"] = {"utterances": len(v.entries), "windows": v.num_windows, "batches": len(v)}
             else:
-                _log(f"{name}: no {split_val!r} utterances in {path}; validating on the other sources only")
+                log.warning(
+                    f"[data] {name}: no {split_val!r} utterances in {path}; validating on the other sources only"
+                )
         info["sources"][name] = entry
         if "classes" not in info and corpus.meta.get("classes"):
             info["classes"] = corpus.meta["classes"]  # exported with the model: the aligner node's labels
-        _log(
-            f"{name}: {path} ({status} codes: {cache_path.name}); {split_train} {len(src.entries)} utt / "
+        log.info(
+            f"[data] {name}: {path} ({status} codes: {cache_path.name}); {split_train} {len(src.entries)} utt / "
             f"{src.num_windows} windows / {len(src)} batches"
             + (f"; {split_val} {val_sources[name].num_windows} windows" if name in val_sources else "")
         )

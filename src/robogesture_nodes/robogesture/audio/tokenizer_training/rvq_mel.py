@@ -8,8 +8,9 @@ codebooks is measured on both and written to the tokenizer's config (``extra``) 
 from __future__ import annotations
 
 import json
+import logging
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -20,6 +21,8 @@ from robogesture.models.card import write_model_card
 from ..tokenizer.rvq_mel import LogMelFrontEnd, RvqMelConfig, RvqMelTokenizer, mel_filterbank
 from .corpus import TTS_ENGINE_NOTES, Clip, count_sources, folder_corpus, tts_corpus
 from .kmeans import codebook_use, residual_kmeans
+
+log = logging.getLogger(__name__)
 
 
 @dataclass
@@ -52,7 +55,6 @@ def train(
     cfg: RvqMelConfig | None = None,
     iters: int = 20,
     max_frames: int = 200_000,
-    log: Callable[[str], None] = print,
 ) -> TrainReport:
     """Train and save an rvq_mel tokenizer to ``out_dir``; returns the report written to its card."""
     t_start = time.perf_counter()
@@ -86,12 +88,12 @@ def train(
     x_held = np.concatenate(held_feats) if held_feats else x_train[: max(1, len(x_train) // 10)]
     if len(x_train) > max_frames:
         x_train = x_train[rng.choice(len(x_train), size=max_frames, replace=False)]
-    log(f"corpus: {seconds:.0f} s of audio, {len(x_train)} training frames, {len(x_held)} held-out frames")
+    log.info(f"corpus: {seconds:.0f} s of audio, {len(x_train)} training frames, {len(x_held)} held-out frames")
 
     mean = x_train.mean(axis=0).astype(np.float32)
     std = np.maximum(x_train.std(axis=0), 1e-3).astype(np.float32)
     z_train = ((x_train - mean) / std).astype(np.float32)
-    books = residual_kmeans(z_train, cfg.num_codebooks, cfg.codebook_size, iters, rng, log)
+    books = residual_kmeans(z_train, cfg.num_codebooks, cfg.codebook_size, iters, rng)
     tok = RvqMelTokenizer(cfg, fb, mean, std, books)
     z_held = tok.normalize(x_held)
 
@@ -123,8 +125,10 @@ def train(
     out_dir = Path(out_dir)
     tok.save(out_dir)
     write_card(out_dir, tok, report)
-    log(f"wrote {out_dir} in {report.wall_s:.0f} s; held-out MSE by codebooks: "
-        + ", ".join(f"{q}:{e:.3f}" for q, e in enumerate(report.recon_mse_heldout)))
+    log.info(
+        f"wrote {out_dir} in {report.wall_s:.0f} s; held-out MSE by codebooks: "
+        + ", ".join(f"{q}:{e:.3f}" for q, e in enumerate(report.recon_mse_heldout))
+    )
     return report
 
 
@@ -137,17 +141,21 @@ def write_card(out_dir: Path, tok: RvqMelTokenizer, r: TrainReport) -> Path:
     usage = "\n".join(
         f"| {s + 1} | {u * 100:.0f} % | {p:.0f} |" for s, (u, p) in enumerate(zip(r.codebook_usage, r.perplexity))
     )
-    intro = ("The project's embedded streaming audio tokenizer (backend `rvq_mel`, the default in\n"
-             "`config/tokenizer.yaml`): a residual vector quantiser over causal, normalised log-mel frames.\n"
-             "Code: `robogesture/audio/tokenizer/rvq_mel.py`; training: `robogesture/audio/tokenizer_training/rvq_mel.py`.")  # fmt: skip
+    intro = (
+        "The project's embedded streaming audio tokenizer (backend `rvq_mel`, the default in\n"
+        "`config/tokenizer.yaml`): a residual vector quantiser over causal, normalised log-mel frames.\n"
+        "Code: `robogesture/audio/tokenizer/rvq_mel.py`; training: `robogesture/audio/tokenizer_training/rvq_mel.py`."
+    )
     interface = f"""- input: mono audio at {cfg.sample_rate} Hz (the chunker resamples and mixes down)
 - frames: {cfg.hop} samples = {1e3 * cfg.hop / cfg.sample_rate:.0f} ms ({cfg.sample_rate / cfg.hop:g} Hz); causal
   analysis window {cfg.window} samples (the frame and {cfg.window - cfg.hop} samples of left context)
-- output: {cfg.num_codebooks} codes per frame, each in [0, {cfg.codebook_size}); codebook 1 coarse, 2..{cfg.num_codebooks} residual
+- output: {cfg.num_codebooks} codes per frame, each in [0, {cfg.codebook_size}); \
+codebook 1 coarse, 2..{cfg.num_codebooks} residual
 - streaming equals offline bit for bit (test/test_audio_tokenizer.py)"""
     front_end = f"""Periodic Hann window, {cfg.window}-point power spectrum, {cfg.n_mels} Slaney mel bands
 {cfg.fmin:g}-{cfg.fmax:g} Hz, `log(mel + {cfg.log_floor:g})`, per-band mean/std from the training frames."""
-    training = f"""Residual k-means ({cfg.num_codebooks} stages x {cfg.codebook_size}, k-means++ seeding, Lloyd iterations)
+    training = f"""Residual k-means ({cfg.num_codebooks} stages x {cfg.codebook_size}, \
+k-means++ seeding, Lloyd iterations)
 over {r.frames_train} frames; {r.seconds_audio:.0f} s of audio in total; wall time {r.wall_s:.0f} s on 2 CPU cores.
 
 Corpus (synthetic speech: train-split sentences of the corpora's script generator, robogesture/data/scripts.py,
@@ -158,7 +166,8 @@ speed/pitch, reverb, noise, gain and pauses; every tenth utterance held out):
 {json.dumps(r.corpus, indent=1)}
 ```
 
-Reproduce: `robogesture train-tokenizer --tts {r.corpus.get("tts_utterances", 0) or "N"} --seed {r.corpus.get("seed", 0)} --out models/tokenizer_rvq`
+Reproduce: `robogesture train-tokenizer --tts {r.corpus.get("tts_utterances", 0) or "N"} \
+--seed {r.corpus.get("seed", 0)} --out models/tokenizer_rvq`
 (or `--corpus DIR` for a folder of wav/flac/ogg files)."""
     errors = f"""Mean squared error of the normalised log-mel (unit variance per band) reconstructed from the
 first q codebooks; q = 0 is the error of predicting zero (the feature variance).
@@ -178,7 +187,15 @@ The codes carry spectral envelope and energy, not phonetic identity learnt from 
 Mimi's WavLM-distilled first codebook does. License: the project's (Apache-2.0); the training
 speech was generated by Piper's joe voice (CC0 voice data) and espeak-ng (GPL-3.0 program, audio
 output unrestricted)."""
-    return write_model_card(out_dir, "rvq_mel audio tokenizer", [
-        ("Interface", interface), ("Front end", front_end), ("Training", training),
-        ("Reconstruction error", errors), ("Limits", limits),
-    ], intro=[intro])  # fmt: skip
+    return write_model_card(
+        out_dir,
+        "rvq_mel audio tokenizer",
+        [
+            ("Interface", interface),
+            ("Front end", front_end),
+            ("Training", training),
+            ("Reconstruction error", errors),
+            ("Limits", limits),
+        ],
+        intro=[intro],
+    )

@@ -9,8 +9,8 @@ tokenizer in ``cfg.acoustic_model_dir``.
 from __future__ import annotations
 
 import json
+import logging
 import time
-from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -21,6 +21,8 @@ from robogesture.models.card import write_model_card
 from ..tokenizer.rvq_mel import RvqMelTokenizer
 from .corpus import TTS_ENGINE_NOTES, count_sources, tts_corpus
 from .kmeans import codebook_use, residual_kmeans
+
+log = logging.getLogger(__name__)
 
 
 @dataclass
@@ -43,7 +45,6 @@ def train_whisper_rvq(
     iters: int = 20,
     max_frames: int = 200_000,
     threads: int = 2,
-    log: Callable[[str], None] = print,
 ) -> SemanticReport:
     """Fit the semantic codebooks of a ``whisper_rvq`` tokenizer on synthesised speech and save it."""
     from ..tokenizer.whisper_rvq import WhisperEncoder, WhisperRvqConfig, WhisperRvqTokenizer, block_states, quantize
@@ -58,13 +59,15 @@ def train_whisper_rvq(
     train_states, held_states, seconds, sources = [], [], 0.0, {}
     for clip in count_sources(tts_corpus(tts_utterances, seed, acoustic.sample_rate), sources):
         seconds += clip.samples.size / acoustic.sample_rate
-        z = block_states(encoder, clip.samples.astype(np.float32), acoustic.frame_size, cfg.hop_frames, cfg.window_frames)
+        z = block_states(
+            encoder, clip.samples.astype(np.float32), acoustic.frame_size, cfg.hop_frames, cfg.window_frames
+        )
         (held_states if clip.held_out else train_states).append(z)
     x_train, x_held = np.concatenate(train_states), np.concatenate(held_states)
     if len(x_train) > max_frames:
         x_train = x_train[rng.choice(len(x_train), size=max_frames, replace=False)]
-    log(f"corpus: {seconds:.0f} s of audio, {len(x_train)} training frames, {len(x_held)} held-out frames")
-    books = residual_kmeans(x_train, cfg.semantic_codebooks, cfg.codebook_size, iters, rng, log)
+    log.info(f"corpus: {seconds:.0f} s of audio, {len(x_train)} training frames, {len(x_held)} held-out frames")
+    books = residual_kmeans(x_train, cfg.semantic_codebooks, cfg.codebook_size, iters, rng)
 
     codes = quantize(books, x_held)
     energy = float(np.mean(x_held.astype(np.float64) ** 2))
@@ -76,15 +79,24 @@ def train_whisper_rvq(
     corpus = {"seed": seed, "tts_utterances": tts_utterances, "clips": sources, "tts_engines": TTS_ENGINE_NOTES}
     report = SemanticReport(len(x_train), len(x_held), round(seconds, 1), residual, usage, perplexity, corpus)
     report.wall_s = round(time.perf_counter() - t_start, 1)
-    cfg.extra = {"trained": time.strftime("%Y-%m-%d"), "seed": seed, "kmeans_iters": iters, "corpus": corpus,
-                 "residual_heldout": [round(e, 4) for e in residual], "frames_train": report.frames_train,
-                 "frames_heldout": report.frames_heldout, "seconds_audio": report.seconds_audio,
-                 "wall_s": report.wall_s}  # fmt: skip
+    cfg.extra = {
+        "trained": time.strftime("%Y-%m-%d"),
+        "seed": seed,
+        "kmeans_iters": iters,
+        "corpus": corpus,
+        "residual_heldout": [round(e, 4) for e in residual],
+        "frames_train": report.frames_train,
+        "frames_heldout": report.frames_heldout,
+        "seconds_audio": report.seconds_audio,
+        "wall_s": report.wall_s,
+    }
     tok = WhisperRvqTokenizer(cfg, books, acoustic, encoder=encoder)
     tok.save(out_dir)
     write_card(out_dir, tok, report)
-    log(f"wrote {out_dir} in {report.wall_s:.0f} s; held-out residual by stages: "
-        + ", ".join(f"{q}:{e:.3f}" for q, e in enumerate(residual)))
+    log.info(
+        f"wrote {out_dir} in {report.wall_s:.0f} s; held-out residual by stages: "
+        + ", ".join(f"{q}:{e:.3f}" for q, e in enumerate(residual))
+    )
     return report
 
 
@@ -95,7 +107,8 @@ def write_card(out_dir: Path, tok, r: SemanticReport) -> Path:
     usage = "\n".join(
         f"| {s + 1} | {u * 100:.0f} % | {p:.0f} |" for s, (u, p) in enumerate(zip(r.codebook_usage, r.perplexity))
     )
-    geometry = f"""{tok.num_codebooks} codebooks x {tok.codebook_size} at {tok.frame_rate:g} Hz ({tok.sample_rate} Hz audio,
+    geometry = f"""{tok.num_codebooks} codebooks x {tok.codebook_size} at {tok.frame_rate:g} Hz \
+({tok.sample_rate} Hz audio,
 {tok.frame_size}-sample frames): codebooks 1-{cfg.semantic_codebooks} semantic (residual k-means over the
 512-d encoder states of whisper-base, CTranslate2 {cfg.compute_type}), codebooks
 {cfg.semantic_codebooks + 1}-{tok.num_codebooks} the first {cfg.acoustic_codebooks} codebooks of the rvq_mel tokenizer
@@ -103,8 +116,10 @@ def write_card(out_dir: Path, tok, r: SemanticReport) -> Path:
 last {cfg.window_frames} frames of audio (robogesture/audio/tokenizer/whisper_rvq.py has the design)."""
     weights = """Weights: whisper-base from the PyPI packages (`robogesture.dialogue.asr.whisper_base_dir`, assembled
 once, no download); this folder holds only the semantic codebooks and this config."""
-    data = f"""{r.corpus.get('tts_utterances')} synthesised sentences (seed {r.corpus.get('seed')}; the train split of the corpora's
-script generator, robogesture/data/scripts.py), each clean and once augmented: clips {json.dumps(r.corpus.get('clips'))};
+    data = f"""{r.corpus.get("tts_utterances")} synthesised sentences (seed {r.corpus.get("seed")}; \
+the train split of the corpora's
+script generator, robogesture/data/scripts.py), each clean and once augmented: \
+clips {json.dumps(r.corpus.get("clips"))};
 {r.seconds_audio:.0f} s of audio, {r.frames_train} training frames, {r.frames_heldout} held-out frames (every tenth
 sentence). Not the gesture corpus: its audio and its val/test sentences stay unseen."""
     held_out = f"""| stages | residual |
@@ -117,7 +132,14 @@ sentence). Not the gesture corpus: its audio and its val/test sentences stay uns
 
 Wall time: {r.wall_s:.0f} s on this 2-core machine.
 
-Reproduce: `robogesture train-tokenizer --backend whisper_rvq --tts {r.corpus.get('tts_utterances')} --seed {r.corpus.get('seed')} --out models/tokenizer_whisper_rvq`"""
-    return write_model_card(out_dir, "whisper_rvq audio tokenizer", [
-        ("Data", data), ("Held-out quantisation (residual energy / state energy)", held_out),
-    ], intro=[geometry, weights])  # fmt: skip
+Reproduce: `robogesture train-tokenizer --backend whisper_rvq --tts {r.corpus.get("tts_utterances")} \
+--seed {r.corpus.get("seed")} --out models/tokenizer_whisper_rvq`"""
+    return write_model_card(
+        out_dir,
+        "whisper_rvq audio tokenizer",
+        [
+            ("Data", data),
+            ("Held-out quantisation (residual energy / state energy)", held_out),
+        ],
+        intro=[geometry, weights],
+    )
