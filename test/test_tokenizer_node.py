@@ -243,7 +243,12 @@ def test_topic_source_rejects_nan_and_out_of_order_and_keeps_streaming(launch_no
     t1 = t0 + 1.5
     for i in range(6):
         send(listener.input_pub, b[i * block : (i + 1) * block], i, t1 + i * 0.1, "ext-2", eou=(i == 5))
-    listener.wait_for(lambda: sum(t.end_of_utterance for t in listener.tokens) >= 2, 30, "both utterances", proc)
+
+    # the ends of both utterances (not of the warm-ups: a slow machine sends several of those)
+    def both_ended() -> bool:
+        return {"ext-1", "ext-2"} <= {t.utterance_id for t in listener.tokens if t.end_of_utterance}
+
+    listener.wait_for(both_ended, 30, "both utterances", proc)
     listener.wait_for(
         lambda: listener.diag and int(listener.diag[-1]["rejected_chunks"]) >= 4,
         10,
