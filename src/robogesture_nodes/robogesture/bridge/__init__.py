@@ -5,7 +5,10 @@
 - :mod:`.watchdog`: ACTIVE / HOLD / RAMP_TO_REST / REST / ESTOP state machine;
 - :mod:`.estop_latch`: the e-stop remembered on disk (a restarted bridge starts stopped);
 - :mod:`.bridge`: :class:`G1Bridge`, the stage combining them (``command``, ``tick``);
-- :mod:`.unitree`: the real robot's backend (LowCmd_ on ``rt/arm_sdk``, BrainCo hands), CRC.
+- :mod:`.unitree`: the real robot's backend (LowCmd_ on ``rt/arm_sdk``, BrainCo hands), CRC;
+- :mod:`.runner`: :class:`~.runner.BridgeRunner`, the node's logic around the stage (backend, measured
+  pose, e-stop latch and re-arm, the unitree arms, diagnostics); imported on its own (it reads the
+  node's parameter class).
 
 The ROS adapter is ``robogesture_nodes.g1_bridge_node``; docs/BRIDGE.md describes the whole.
 """
