@@ -11,7 +11,8 @@ parameter; a valid change is accepted, reported on /diagnostics and acts on the 
 (the bridge's gains and velocity cap on /robot/motor_cmd) or chunk (the filter's margin on
 /robot/joint_cmd, equal to the offline filter with that margin; the generator's amplitude and
 guidance on /gesture/motion_raw) or utterance (the responder's max_repeat_prompts). A bad value at
-start (recorder, tokenizer) ends the process with exit code 2 and one line naming the parameter.
+start (recorder, tokenizer, speaker, aligner, foxglove) ends the process with exit code 2 and one
+line naming the parameter.
 """
 
 from __future__ import annotations
@@ -29,6 +30,7 @@ import yaml
 from robogesture.node_params import (
     DEFAULT_TOPICS,
     AlignerParams,
+    FoxgloveParams,
     G1BridgeParams,
     GeneratorParams,
     ListenerParams,
@@ -56,6 +58,7 @@ RUNTIME = {
     "speaker": (SpeakerParams, set()),
     "sim": (SimParams, set()),
     "aligner": (AlignerParams, set()),
+    "foxglove": (FoxgloveParams, set()),
 }
 FILES = {"tokenizer": REPO / "config" / "tokenizer_node.yaml"}  # (config/tokenizer.yaml: the backend)
 
@@ -484,6 +487,35 @@ def test_aligner_parameters_are_typed_ranged_and_read_only(tiny_gesture_model, l
 
 
 @pytest.mark.ros
+def test_foxglove_parameters_are_typed_ranged_and_read_only(launch_node, ros):
+    """The live view reads every parameter once at start (FoxgloveParams): read-only and typed."""
+    proc = launch_node("robogesture_nodes", "foxglove", "-p", "port:=0", "-p", "tf_rate:=20")  # an int for a float
+    probe = Probe("foxglove")
+    try:
+        probe.wait_for(lambda: probe.diag, 60, "the foxglove node", (proc,))
+        assert int(probe.diag[-1]["port"]) > 0 and probe.diag[-1]["pose_topic"] == "/joint_states"
+        read_only(
+            probe,
+            ("port", 9000),
+            ("pose_topic", "/robot/joint_cmd"),
+            ("tf_rate", "fast"),
+            ("root_frame", "map"),
+            ("diagnostics_period", 2.0),
+        )
+        values = probe.get("port", "pose_topic", "tf_rate", "root_frame")
+        assert [v.type for v in values] == [
+            Parameter.Type.INTEGER.value,
+            Parameter.Type.STRING.value,
+            Parameter.Type.DOUBLE.value,
+            Parameter.Type.STRING.value,
+        ]
+        assert values[0].integer_value == 0 and values[2].double_value == 20.0 and values[3].string_value == "world"
+        assert proc.poll() is None
+    finally:
+        probe.destroy_node()
+
+
+@pytest.mark.ros
 @pytest.mark.slow
 def test_responder_max_repeat_prompts_changes_at_run_time(launch_node, ros):
     proc = launch_node("robogesture_nodes", "responder")
@@ -560,6 +592,12 @@ def test_responder_max_repeat_prompts_changes_at_run_time(launch_node, ros):
         ),
         ("aligner", ["-p", "text_weight:=1.5"], "parameter text_weight must be in [0, 1], got 1.5"),
         ("aligner", ["-p", "topk:=0"], "parameter topk must be in [1, inf], got 0"),
+        ("foxglove", ["-p", "port:=70000"], "parameter port must be in [0, 65535], got 70000"),
+        (
+            "foxglove",
+            ["-p", "pose_topic:=/tf"],
+            "parameter pose_topic must be one of ['/joint_states', '/robot/joint_cmd'], got '/tf'",
+        ),
     ],
 )
 def test_a_bad_value_at_start_exits_2_with_one_line(node, args, why, tmp_path):

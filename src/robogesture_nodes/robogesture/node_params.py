@@ -524,3 +524,25 @@ class SpeakerParams:
     interrupt: bool = param(False, "true: a new reply cuts the one being spoken")
     seed: int = param(0, "Piper noise seed", lo=0)
     diagnostics_period: float = param(1.0, "s between /diagnostics reports", lo=0.0, lo_open=True)
+
+
+# ---------------------------------------------------------------------------------------------- live view
+# (literal topic names: robogesture.live_view's JOINT_STATES and JOINT_CMD; test_live_view_state checks)
+POSE_TOPICS = ("/joint_states", "/robot/joint_cmd")
+__all__ += ["FoxgloveParams"]
+
+
+@dataclass(frozen=True)
+class FoxgloveParams:
+    """foxglove (config/foxglove.yaml; docs/GRAPH.md "Live view (Foxglove)"). Every parameter is read
+    once at start; the server's address is 127.0.0.1, deliberately not a parameter (no authentication)."""
+
+    port: int = param(8765, "TCP port on 127.0.0.1 (0 = any free port)", lo=0, hi=65535)
+    pose_topic: str = param(
+        "/joint_states",
+        "JointState topic the 3D pose follows (/joint_states: measured; /robot/joint_cmd: commanded)",
+        choices=POSE_TOPICS,
+    )
+    tf_rate: float = param(30.0, "Hz, most /tf messages per second", lo=0.0, lo_open=True)
+    root_frame: str = param("world", "frame the robot's root link (pelvis) hangs from")
+    diagnostics_period: float = param(1.0, "s between /diagnostics reports", lo=0.0, lo_open=True)

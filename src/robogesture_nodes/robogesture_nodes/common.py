@@ -29,9 +29,9 @@ Why:
 - /diagnostics: the ROS default, 1 Hz.
 
 The other helpers: :class:`DiagnosticsPublisher` (1 Hz DiagnosticArray from a status function),
-:func:`to_sec` / :func:`to_stamp`, :func:`declare` (typed parameters), :func:`run_node` (the
-Jazzy main() pattern) and :class:`JointOrder` / :class:`JointStateConverter` (names <-> config-order
-arrays, validated).
+:func:`to_sec` / :func:`to_stamp`, :func:`run_node` (the Jazzy main() pattern) and
+:class:`JointOrder` / :class:`JointStateConverter` (names <-> config-order arrays, validated).
+Parameters are declared from each node's dataclass (robogesture_nodes.params.NodeParams).
 """
 
 from __future__ import annotations
@@ -48,7 +48,6 @@ import numpy as np
 import rclpy
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rcl_interfaces.msg import ParameterDescriptor
 from rclpy._rclpy_pybind11 import RCLError
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
@@ -317,23 +316,6 @@ class NodeLeftGraph(RuntimeError):
 def diagnostic_values(status: DiagnosticStatus) -> dict[str, str]:
     """A DiagnosticStatus's key/values as a dict (for tools and tests)."""
     return {kv.key: kv.value for kv in status.values}
-
-
-# ---------------------------------------------------------------------------------------------- parameters
-def declare(node: Node, name: str, default: bool | int | float | str, description: str = ""):
-    """Declare a parameter and return its value coerced to ``type(default)``.
-
-    Integers are accepted for float parameters (``200`` for ``200.0`` in a params file); any other
-    type mismatch raises ``ValueError`` naming the parameter.
-    """
-    desc = ParameterDescriptor(description=description, dynamic_typing=True)
-    value = node.declare_parameter(name, default, desc).value
-    kind = type(default)
-    if kind is float and isinstance(value, int) and not isinstance(value, bool):
-        value = float(value)
-    if not isinstance(value, kind) or (kind is int and isinstance(value, bool)):
-        raise ValueError(f"parameter {name!r} must be a {kind.__name__}, got {value!r}")
-    return value
 
 
 # ---------------------------------------------------------------------------------------------- main
