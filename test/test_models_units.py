@@ -513,6 +513,16 @@ def test_class_teacher_and_topk_probabilities(tiny):
     assert 0.35 < share < 0.65  # about half the samples see the true class
 
 
+def test_overshoot_is_the_distance_past_a_limit_and_agrees_with_the_count():
+    joints = JointSpace.create(["a", "b"], [-1, 0], [1, 2], [False, True], [])
+    q = np.array([[-1.2, 1.0], [0.5, 2.03], [1.0, -0.07]])
+    np.testing.assert_allclose(joints.overshoot(q), [[0.2, 0.0], [0.0, 0.03], [0.0, 0.07]], atol=1e-12)
+    assert (
+        joints.limit_violations(q) == 3
+        and joints.limit_violations(q, tol=0.05) == int((joints.overshoot(q) > 0.05).sum()) == 2
+    )
+
+
 def test_per_dof_weights_and_couplings():
     joints = JointSpace.create(["a", "b", "c", "d"], [-1] * 4, [1] * 4, [False, False, True, True], [(3, 2, 0.5)])
     assert joints.coupled == (False, False, False, True)
