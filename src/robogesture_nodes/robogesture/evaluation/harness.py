@@ -34,6 +34,7 @@ import numpy as np
 from robogesture.evaluation import eclipse as ecl
 from robogesture.evaluation import motion_metrics as mm
 from robogesture.evaluation import semantic_metrics as sm
+from robogesture.models.joints import LIMIT_TOLERANCE
 
 log = logging.getLogger(__name__)
 
@@ -353,17 +354,18 @@ def evaluate(
     details["col"] = {"frames": frames, "colliding_raw": hits_raw, "colliding_filtered": hits_f}
     # config/robot.yaml limits, as the generator stage counts them (a baseline backend carries its own)
     joints = backend.joints if hasattr(backend, "joints") else backend.generator.joints
+    # one pass over the raw motion: how far each value lies outside its limits (0 inside)
+    over = np.concatenate([joints.overshoot(u.raw) for u in utts]) if utts else np.zeros((0, len(joints.names)))
     details["limit_violations"] = {
-        "raw": int(sum(joints.limit_violations(u.raw) for u in utts)),
-        "raw_beyond_tolerance": int(sum(joints.limit_violations(u.raw, tol=0.05) for u in utts)),
-        "tolerance_rad": 0.05,
+        "raw": int((over > 0).sum()),
+        "raw_beyond_tolerance": int((over > LIMIT_TOLERANCE).sum()),
+        "tolerance_rad": LIMIT_TOLERANCE,
         "filtered": int(sum(joints.limit_violations(u.filtered, tol=1e-6) for u in utts)) if filt else None,
-        "frames": int(sum(len(u.raw) for u in utts)),
+        "frames": len(over),
         "joints": int(backend.num_joints),
     }
-    over = np.concatenate([joints.overshoot(u.raw) for u in utts]) if utts else np.zeros((0, len(joints.names)))
     if over.size:  # where the raw motion leaves the limits, and by how much: what to fix first
-        beyond = (over > 0.05).sum(axis=0)
+        beyond = (over > LIMIT_TOLERANCE).sum(axis=0)
         details["limit_violations"]["raw_beyond_tolerance_by_joint"] = {
             n: int(c) for n, c in sorted(zip(joints.names, beyond), key=lambda x: -x[1]) if c
         }

@@ -13,6 +13,10 @@ from typing import Any
 
 import numpy as np
 
+# rad: raw generator output may touch a limit the data rests on; past it by more than this is an
+# overshoot (the evaluation counts them, `robogesture ship` refuses a model with any)
+LIMIT_TOLERANCE = 0.05
+
 
 @dataclass(frozen=True)
 class JointSpace:

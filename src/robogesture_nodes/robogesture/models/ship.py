@@ -19,6 +19,7 @@ from typing import Any
 
 from .card import write_model_card
 from .checkpoint import CONFIG, WEIGHTS, file_sha256, read_config
+from .joints import LIMIT_TOLERANCE
 
 SHIPPED = ("aligner", "generator")
 
@@ -154,9 +155,6 @@ def _eval_section(report: dict[str, Any] | None, keys: Sequence[str]) -> str:
 
 def _number(x: Any) -> float | None:
     return float(x) if isinstance(x, int | float) and not isinstance(x, bool) else None
-
-
-LIMIT_TOLERANCE = 0.05  # rad: a raw overshoot beyond this fails the shipping check (the filter clamps the rest)
 
 
 def shipping_problems(report: dict[str, Any]) -> list[str]:
