@@ -8,7 +8,7 @@ import pytest
 
 from robogesture import paths
 from robogesture.audio.tokenizer import DEFAULT_CONFIG, load_config
-from robogesture.config_files import deep_merge, read_mapping, read_yaml, ros_parameters
+from robogesture.config_files import deep_merge, read_document, read_mapping, read_yaml, ros_parameters
 
 
 class OddError(ValueError):
@@ -32,6 +32,26 @@ def test_read_mapping_names_the_file_in_every_error(tmp_path):
         read_mapping(tmp_path / "missing.yaml", error=OddError)
     doc, path = read_mapping(None, "graph.yaml")
     assert path == paths.config_dir() / "graph.yaml" and "profiles" in doc
+
+
+def test_read_document_reads_json_as_json_and_anything_else_as_yaml(tmp_path, monkeypatch):
+    meta = tmp_path / "meta.json"
+    meta.write_text('{"classes": {"names": ["none", "wave"]}, "tab":\t"\\t"}')  # a tab: JSON, not YAML
+    assert read_document(meta) == ({"classes": {"names": ["none", "wave"]}, "tab": "\t"}, meta)
+    names = tmp_path / "names.yml"
+    names.write_text("[none, wave]\n")
+    assert read_document(str(names)) == (["none", "wave"], names)
+    meta.write_text("{'single': 'quotes'}")
+    with pytest.raises(OddError, match=r"meta\.json is not valid JSON"):
+        read_document(meta, OddError)
+    names.write_text("[none, wave\n")
+    with pytest.raises(OddError, match=r"names\.yml is not valid YAML"):
+        read_document(names, OddError)
+    with pytest.raises(ValueError, match=r"cannot read .*missing\.json"):
+        read_document(tmp_path / "missing.json")
+    monkeypatch.setenv("HOME", str(tmp_path))  # a parameter's "~" is the user's home
+    (tmp_path / "list.yaml").write_text("- a\n")
+    assert read_document("~/list.yaml") == (["a"], tmp_path / "list.yaml")
 
 
 def test_ros_parameters_section(tmp_path):

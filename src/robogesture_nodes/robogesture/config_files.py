@@ -2,7 +2,8 @@
 
 Every reader of a file in config/ goes through here: :func:`read_yaml` for any document,
 :func:`read_mapping` for the usual top-level mapping, :func:`ros_parameters` for a node's
-``ros__parameters`` section, and :func:`deep_merge` where a file overrides defaults. ``error`` is
+``ros__parameters`` section, and :func:`deep_merge` where a file overrides defaults; so do the
+data files a parameter names (:func:`read_document`: a ``.json`` file as JSON, any other as YAML). ``error`` is
 the exception type the caller's users expect (``RobotConfigError``, ``FilterConfigError`` ...):
 an unreadable file, invalid YAML or a document of the wrong shape all raise it.
 """
@@ -10,6 +11,7 @@ an unreadable file, invalid YAML or a document of the wrong shape all raise it.
 from __future__ import annotations
 
 import copy
+import json
 from pathlib import Path
 
 import yaml
@@ -37,11 +39,27 @@ def read_yaml(
 
         path = paths.config_path(default_name)
     path = Path(path)
+    return parse_yaml(_read_text(path, error), path, error), path
+
+
+def read_document(path: str | Path, error: type[Exception] = ValueError) -> tuple[object, Path]:
+    """Parse the file at ``path`` (``~`` expanded): JSON when it ends in ``.json``, YAML otherwise;
+    OS and parse errors become ``error``. Returns the document and the path it came from."""
+    path = Path(path).expanduser()
+    text = _read_text(path, error)
+    if path.suffix != ".json":
+        return parse_yaml(text, path, error), path
     try:
-        text = path.read_text()
+        return json.loads(text), path
+    except json.JSONDecodeError as exc:
+        raise error(f"{path} is not valid JSON: {exc}") from exc
+
+
+def _read_text(path: Path, error: type[Exception]) -> str:
+    try:
+        return path.read_text()
     except OSError as exc:
         raise error(f"cannot read {path}: {exc}") from exc
-    return parse_yaml(text, path, error), path
 
 
 def read_mapping(
