@@ -15,17 +15,22 @@ import pytest
 import torch
 
 from robogesture.aligner_stream import (
+    AlignerDiagnostics,
     AlignerStream,
     ChunkOut,
     TextSteering,
     class_labels,
     class_names_from,
     expected_tokenizer,
+    setup_aligner,
     token_codes,
 )
+from robogesture.diagnostics import ERROR, OK, WARN
 from robogesture.models.aligner import Aligner
+from robogesture.models.checkpoint import WEIGHTS, file_sha256, save_aligner
 from robogesture.models.inference import AlignerStage
 from robogesture.models.synthetic import tiny_model_config
+from robogesture.node_params import AlignerParams
 from robogesture.utterance import InputRejected
 
 torch.set_num_threads(1)
@@ -263,3 +268,68 @@ def test_known_words_steer_a_chunk_class_unknown_ones_keep_the_head(aligner):
     assert steer.stats == {"text_chunks": 2, "text_gesture_chunks": sum(1 for c in expected if c)}
     with pytest.raises(ValueError):
         TextSteering(steer.text, "audio", ids, 0.8, 5)
+
+
+def test_the_setup_reads_the_checkpoint_and_says_what_it_runs_with(aligner, tmp_path):
+    ckpt = tmp_path / "aligner"
+    names = ["none", "a", "b", "c", "d"]
+    save_aligner(ckpt, aligner, {"classes": {"names": names}, "tokenizer": "rvq_mel"})
+    warned: list[str] = []
+    setup = setup_aligner(AlignerParams(checkpoint=str(ckpt), threads=1, runtime="torch"), warned.append)
+    c = aligner.cfg
+    assert (setup.tokenizer, setup.labels, setup.labels_source) == ("rvq_mel", names, "checkpoint") and not warned
+    assert setup.checkpoint == ckpt and setup.checkpoint_sha == file_sha256(ckpt / WEIGHTS)[:16]
+    assert setup.steering is None and setup.lookahead_trained and setup.lookahead_warning() is None
+    geometry = f"{c.num_codebooks} x {c.codebook_size} at 50 Hz"
+    assert setup.summary().startswith(f"aligner: {ckpt} (sha256 {setup.checkpoint_sha}), tokenizer rvq_mel {geometry}")
+    assert setup.summary().endswith("1 thread(s) on torch (set), semantics audio")
+    info = setup.info()
+    assert info["checkpoint"] == str(ckpt) and info["tokenizer_expected"] == "rvq_mel" and info["threads"] == 1
+    assert info["lookahead_trained"] is True and info["labels_source"] == "checkpoint" and info["semantics"] == "audio"
+    other = 0.0 if c.lookahead_s > 0 else 0.2
+    off = setup_aligner(AlignerParams(checkpoint=str(ckpt), threads=1, runtime="torch", lookahead_s=other))
+    assert not off.lookahead_trained and f"the aligner was trained with {c.lookahead_s:g}" in off.lookahead_warning()
+    text = setup_aligner(AlignerParams(checkpoint=str(ckpt), threads=1, runtime="torch", semantics="fused"))
+    assert text.steering is not None and text.steering.mode == "fused"
+    with pytest.raises(ValueError, match="no aligner checkpoint"):
+        setup_aligner(AlignerParams(checkpoint=str(tmp_path), threads=1))
+
+
+def test_the_report_says_what_happened_since_the_last_one(aligner, tmp_path):
+    ckpt = tmp_path / "aligner"
+    save_aligner(ckpt, aligner, {"tokenizer": "rvq_mel"})
+    setup = setup_aligner(AlignerParams(checkpoint=str(ckpt), threads=1, runtime="torch"))
+    out: list[ChunkOut] = []
+    clock = SimClock(T0 + 2.0)
+    stream = AlignerStream(setup.stage, out.append, clock)
+    report = AlignerDiagnostics(stream, setup)
+    assert report.status()[:2] == (OK, "idle: waiting for /audio/tokens")
+    feed(stream, codes_of(aligner, 60), "u", T0, skip={10}, eou_at=10**6)  # one frame lost, no end yet
+    level, message, values = report.status()
+    assert (level, message) == (WARN, "1 missing token frame(s) held since the last report")
+    assert values["gap_frames"] == 1 and values["chunks_published"] == len(out) == 1 and values["utterance_id"] == "u"
+    lag = (clock.t - out[0].waited_for) * 1e3  # published at T0 + 2 (the clock), for audio up to its end + lookahead
+    assert values["audio_lag_ms_median"] == pytest.approx(lag) and lag == pytest.approx(
+        1e3 - setup.stage.lookahead_s * 1e3
+    )
+    assert values["checkpoint"] == str(ckpt) and values["labels_source"] in ("gesture library", "ids")
+    assert report.status()[:2] == (OK, "streaming u")
+    text = report.reject("code_range", "codes outside [0, 64)", 61, "u")
+    assert text == "seq 61 ('u'): code_range: codes outside [0, 64)"
+    level, message, values = report.status()
+    assert (level, message) == (ERROR, "1 AudioTokens ignored: tokenizer does not fit the aligner")
+    assert values["rejected"] == 1 and values["rejected_by_reason"] == "code_range:1" and values["last_reject"] == text
+    report.reject("out_of_order", "seq 3 after seq 59", 3, "u")
+    report.reject("overlap", "starts before", 4, "u")
+    assert report.status()[:2] == (WARN, "2 AudioTokens dropped since the last report")
+    assert (
+        report.processing_error(62, "u", RuntimeError("boom")) == "seq 62 ('u'): processing error: RuntimeError('boom')"
+    )
+    assert report.status()[:2] == (ERROR, "processing failed on AudioTokens (utterance restarted)")
+    assert report.words_rejected(ValueError("no words")) == "/dialogue/speech words ignored: no words"
+    level, _, values = report.status()
+    assert (
+        level == OK
+        and values["words_rejected"] == 1
+        and values["rejected_by_reason"] == "code_range:1,out_of_order:1,overlap:1"
+    )

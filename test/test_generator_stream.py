@@ -13,15 +13,25 @@ import numpy as np
 import pytest
 import torch
 
+from robogesture.diagnostics import ERROR, OK, WARN
 from robogesture.dialogue.style import GestureStyle
-from robogesture.generator_stream import FEATURE_ARRAYS, GeneratorStream, degrade_levels, stage_features
+from robogesture.generator_stream import (
+    FEATURE_ARRAYS,
+    GeneratorDiagnostics,
+    GeneratorStream,
+    degrade_levels,
+    setup_generator,
+    stage_features,
+)
 from robogesture.models.aligner import Aligner
+from robogesture.models.checkpoint import save_generator
 from robogesture.models.config import InferenceConfig
 from robogesture.models.degrade import Degrader
 from robogesture.models.dit import Generator
 from robogesture.models.inference import AlignerStage, GeneratorStage, utterance_seed_of
 from robogesture.models.joints import JointSpace
 from robogesture.models.synthetic import tiny_model_config
+from robogesture.node_params import GeneratorParams
 from robogesture.robot import RobotConfig
 from robogesture.utterance import InputRejected
 
@@ -237,3 +247,68 @@ def test_features_that_do_not_fit_the_network_are_rejected_and_an_abort_starts_a
     assert s.stats["utterances"] == 1
     s.abort()  # a processing error: the state is unknown
     assert step(s, "u", 1, model=model) is not None and s.stats["utterances"] == 2
+
+
+def test_the_setup_loads_the_checkpoint_and_warns_when_a_chunk_cannot_keep_time(model, tmp_path):
+    ckpt = tmp_path / "generator"
+    save_generator(ckpt, model["gen"], model["joints"], model["inference"], aligner_sha256="0123456789abcdef0123")
+    p = GeneratorParams(checkpoint=str(ckpt), threads=1, runtime="torch", playout_delay=1.5)
+    setup = setup_generator(p)
+    assert setup.checkpoint == ckpt and setup.aligner_sha == "0123456789abcdef"
+    inf = model["inference"]
+    assert setup.checkpoint_guidance == {
+        "guidance": inf.guidance,
+        "history_scale": inf.history_scale,
+        "audio_scale": inf.audio_scale,
+    }
+    chunk_s = setup.stage.model.cfg.chunk_frames / setup.robot.fps
+    assert setup.budget_ms == pytest.approx((1.5 - chunk_s - 0.25) * 1e3)
+    assert [f"{lv.steps}x{lv.passes}" for lv in setup.degrader.levels] == ["2x2", "2x1"]
+    assert setup.budget_warning(p) is None  # threads set: nothing measured
+    assert setup.summary(p).startswith(
+        f"generator: {ckpt}, 41 joints, chunk {setup.stage.model.cfg.chunk_frames} frames"
+    )
+    assert setup.summary(p).endswith("1 thread(s) on torch (set), reset to rest")
+    setup.threads_measured_ms = {1: 400.0, 2: 180.0}  # as threads 0 would measure: 180 x 1.25 fits 250 ms
+    assert setup.budget_warning(p) is None
+    setup.threads_measured_ms = {1: 400.0, 2: 300.0}
+    assert setup.budget_warning(p) == (
+        f"a full-quality chunk takes 300 ms here, over the {setup.budget_ms:.0f} ms a chunk has after its audio "
+        f"(playout_delay 1.5 s - {chunk_s:g} s chunk - margin 0.25 s) with a 1.25 safety factor: chunks will be "
+        "degraded (2 steps x 1 pass(es) at worst)"
+    )
+    assert setup.budget_warning(dataclasses.replace(p, playout_delay=0.0)) is None  # no deadlines
+    with pytest.raises(ValueError, match="no generator checkpoint"):
+        setup_generator(GeneratorParams(checkpoint=str(tmp_path)))
+
+
+def test_the_report_says_what_happened_since_the_last_one(model, tmp_path):
+    ckpt = tmp_path / "generator"
+    save_generator(ckpt, model["gen"], model["joints"], model["inference"])
+    setup = setup_generator(GeneratorParams(checkpoint=str(ckpt), threads=1, runtime="torch"))
+    s = GeneratorStream(setup.stage, setup.robot, setup.degrader, SimClock(T0), lambda stamp: 1.5, 1.5)
+    report = GeneratorDiagnostics(s, setup)
+    assert report.status(0, 0, 0)[:2] == (OK, "idle: no /gesture/features publisher matched yet")
+    assert report.status(0, 1, 1)[:2] == (OK, "idle: waiting for /gesture/features")
+    step(s, "u", 0, model=model)
+    report.audio_lag_ms.add(12.0)
+    level, message, values = report.status(3, 1, 2)
+    assert (level, message) == (OK, "generating u")
+    assert values["chunks_published"] == 1 and values["generation_ms_n"] == 1 and values["audio_lag_ms_median"] == 12.0
+    assert (values["parameter_changes"], values["features_publishers"], values["motion_subscribers"]) == (3, 1, 2)
+    assert (
+        values["checkpoint"] == str(ckpt)
+        and values["aligner_sha256_expected"] == ""
+        and values["threads_choice"] == "set"
+    )
+    assert values["chunk_budget_ms"] == round(setup.budget_ms, 1) and values["degrade_levels"] == "2x2,2x1"
+    text = report.reject("shape", "deep: 3 values for shape [2, 2]", 1, "u")
+    assert text == "chunk_seq 1 ('u'): shape: deep: 3 values for shape [2, 2]"
+    level, message, values = report.status(3, 1, 2)
+    assert (level, message) == (WARN, "1 AlignerFeatures ignored since the last report")
+    assert values["rejected"] == 1 and values["rejected_by_reason"] == "shape:1" and values["last_reject"] == text
+    s.stats["generation_errors"] += 1  # (the node counts a message it failed on)
+    assert report.status(3, 1, 2)[:2] == (ERROR, "generation failed or produced NaN/Inf since the last report")
+    assert report.style_rejected("x" * 100, ValueError("no tag")) == f"style {'x' * 80!r}: no tag"
+    level, _, values = report.status(3, 1, 2)
+    assert level == OK and values["styles_rejected"] == 1 and values["last_reject"].endswith(": no tag")

@@ -21,13 +21,16 @@ AudioTokens messages, each given as its utterance id, seq, stamp, codes and end 
    class distribution comes from the gesture library's trigger phrases at their word times
    (``text``), or that mixed with the semantic head (``fused``); unknown speech keeps the head.
 
-Set-up helpers for the node: :func:`token_codes` (a message's codes checked against the
-checkpoint's tokenizer geometry), :func:`expected_tokenizer` and :func:`class_labels`.
+Set-up helpers for the node: :func:`setup_aligner` (the checkpoint, its stage, labels and text
+steering from the node's parameters: :class:`AlignerSetup`), :func:`token_codes` (a message's codes
+checked against the checkpoint's tokenizer geometry), :func:`expected_tokenizer` and
+:func:`class_labels`. :class:`AlignerDiagnostics` is the node's /diagnostics report: ERROR for
+messages whose tokenizer does not fit the aligner and for processing errors, WARN for other
+dropped messages and held (missing) token frames, each since the last report.
 """
 
 from __future__ import annotations
 
-import json
 import math
 import time
 from collections.abc import Callable
@@ -35,12 +38,14 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import yaml
 
+from robogesture.config_files import read_document
+from robogesture.diagnostics import ERROR, OK, WARN, Rejections, SinceLastReport, Status
 from robogesture.dialogue.text_semantics import MODES, TextSemantics, fuse
-from robogesture.models.checkpoint import load_aligner, read_config
+from robogesture.models.checkpoint import WEIGHTS, file_sha256, load_aligner, read_config, resolve_checkpoint
 from robogesture.models.config import AlignerConfig
-from robogesture.models.inference import AlignerFeatures, AlignerStage
+from robogesture.models.inference import AlignerFeatures, AlignerStage, thread_choice
+from robogesture.node_params import AlignerParams
 from robogesture.timing import RollingStats
 from robogesture.utterance import FrameTimeline, InputRejected, UtteranceTracker, base_id
 
@@ -139,9 +144,8 @@ def class_labels(meta: dict, labels_path: str, cfg: AlignerConfig, warn: Warn = 
     if names is None and labels_path:
         path = Path(labels_path).expanduser()
         try:
-            text = path.read_text()
-            names = class_names_from(json.loads(text) if path.suffix == ".json" else yaml.safe_load(text))
-        except (OSError, ValueError, yaml.YAMLError) as exc:
+            names = class_names_from(read_document(path)[0])
+        except ValueError as exc:
             raise ValueError(f"parameter labels: cannot read class names from {path}: {exc}") from None
         if names is None:
             raise ValueError(f"parameter labels: {path} holds no class names (classes.names or a list)")
@@ -160,6 +164,85 @@ def class_labels(meta: dict, labels_path: str, cfg: AlignerConfig, warn: Warn = 
     if len(names) > n:
         warn(f"{len(names)} class names for {n} outputs ({source}): the extra names are unused")
     return names[:n] + [f"class_{i}" for i in range(len(names), n)], source
+
+
+@dataclass
+class AlignerSetup:
+    """What the aligner node runs with (:func:`setup_aligner`)."""
+
+    checkpoint: Path
+    checkpoint_sha: str  # of its weights, the first 16 hex digits
+    stage: AlignerStage
+    tokenizer: str  # the tokenizer its messages must name ("": not checked)
+    labels: list[str]  # class names by id
+    labels_source: str
+    steering: TextSteering | None  # semantics text / fused
+    semantics: str
+    threads_measured_ms: dict[int, float]  # threads 0: the calibration's medians
+
+    @property
+    def lookahead_trained(self) -> bool:
+        return abs(self.stage.cfg.lookahead_s - self.stage.lookahead_s) < 1e-6
+
+    def summary(self) -> str:
+        """The start-up log line."""
+        c, stage = self.stage.cfg, self.stage
+        return (
+            f"aligner: {self.checkpoint} (sha256 {self.checkpoint_sha}), tokenizer {self.tokenizer or '?'} "
+            f"{c.num_codebooks} x {c.codebook_size} at {c.frame_rate:g} Hz, window {c.window_frames} frames, "
+            f"chunk {c.chunk_frames} frames, lookahead {stage.lookahead_s:g} s, labels from {self.labels_source}, "
+            f"{stage.num_threads} thread(s) on {stage.runtime} ({thread_choice(self.threads_measured_ms)}), "
+            f"semantics {self.semantics}"
+        )
+
+    def lookahead_warning(self) -> str | None:
+        """What to warn about a lookahead the aligner was not trained with (None: trained with it)."""
+        if self.lookahead_trained:
+            return None
+        return (
+            f"lookahead_s {self.stage.lookahead_s:g} but the aligner was trained with {self.stage.cfg.lookahead_s:g}: "
+            "its features are off its training distribution"
+        )
+
+    def info(self) -> dict[str, object]:
+        """The set-up's /diagnostics values."""
+        stage = self.stage
+        return {
+            "checkpoint": str(self.checkpoint),
+            "checkpoint_sha256": self.checkpoint_sha,
+            "tokenizer_expected": self.tokenizer or "?",
+            "num_codebooks": stage.cfg.num_codebooks,
+            "frame_rate": stage.cfg.frame_rate,
+            "lookahead_s": stage.lookahead_s,
+            "runtime": stage.runtime,
+            "threads": stage.num_threads,
+            "threads_choice": thread_choice(self.threads_measured_ms),
+            "lookahead_trained": self.lookahead_trained,
+            "labels_source": self.labels_source,
+            "semantics": self.semantics,
+        }
+
+
+def setup_aligner(p: AlignerParams, warn: Warn = _ignore) -> AlignerSetup:
+    """The checkpoint ``p.checkpoint`` names, its stage (threads 0: calibrated here), the tokenizer its
+    messages must name, its labels and, for semantics text / fused, the text steering over the gesture
+    library; ValueError for a checkpoint or labels file that cannot be read. ``warn`` says what is
+    only doubtful (a configured tokenizer that does not fit, extra class names)."""
+    ckpt = resolve_checkpoint(p.checkpoint, "aligner")
+    stage, meta = open_aligner(ckpt, p.threads, p.topk, p.lookahead_s, p.runtime)
+    c = stage.cfg
+    measured = stage.calibrate_threads() if p.threads == 0 else {}
+    sha = file_sha256(ckpt / WEIGHTS)[:16]
+    tokenizer = p.tokenizer or expected_tokenizer(meta, c, warn)
+    labels, labels_source = class_labels(meta, p.labels, c, warn)
+    steering = None
+    if p.semantics != "audio":
+        from robogesture.gestures.library import load_library
+
+        class_ids = {n: i for i, n in enumerate(labels) if i > 0}
+        text = TextSemantics(load_library(), class_ids, c.fps, c.chunk_frames, p.text_lead_s)
+        steering = TextSteering(text, p.semantics, class_ids, p.text_weight, stage.topk)
+    return AlignerSetup(ckpt, sha, stage, tokenizer, labels, labels_source, steering, p.semantics, measured)
 
 
 # ---------------------------------------------------------------------------------------------- text
@@ -236,6 +319,7 @@ class AlignerStream:
         self.published_k = -1  # last chunk index emitted in this utterance
         self.stats = {"frames": 0, "chunks_published": 0, "markers_published": 0, "gap_frames": 0, "restarts": 0}
         self.aligner_ms = RollingStats(100)  # stage time per emitted chunk
+        self.audio_lag_ms = RollingStats(100)  # clock() once emitted - the audio time the chunk waited for
 
     @property
     def utterances(self) -> int:
@@ -322,3 +406,67 @@ class AlignerStream:
         self.published_k = k
         self.stats["chunks_published"] += 1
         self.emit(ChunkOut(self._utt, k, self._stamp(k), f, bool(f.end_of_utterance), waited_for))
+        self.audio_lag_ms.add((self.clock() - waited_for) * 1e3)
+
+
+# ---------------------------------------------------------------------------------------------- diagnostics
+class AlignerDiagnostics:
+    """The aligner node's /diagnostics report (module doc): the messages it got (``stats``: the node
+    counts ``messages`` and ``word_sentences``), what it ignored, the stream's and the set-up's figures."""
+
+    def __init__(self, stream: AlignerStream, setup: AlignerSetup) -> None:
+        self.stream, self.setup = stream, setup
+        self.stats = {"messages": 0, "rejected": 0, "processing_errors": 0, "word_sentences": 0, "words_rejected": 0}
+        self.rejections = Rejections()
+        self._since = SinceLastReport("rejected", "spec", "gap_frames", "processing_errors")
+
+    def reject(self, reason: str, detail: str, seq: int, utterance_id: str) -> str:
+        """An AudioTokens message ignored: what to log."""
+        self.stats["rejected"] += 1
+        return self.rejections.add(reason, f"seq {seq} ({utterance_id!r}): {reason}: {detail}")
+
+    def processing_error(self, seq: int, utterance_id: str, exc: Exception) -> str:
+        """A message the stage failed on (the stream is aborted): what to log."""
+        self.stats["processing_errors"] += 1
+        self.rejections.last = f"seq {seq} ({utterance_id!r}): processing error: {exc!r}"
+        return self.rejections.last
+
+    def words_rejected(self, exc: Exception) -> str:
+        """A /dialogue/speech event whose words could not be used: what to log."""
+        self.stats["words_rejected"] += 1
+        self.rejections.last = f"/dialogue/speech words ignored: {exc}"
+        return self.rejections.last
+
+    def status(self) -> Status:
+        st = self.stream
+        s = {
+            **self.stats,
+            **st.stats,
+            "utterances": st.utterances,
+            **(st.steering.stats if st.steering else {"text_chunks": 0, "text_gesture_chunks": 0}),
+        }
+        spec = self.rejections.of(SPEC_REASONS)
+        ms, lag = st.aligner_ms.summary(), st.audio_lag_ms.summary()
+        values: dict[str, object] = {
+            **s,
+            "joined_utterances": st.tracker.joins,
+            "last_reject": self.rejections.last,
+            "rejected_by_reason": self.rejections.summary(),
+            "aligner_ms_median": ms["median"],
+            "aligner_ms_p99": ms["p99"],
+            "audio_lag_ms_median": lag["median"],
+            "audio_lag_ms_p99": lag["p99"],
+            "utterance_id": st.tracker.utterance_id or "",
+            **self.setup.info(),
+        }
+        new = self._since.update({**s, "spec": spec})
+        if new["spec"] > 0:
+            return ERROR, f"{new['spec']} AudioTokens ignored: tokenizer does not fit the aligner", values
+        if new["processing_errors"] > 0:
+            return ERROR, "processing failed on AudioTokens (utterance restarted)", values
+        if new["rejected"] or new["gap_frames"]:
+            parts = [f"{new['rejected']} AudioTokens dropped"] if new["rejected"] else []
+            parts += [f"{new['gap_frames']} missing token frame(s) held"] if new["gap_frames"] else []
+            return WARN, ", ".join(parts) + " since the last report", values
+        busy = st.tracker.in_progress
+        return OK, ("streaming " + busy) if busy is not None else "idle: waiting for /audio/tokens", values

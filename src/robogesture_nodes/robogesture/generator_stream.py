@@ -22,11 +22,17 @@ own history (the last 60 frames it produced), on the stream of AlignerFeatures m
    style's amplitude x ``amplitude`` (clipped to the limits; the stage's history unscaled). Values
    outside the joint limits are counted, not clamped (the filter clamps); a non-finite network
    output holds the last pose (``invalid_outputs``).
+
+Set-up for the node: :func:`setup_generator` (the checkpoint, its stage, the robot, the degradation
+ladder and the time a chunk has: :class:`GeneratorSetup`). :class:`GeneratorDiagnostics` is the
+node's /diagnostics report: ERROR for generation errors and NaN/Inf outputs, WARN for ignored
+messages, each since the last report.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import math
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -34,10 +40,12 @@ from pathlib import Path
 
 import numpy as np
 
+from robogesture.diagnostics import ERROR, OK, WARN, Rejections, SinceLastReport, Status
 from robogesture.dialogue.style import StyleBook, scale_motion
-from robogesture.models.checkpoint import load_generator, read_config
+from robogesture.models.checkpoint import load_generator, read_config, resolve_checkpoint
 from robogesture.models.degrade import Degrader, Level, ladder
-from robogesture.models.inference import AlignerFeatures, GeneratorStage, utterance_seed_of
+from robogesture.models.inference import AlignerFeatures, GeneratorStage, thread_choice, utterance_seed_of
+from robogesture.node_params import GeneratorParams
 from robogesture.robot import RobotConfig
 from robogesture.timing import RollingStats
 from robogesture.utterance import Arrival, InputRejected, UtteranceTracker, base_id
@@ -124,6 +132,61 @@ def degrade_levels(stage: GeneratorStage, degrade: str, degrade_steps: int, play
     g = stage.guidance
     levels = ladder(stage.cfg.steps, g.mode, g.passes, degrade_steps, order)
     return levels[:1] if degrade == "off" or playout_delay == 0 else levels
+
+
+SAFETY_FACTOR = 1.25  # a measured full-quality chunk times this must fit the chunk's budget
+
+
+@dataclass
+class GeneratorSetup:
+    """What the generator node runs with (:func:`setup_generator`)."""
+
+    checkpoint: Path
+    stage: GeneratorStage
+    robot: RobotConfig
+    aligner_sha: str  # the aligner the checkpoint was trained on (first 16 hex digits; "" unknown)
+    checkpoint_guidance: dict[str, object]  # its own guidance settings: what "unset" goes back to
+    degrader: Degrader
+    threads_measured_ms: dict[int, float]  # threads 0: the calibration's medians
+    budget_ms: float  # what a chunk has after its audio: playout_delay - chunk - deadline_margin
+
+    def budget_warning(self, p: GeneratorParams) -> str | None:
+        """What to say before the stream starts when this machine cannot keep time at full quality."""
+        best = min(self.threads_measured_ms.values(), default=0.0)
+        if not (self.threads_measured_ms and p.playout_delay > 0 and best * SAFETY_FACTOR > self.budget_ms):
+            return None
+        chunk_s, worst = self.stage.model.cfg.chunk_frames / self.robot.fps, self.degrader.levels[-1]
+        return (
+            f"a full-quality chunk takes {best:.0f} ms here, over the "
+            f"{self.budget_ms:.0f} ms a chunk has after its audio (playout_delay {p.playout_delay:g} s - "
+            f"{chunk_s:g} s chunk - margin {p.deadline_margin:g} s) with a {SAFETY_FACTOR:g} safety factor: chunks "
+            f"will be degraded ({worst.steps} steps x {worst.passes} pass(es) at worst)"
+        )
+
+    def summary(self, p: GeneratorParams) -> str:
+        """The start-up log line."""
+        stage, inf = self.stage, self.stage.cfg
+        return (
+            f"generator: {self.checkpoint}, {len(stage.joints.names)} joints, chunk {stage.model.cfg.chunk_frames} "
+            f"frames at {float(self.robot.fps):g} fps, {inf.steps} {inf.solver} step(s), guidance "
+            f"{stage.guidance.mode} (history {inf.history_scale:g}, audio {inf.audio_scale:g}), noise "
+            f"{inf.noise_scale:g}, blend {inf.blend_frames}, seed {inf.seed}, {inf.num_threads} thread(s) on "
+            f"{stage.runtime} ({thread_choice(self.threads_measured_ms)}), reset to {p.reset_pose}"
+        )
+
+
+def setup_generator(p: GeneratorParams) -> GeneratorSetup:
+    """The checkpoint ``p.checkpoint`` names with the inference overrides, on config/robot.yaml (or
+    ``p.robot_config``), threads 0: calibrated here; ValueError when it cannot be used."""
+    ckpt = resolve_checkpoint(p.checkpoint, "generator")
+    robot = RobotConfig.load(p.robot_config or None)
+    stage, data, guidance = open_generator(ckpt, p.inference_overrides(), robot.joint_names)
+    measured = stage.calibrate_threads() if p.threads == 0 else {}
+    degrader = Degrader(degrade_levels(stage, p.degrade, p.degrade_steps, p.playout_delay))
+    chunk_s = stage.model.cfg.chunk_frames / robot.fps
+    budget_ms = (p.playout_delay - chunk_s - p.deadline_margin) * 1e3
+    sha = str(data.get("aligner_sha256") or "")[:16]
+    return GeneratorSetup(ckpt, stage, robot, sha, guidance, degrader, measured, budget_ms)
 
 
 @dataclass
@@ -255,3 +318,86 @@ class GeneratorStream:
     def generating(self) -> str | None:
         """The utterance in progress, None when idle."""
         return self.tracker.in_progress
+
+
+# ---------------------------------------------------------------------------------------------- diagnostics
+class GeneratorDiagnostics:
+    """The generator node's /diagnostics report (module doc): the messages it got (``stats``; the
+    node counts ``features_received`` and ``styles_received``), what it ignored, the motion's lag
+    behind its audio (``audio_lag_ms``: the node adds each chunk's as it publishes it), the stream's
+    and the set-up's figures."""
+
+    def __init__(self, stream: GeneratorStream, setup: GeneratorSetup) -> None:
+        self.stream, self.setup = stream, setup
+        self.stats = {"features_received": 0, "rejected": 0, "styles_received": 0, "styles_rejected": 0}
+        self.rejections = Rejections()
+        self.audio_lag_ms = RollingStats(100)  # publish - audio time of the chunk's end
+        self._since = SinceLastReport("rejected", "invalid_outputs", "generation_errors")
+
+    def reject(self, reason: str, detail: str, chunk_seq: int, utterance_id: str) -> str:
+        """An AlignerFeatures message ignored: what to log."""
+        self.stats["rejected"] += 1
+        return self.rejections.add(reason, f"chunk_seq {chunk_seq} ({utterance_id!r}): {reason}: {detail}")
+
+    def style_rejected(self, data: str, exc: Exception) -> str:
+        """A /dialogue/style message that is no style: what to log."""
+        self.stats["styles_rejected"] += 1
+        self.rejections.last = f"style {data[:80]!r}: {exc}"
+        return self.rejections.last
+
+    def status(self, parameter_changes: int, features_publishers: int, motion_subscribers: int) -> Status:
+        """The report; the arguments are the node's (its parameter changes, its matched endpoints)."""
+        st, setup = self.stream, self.setup
+        s = {**self.stats, **st.stats}
+        ms, lag, inf, dg = st.gen_ms.summary(), self.audio_lag_ms.summary(), st.stage.cfg, st.degrader
+        values: dict[str, object] = {
+            **s,
+            "joined_utterances": st.tracker.joins,
+            "last_limit_violations": st.last_violations,
+            "rejected_by_reason": self.rejections.summary(),
+            "last_reject": self.rejections.last,
+            "generation_ms_median": ms["median"],
+            "generation_ms_p99": ms["p99"],
+            "generation_ms_n": ms["n"],
+            "audio_lag_ms_median": lag["median"],
+            "audio_lag_ms_p99": lag["p99"],
+            "utterance_id": st.tracker.utterance_id or "",
+            "style_tag": st.style.tag if st.style_announced else "",
+            "style_amplitude": st.style.amplitude,
+            "amplitude": st.amplitude,
+            "parameter_changes": parameter_changes,
+            "template_input": bool(st.stage.templates is not None),
+            "template_class": st.template_class,
+            "features_publishers": features_publishers,  # matched (DDS) endpoints: the wiring
+            "motion_subscribers": motion_subscribers,
+            "steps": inf.steps,
+            "solver": inf.solver,
+            "guidance": st.stage.guidance.mode,
+            "history_scale": inf.history_scale,
+            "audio_scale": inf.audio_scale,
+            "noise_scale": inf.noise_scale,
+            "seed": inf.seed,
+            "threads": inf.num_threads,
+            "runtime": st.stage.runtime,
+            "threads_choice": thread_choice(setup.threads_measured_ms),
+            "degrade_level": dg.level,
+            "degrade_levels": ",".join(f"{lv.steps}x{lv.passes}" for lv in dg.levels),
+            "chunks_per_level": ",".join(str(c) for c in dg.counts),
+            "degraded_chunks": dg.degraded,
+            "degrade_changes": dg.changes,
+            "time_left_ms_last": "" if st.time_left_ms is None else round(st.time_left_ms, 1),
+            "playout_delay_s": st.utt_delay,
+            "chunk_budget_ms": round(setup.budget_ms, 1),
+            "checkpoint": str(setup.checkpoint),
+            "aligner_sha256_expected": setup.aligner_sha,
+        }
+        new = self._since.update(s)
+        if new["generation_errors"] > 0 or new["invalid_outputs"] > 0:
+            return ERROR, "generation failed or produced NaN/Inf since the last report", values
+        if new["rejected"] > 0:
+            return WARN, f"{new['rejected']} AlignerFeatures ignored since the last report", values
+        if math.isfinite(ms["median"]) and st.generating is not None:
+            return OK, f"generating {st.tracker.utterance_id}", values
+        if not features_publishers:
+            return OK, "idle: no /gesture/features publisher matched yet", values
+        return OK, "idle: waiting for /gesture/features", values

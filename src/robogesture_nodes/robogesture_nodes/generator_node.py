@@ -23,8 +23,6 @@ chunk). Topics and timing: docs/GRAPH.md.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 from rclpy.node import Node
 from std_msgs.msg import String
@@ -33,21 +31,17 @@ from robogesture.dialogue.style import GestureStyle
 from robogesture.generator_stream import (
     FEATURE_ARRAYS,
     GUIDANCE_FIELDS,
+    GeneratorDiagnostics,
     GeneratorStream,
     degrade_levels,
-    open_generator,
+    setup_generator,
     stage_features,
 )
-from robogesture.models.checkpoint import resolve_checkpoint
-from robogesture.models.degrade import Degrader
-from robogesture.models.inference import thread_choice
 from robogesture.node_params import GeneratorParams
-from robogesture.robot import RobotConfig
-from robogesture.timing import RollingStats
 from robogesture.utterance import InputRejected
 from robogesture_msgs.msg import AlignerFeatures, MotionChunk
 from robogesture_nodes import dialogue_topics as dt
-from robogesture_nodes.common import ERROR, OK, WARN, DiagnosticsPublisher, now_sec, pub_qos, run_node, sub_qos, to_sec
+from robogesture_nodes.common import DiagnosticsPublisher, now_sec, pub_qos, run_node, sub_qos, to_sec
 from robogesture_nodes.params import NodeParams
 from robogesture_nodes.pipeline_timing import PlayoutDelayFollower
 
@@ -57,16 +51,12 @@ class GeneratorNode(Node):
         super().__init__("generator")
         self.params = NodeParams(self, GeneratorParams, self._apply_params)
         p = self.params.values
-        ckpt = resolve_checkpoint(p.checkpoint, "generator")
-        robot = RobotConfig.load(p.robot_config or None)
-        stage, data, self.checkpoint_guidance = open_generator(ckpt, p.inference_overrides(), robot.joint_names)
-        self.threads_measured_ms: dict[int, float] = stage.calibrate_threads() if p.threads == 0 else {}
+        self.setup = setup = setup_generator(p)
         self.delays = PlayoutDelayFollower(self, p.playout_delay, follow=p.playout_delay > 0)
-        degrader = Degrader(degrade_levels(stage, p.degrade, p.degrade_steps, p.playout_delay))
         self.stream = GeneratorStream(
-            stage,
-            robot,
-            degrader,
+            setup.stage,
+            setup.robot,
+            setup.degrader,
             lambda: now_sec(self),
             self.delays.for_utterance,
             p.playout_delay,
@@ -75,24 +65,11 @@ class GeneratorNode(Node):
             p.noise,
             p.amplitude,
         )
-        # say so before the stream starts if this machine cannot keep time at full quality
-        chunk_s = stage.model.cfg.chunk_frames / robot.fps
-        self.budget_ms = (p.playout_delay - chunk_s - p.deadline_margin) * 1e3
-        best = min(self.threads_measured_ms.values(), default=0.0)
-        if self.threads_measured_ms and p.playout_delay > 0 and best * 1.25 > self.budget_ms:
-            self.get_logger().warn(
-                f"a full-quality chunk takes {best:.0f} ms here, over the "
-                f"{self.budget_ms:.0f} ms a chunk has after its audio (playout_delay {p.playout_delay:g} s - "
-                f"{chunk_s:g} s chunk - margin {p.deadline_margin:g} s) with a 1.25 safety factor: chunks will be "
-                f"degraded ({degrader.levels[-1].steps} steps x {degrader.levels[-1].passes} pass(es) at worst)"
-            )
-        self.checkpoint, self.aligner_sha = ckpt, str(data.get("aligner_sha256") or "")[:16]
-        self.T, self.fps, self.joint_names = stage.model.cfg.chunk_frames, float(robot.fps), list(stage.joints.names)
-        self.stats = {"features_received": 0, "rejected": 0, "styles_received": 0, "styles_rejected": 0}
-        self.rejected_by: dict[str, int] = {}
-        self.last_reject = ""
-        self.audio_lag_ms = RollingStats(100)  # publish (ROS clock) - audio time of the chunk's end
-        self._prev = {"rejected": 0, "invalid_outputs": 0, "generation_errors": 0}
+        if (budget := setup.budget_warning(p)) is not None:  # said before the stream starts
+            self.get_logger().warn(budget)
+        self.T, self.fps = setup.stage.model.cfg.chunk_frames, float(setup.robot.fps)
+        self.joint_names = list(setup.stage.joints.names)
+        self.report = GeneratorDiagnostics(self.stream, setup)
 
         self.pub = self.create_publisher(MotionChunk, "/gesture/motion_raw", pub_qos("/gesture/motion_raw"))
         self.sub = self.create_subscription(
@@ -101,21 +78,14 @@ class GeneratorNode(Node):
         if p.style_topic:
             self.create_subscription(String, p.style_topic, self._on_style, dt.QOS_DIALOGUE)
         self.diagnostics = DiagnosticsPublisher(self, self._status, p.diagnostics_period)
-        inf = stage.cfg
-        self.get_logger().info(
-            f"generator: {ckpt}, {len(self.joint_names)} joints, chunk {self.T} frames at {self.fps:g} fps, "
-            f"{inf.steps} {inf.solver} step(s), guidance {stage.guidance.mode} (history {inf.history_scale:g}, "
-            f"audio {inf.audio_scale:g}), noise {inf.noise_scale:g}, blend {inf.blend_frames}, seed {inf.seed}, "
-            f"{inf.num_threads} thread(s) on {stage.runtime} ({thread_choice(self.threads_measured_ms)}), "
-            f"reset to {p.reset_pose}"
-        )
+        self.get_logger().info(setup.summary(p))
 
     def _apply_params(self, new: GeneratorParams, changed: frozenset[str]) -> str | None:
         """The run-time parameters, from the next chunk (chunks are made in this executor's thread):
         guidance mode and scales ("unset" = the checkpoint's; the degradation ladder follows) and amplitude."""
         st = self.stream
         if changed & set(GUIDANCE_FIELDS):
-            g = {**self.checkpoint_guidance, **new.guidance_overrides()}
+            g = {**self.setup.checkpoint_guidance, **new.guidance_overrides()}
             st.stage.set_guidance(g["guidance"], g["history_scale"], g["audio_scale"])  # ValueError: refused
             st.degrader.set_levels(degrade_levels(st.stage, new.degrade, new.degrade_steps, new.playout_delay))
         st.amplitude = new.amplitude
@@ -126,21 +96,18 @@ class GeneratorNode(Node):
         try:
             rid, style = GestureStyle.from_payload(dt.from_msg(msg))
         except ValueError as exc:
-            self.stats["styles_rejected"] += 1
-            self.last_reject = f"style {msg.data[:80]!r}: {exc}"
-            self.get_logger().warn(f"gesture style ignored: {self.last_reject}", throttle_duration_sec=1.0)
+            text = self.report.style_rejected(msg.data, exc)
+            self.get_logger().warn(f"gesture style ignored: {text}", throttle_duration_sec=1.0)
             return
-        self.stats["styles_received"] += 1
+        self.report.stats["styles_received"] += 1
         self.stream.styles.add(rid, style)
 
     def _reject(self, reason: str, detail: str, msg: AlignerFeatures) -> None:
-        self.stats["rejected"] += 1
-        self.rejected_by[reason] = self.rejected_by.get(reason, 0) + 1
-        self.last_reject = f"chunk_seq {msg.chunk_seq} ({msg.utterance_id!r}): {reason}: {detail}"
-        self.get_logger().warn(f"AlignerFeatures ignored: {self.last_reject}", throttle_duration_sec=1.0)
+        text = self.report.reject(reason, detail, msg.chunk_seq, msg.utterance_id)
+        self.get_logger().warn(f"AlignerFeatures ignored: {text}", throttle_duration_sec=1.0)
 
     def _on_features(self, msg: AlignerFeatures) -> None:
-        self.stats["features_received"] += 1
+        self.report.stats["features_received"] += 1
         try:
             arrival = self.stream.arrive(str(msg.utterance_id), int(msg.chunk_seq))  # joining one in flight: a new id
             marker = int(msg.frames) == 0 and msg.end_of_utterance
@@ -189,66 +156,13 @@ class GeneratorNode(Node):
         if positions is not None:
             out.frames = int(positions.shape[0])
             out.positions = np.ascontiguousarray(positions, dtype=np.float32).ravel()
-            self.audio_lag_ms.add((now_sec(self) - (to_sec(src.header.stamp) + out.frames / self.fps)) * 1e3)
+            self.report.audio_lag_ms.add((now_sec(self) - (to_sec(src.header.stamp) + out.frames / self.fps)) * 1e3)
         self.pub.publish(out)
 
-    # ------------------------------------------------------------------ diagnostics
     def _status(self):
-        st = self.stream
-        s = {**self.stats, **st.stats}
-        ms, lag, inf, dg = st.gen_ms.summary(), self.audio_lag_ms.summary(), st.stage.cfg, st.degrader
-        values: dict[str, object] = {
-            **s,
-            "joined_utterances": st.tracker.joins,
-            "last_limit_violations": st.last_violations,
-            "rejected_by_reason": ",".join(f"{k}:{v}" for k, v in sorted(self.rejected_by.items())),
-            "last_reject": self.last_reject,
-            "generation_ms_median": ms["median"],
-            "generation_ms_p99": ms["p99"],
-            "generation_ms_n": ms["n"],
-            "audio_lag_ms_median": lag["median"],
-            "audio_lag_ms_p99": lag["p99"],
-            "utterance_id": st.tracker.utterance_id or "",
-            "style_tag": st.style.tag if st.style_announced else "",
-            "style_amplitude": st.style.amplitude,
-            "amplitude": st.amplitude,
-            "parameter_changes": self.params.changes,
-            "template_input": bool(st.stage.templates is not None),
-            "template_class": st.template_class,
-            "features_publishers": self.sub.get_publisher_count(),  # matched (DDS) endpoints: the wiring
-            "motion_subscribers": self.pub.get_subscription_count(),
-            "steps": inf.steps,
-            "solver": inf.solver,
-            "guidance": st.stage.guidance.mode,
-            "history_scale": inf.history_scale,
-            "audio_scale": inf.audio_scale,
-            "noise_scale": inf.noise_scale,
-            "seed": inf.seed,
-            "threads": inf.num_threads,
-            "runtime": st.stage.runtime,
-            "threads_choice": thread_choice(self.threads_measured_ms),
-            "degrade_level": dg.level,
-            "degrade_levels": ",".join(f"{lv.steps}x{lv.passes}" for lv in dg.levels),
-            "chunks_per_level": ",".join(str(c) for c in dg.counts),
-            "degraded_chunks": dg.degraded,
-            "degrade_changes": dg.changes,
-            "time_left_ms_last": "" if st.time_left_ms is None else round(st.time_left_ms, 1),
-            "playout_delay_s": st.utt_delay,
-            "chunk_budget_ms": round(self.budget_ms, 1),
-            "checkpoint": str(self.checkpoint),
-            "aligner_sha256_expected": self.aligner_sha,
-        }
-        prev = self._prev
-        self._prev = {k: s[k] for k in prev}
-        if s["generation_errors"] > prev["generation_errors"] or s["invalid_outputs"] > prev["invalid_outputs"]:
-            return ERROR, "generation failed or produced NaN/Inf since the last report", values
-        if s["rejected"] > prev["rejected"]:
-            return WARN, f"{s['rejected'] - prev['rejected']} AlignerFeatures ignored since the last report", values
-        if math.isfinite(ms["median"]) and st.generating is not None:
-            return OK, f"generating {st.tracker.utterance_id}", values
-        if not values["features_publishers"]:
-            return OK, "idle: no /gesture/features publisher matched yet", values
-        return OK, "idle: waiting for /gesture/features", values
+        return self.report.status(
+            self.params.changes, self.sub.get_publisher_count(), self.pub.get_subscription_count()
+        )
 
 
 def main(args=None) -> int:
