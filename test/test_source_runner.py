@@ -254,7 +254,8 @@ def test_stop_ends_the_stream_and_no_block_follows(two_files):
         if len(got) == 2:
             runner.stop()  # from the runner's own thread: it returns at once
 
-    runner = SourceRunner(sink, clock, utterances=file_utterances([str(p) for p in paths], 0.02)).start()
+    runner = SourceRunner(sink, clock, utterances=file_utterances([str(p) for p in paths], 0.02))
+    runner.start()  # (assigned first: on the simulated clock the sink may run before start() returns)
     assert runner.join(timeout=30)
     assert len(got) == 2 and runner.state == "streaming" and runner.stopped and runner.error == ""
 

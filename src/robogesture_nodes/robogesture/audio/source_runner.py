@@ -26,7 +26,8 @@ clocks (:class:`SourceClock`: its ROS clock for the audio timeline), a sink that
   logged. Nothing is raised: the node stays up and reports it on /diagnostics.
 
 :class:`TopicIntake` is the part of the topic source both nodes share: the checks and the timeline
-of audio chunks that arrive as messages (their own stamps kept).
+of audio chunks that arrive as messages (their own stamps kept). :func:`source_utterances` and
+:func:`microphone` make a node's sources from its parameters.
 """
 
 from __future__ import annotations
@@ -38,9 +39,10 @@ import time
 from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 
+from ..params import string_list
 from ..utterance import JoinNamer
 from .chunker import message_problem
-from .sources import AudioBlock, AudioSource, FileSource, TtsSource
+from .sources import AudioBlock, AudioSource, FileSource, MicrophoneSource, TtsSource
 
 Sink = Callable[[AudioBlock, float], None]  # (block on the audio timeline, wall time it was received)
 POLL_S = 0.05  # the longest single wait: the clock is read again after it (a ROS clock may jump)
@@ -103,6 +105,44 @@ def tts_utterances(
     if not out:
         raise ValueError("no text given")
     return out
+
+
+def source_utterances(
+    source: str,
+    audio_path: str | Sequence[str],
+    text: str | Sequence[str] = "",
+    engine: str = "",
+    voice: str = "",
+    block_s: float = 0.02,
+) -> list[tuple[str, AudioSource]]:
+    """The utterances of a node's ``source`` parameter: file, one per ``audio_path``; tts, one per
+    ``text`` (``engine``, ``voice``: '' = the default one); none for a live or topic source. A
+    missing file or no text raises ValueError naming the parameter, now: a configuration error
+    (exit 2), not a runtime one."""
+    try:
+        if source == "file":
+            return file_utterances(string_list(audio_path), block_s)
+        if source == "tts":
+            return tts_utterances(string_list(text), engine, voice or None, block_s)
+    except ValueError as exc:
+        raise ValueError(f"parameter {'audio_path' if source == 'file' else 'text'}: {exc}") from None
+    return []
+
+
+def microphone(
+    source: str,
+    device: str,
+    sample_rate: int,
+    channels: int,
+    block_size: int,
+    now: Callable[[], float],
+    utterance_id: str,
+) -> MicrophoneSource | None:
+    """A node's microphone (``device`` '': the default input) when its ``source`` is mic, else None;
+    its blocks are stamped on ``now`` (the node's ROS clock) under ``utterance_id``."""
+    if source != "mic":
+        return None
+    return MicrophoneSource(device or None, sample_rate, channels, block_size, clock=now, utterance_id=utterance_id)
 
 
 class SourceRunner:
