@@ -1,0 +1,342 @@
+"""The speaker node's stream logic (ROS-free): replies -> TTS sentence by sentence -> audio blocks on a clock.
+
+:class:`ReplySpeaker` speaks the replies given to :meth:`ReplySpeaker.enqueue`, one at a time in a
+thread of its own (:meth:`ReplySpeaker.start`), each through a
+:class:`robogesture.dialogue.speech.SentenceStreamer` (Piper's bundled voice or espeak-ng; the
+reply's ``tempo`` sets the speaking rate with ``tempo_to_rate``). The node passes its clocks
+(:class:`robogesture.audio.source_runner.SourceClock`: its ROS clock is the audio timeline),
+``publish`` (an :class:`~robogesture.audio.sources.AudioBlock`: one AudioChunk), ``event`` (a
+/dialogue/speech payload) and ``delay_for`` (the playout delay of an utterance that starts at a
+time: the mpc_filter's adaptive one). The rules:
+
+- **Timeline.** A reply is one audio utterance (its ``reply_id``, else ``reply@<received time>``).
+  Its first block is stamped with the clock's time at which the first sentence's audio is ready;
+  each block is stamped contiguously after it and released ``lead_s`` before its audio time
+  (paced like a live source, never more than a few blocks ahead of the tokenizer's 50-deep topic
+  queue). Audio already due (this thread fell behind) goes out in few long blocks (at most 0.5 s
+  each), not a burst of short ones that would overrun the subscribers' queues. The next sentence
+  follows ``sentence_gap`` after the previous one.
+- **Late sentences.** While the next sentence is still being synthesized ``fill_lead_s`` before
+  its time, the stream goes on with blocks of silence, as a live microphone would (in one go up to
+  the present when this thread fell behind), so a slow sentence never splits the reply's utterance
+  (the tokenizer restarts its timeline on a jump over ``max_gap_fill_s``). A sentence that starts
+  after such silence, or after its time, is counted (``late_sentences``).
+- **End.** The last block carries ``end_of_utterance``; when the last sentence failed or the
+  speaker stopped, an empty block ends the utterance.
+- **Events.** start (the first sentence spoken), sentence (each next one) and end carry
+  ``speaking_until`` (end of the reply's audio + the playout delay + 0.3 s), so the listener does
+  not listen to the robot's own voice; start and sentence events also carry the sentence's
+  ``words`` (``[word, t_start, t_end]`` on the audio timeline, from the TTS's word times), which the
+  aligner's text semantics turns into the gestures the words call for.
+- **Queue.** Replies arriving while one is spoken are queued (``max_queue``, oldest dropped); with
+  ``interrupt`` a new reply cuts the current one short at the next block (its utterance is ended
+  there).
+- **Errors.** A sentence that fails to synthesize is skipped (``tts_errors``); a reply that fails
+  is counted and logged, and the next one is still spoken. The report (:meth:`ReplySpeaker.status`)
+  is ERROR while TTS failed and nothing was spoken yet, WARN once a TTS error happened.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import queue
+import threading
+from collections import deque
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from robogesture.audio.source_runner import SourceClock
+from robogesture.audio.sources import AudioBlock
+from robogesture.diagnostics import ERROR, OK, WARN, Status
+from robogesture.dialogue.speech import SentenceStreamer, SpokenSentence, prosody_for
+from robogesture.timing import summarize_ms
+
+logger = logging.getLogger(__name__)
+SILENCE_RATE = 22050  # the sample rate of silence before any sentence set one
+UNTIL_MARGIN_S = 0.3  # speaking_until: after the audio and the playout delay
+
+
+@dataclass
+class _Utterance:
+    """The audio utterance of the reply being spoken: the per-sentence bookkeeping."""
+
+    reply: dict
+    uid: str
+    recv_mono: float  # when the reply was received (monotonic clock)
+    recv_ros: float  # ... and on the audio clock
+    seq: int = 0  # blocks published
+    t_next: float | None = None  # audio time of the next sentence (None: nothing spoken yet)
+    t0: float | None = None  # audio time of the first block
+    t_end: float | None = None  # end of the audio published
+    ended: bool = False  # the end_of_utterance block went out
+    sr: int = SILENCE_RATE  # the last sentence's sample rate (silence is made at it)
+    waited: bool = False  # silence filled while the next sentence was synthesized
+    tts_first: float = 0.0  # s from receiving the reply to its first audio
+
+
+class ReplySpeaker:
+    """Replies spoken as audio blocks on ``clock`` (module doc). ``sentences(text, engine, voice,
+    seed=, **prosody)`` makes the sentence stream of a reply (a SentenceStreamer: a test passes one
+    of its own); ``log``: info / warning / error (rclpy's or Python's logger)."""
+
+    def __init__(
+        self,
+        publish: Callable[[AudioBlock], None],
+        event: Callable[[dict], None],
+        clock: SourceClock,
+        delay_for: Callable[[float], float],
+        *,
+        engine: str = "piper",
+        voice: str | None = None,
+        block_s: float = 0.02,
+        lead_s: float = 0.1,
+        fill_lead_s: float = 0.1,
+        sentence_gap: float = 0.15,
+        max_queue: int = 2,
+        interrupt: bool = False,
+        tempo_to_rate: bool = True,
+        seed: int = 0,
+        sentences: Callable[..., SentenceStreamer] = SentenceStreamer,
+        log=None,
+    ) -> None:
+        self.publish, self.event, self.clock, self.delay_for = publish, event, clock, delay_for
+        self.engine, self.voice, self.tempo_to_rate, self.seed = engine, voice, tempo_to_rate, seed
+        self.block_s, self.lead_s, self.fill_lead_s, self.sentence_gap = block_s, lead_s, fill_lead_s, sentence_gap
+        self.max_queue, self.interrupt, self.sentences, self.log = max_queue, interrupt, sentences, log or logger
+        self.counts = {
+            "replies": 0,
+            "spoken": 0,
+            "sentences": 0,
+            "tts_errors": 0,
+            "dropped": 0,
+            "interrupted": 0,
+            "late_sentences": 0,
+            "silence_fill_s": 0.0,
+            "bad_input": 0,  # counted by the node: replies it could not read
+            "blocks": 0,
+        }
+        self.first_audio_ms: deque[float] = deque(maxlen=200)
+        self.state = "idle"
+        self.last_error = ""
+        self._queue: queue.Queue = queue.Queue()
+        self._new_reply = threading.Event()
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+
+    # ------------------------------------------------------------------ control
+    def warm_up(self) -> None:
+        """Load the voice now (Piper: ~1 s) so the first reply is not slower than the others."""
+        from robogesture.audio import tts
+
+        try:
+            tts.synthesize("Hello.", engine=self.engine, voice=self.voice)
+        except Exception as exc:  # noqa: BLE001 - reported; each reply retries
+            self.last_error = f"TTS warm-up failed: {type(exc).__name__}: {exc}"
+            self.log.error(self.last_error)
+
+    def enqueue(self, reply: dict) -> None:
+        """A reply (a /dialogue/reply payload with its ``text``) to speak after those queued."""
+        self.counts["replies"] += 1
+        while self._queue.qsize() >= max(1, self.max_queue):
+            try:
+                self._queue.get_nowait()
+                self.counts["dropped"] += 1
+            except queue.Empty:
+                break
+        self._queue.put((reply, self.clock.monotonic(), self.clock.now()))
+        if self.interrupt:
+            self._new_reply.set()
+
+    def start(self) -> ReplySpeaker:
+        self._thread = threading.Thread(target=self.run, name="speaker", daemon=True)
+        self._thread.start()
+        return self
+
+    def stop(self, timeout: float = 3.0) -> None:
+        """Stop at the next block (the utterance in progress is ended) and join the thread."""
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout=timeout)
+
+    def run(self) -> None:
+        while not self._stop.is_set():
+            self.step()
+
+    def step(self, timeout: float = 0.1) -> bool:
+        """Speak the next queued reply, waiting up to ``timeout`` s for one; False if none came."""
+        try:
+            r, recv_mono, recv_ros = self._queue.get(timeout=timeout)
+        except queue.Empty:
+            return False
+        self._new_reply.clear()
+        try:
+            self.speak(r, recv_mono, recv_ros)
+        except Exception as exc:  # noqa: BLE001 - the next reply must still be spoken
+            self.counts["tts_errors"] += 1
+            self.last_error = f"{type(exc).__name__}: {exc}"
+            self.log.error(f"speaking {r.get('reply_id')} failed: {self.last_error}")
+        self.state = "idle"
+        return True
+
+    # ------------------------------------------------------------------ one reply
+    def speak(self, reply: dict, recv_mono: float, recv_ros: float) -> None:
+        """Speak ``reply`` (received at ``recv_mono`` on the monotonic clock, ``recv_ros`` on the audio one)."""
+        u = _Utterance(reply, str(reply.get("reply_id") or f"reply@{recv_ros:.3f}"), recv_mono, recv_ros)
+        prosody = prosody_for(self.engine, float(reply.get("tempo") or 1.0)) if self.tempo_to_rate else {}
+        self.state = "synthesizing"
+        streamer = self.sentences(reply["text"].strip(), self.engine, self.voice, seed=self.seed, **prosody)
+        if not streamer.sentences:
+            self.log.warning(f"{u.uid}: reply has no words to speak")
+            streamer.close()
+            return
+        try:
+            while (s := streamer.get(timeout=0.01)) is not None:
+                if s is streamer.WAITING:
+                    if self._fill_while_waiting(u):
+                        return
+                elif s.samples.size == 0:
+                    self.counts["tts_errors"] += 1
+                    self.last_error = streamer.errors[-1] if streamer.errors else "empty sentence"
+                    self.log.error(f"{u.uid}: {self.last_error}: sentence skipped")
+                elif not self._sentence(u, s):
+                    return
+        finally:
+            streamer.close()
+            self._end(u)
+
+    def _fill_while_waiting(self, u: _Utterance) -> bool:
+        """The next sentence is not made yet: once it is due (``fill_lead_s`` ahead), silence up to
+        ``fill_lead_s`` ahead of now. True when a newer reply cut the utterance short meanwhile."""
+        if u.t_next is None or self.clock.now() < u.t_next - self.fill_lead_s:
+            return False
+        cut = self._cut()
+        self._fill_silence(u, self.clock.now() + self.fill_lead_s, cut)
+        u.t_end, u.waited = u.t_next, True
+        if cut:
+            u.ended = True
+            self._interrupted(u)
+        return cut
+
+    def _sentence(self, u: _Utterance, s: SpokenSentence) -> bool:
+        """Publish sentence ``s`` block by block; False when the reply stops here (stopped, interrupted)."""
+        now = self.clock.now()
+        if u.t_next is None:
+            u.t0 = u.t_next = now
+            u.tts_first = self.clock.monotonic() - u.recv_mono
+            self.first_audio_ms.append(u.tts_first * 1e3)
+            self.state = "speaking"
+        elif u.waited or u.t_next < now:
+            self.counts["late_sentences"] += 1
+            if u.t_next < now:  # silence up to now: a jump in the stamps would split the utterance
+                self._fill_silence(u, now, False)
+        u.waited = False
+        dur, u.sr = s.samples.size / s.sample_rate, s.sample_rate
+        self._event(
+            u,
+            "start" if s.index == 0 or u.seq == 0 else "sentence",
+            sentence=s.index,
+            text=s.text,
+            t_audio_start=u.t_next,
+            tts_s=s.synth_s,
+            t_reply_received=u.recv_ros,
+            tts_first_audio_s=u.tts_first,
+            speaking_until=u.t_next + dur + self.delay_for(u.t0) + UNTIL_MARGIN_S,
+            words=[[w, round(u.t_next + a, 4), round(u.t_next + b, 4)] for w, a, b in s.words],  # on the timeline
+        )
+        n = max(1, int(round(self.block_s * s.sample_rate)))
+        k = 0
+        while k < s.samples.size:
+            t_block = u.t_next + k / s.sample_rate
+            if not self._wait_until(t_block - self.lead_s):
+                return False
+            m = self._catch_up_samples(t_block, n, s.sample_rate)
+            cut = self._cut()
+            eou = cut or (s.last and k + m >= s.samples.size)
+            self._publish(u, s.samples[k : k + m], s.sample_rate, t_block, eou)
+            u.t_end = t_block + min(m, s.samples.size - k) / s.sample_rate
+            u.ended = u.ended or eou
+            k += m
+            if cut:
+                self._interrupted(u)
+                return False
+        self.counts["sentences"] += 1
+        u.t_end = u.t_next + dur
+        u.t_next = u.t_end + self.sentence_gap
+        return True
+
+    def _end(self, u: _Utterance) -> None:
+        """The utterance is over: ended if no block said so (the last sentence failed or we stopped), the end event."""
+        blocks = u.seq
+        if blocks and not u.ended:
+            self._publish(u, np.zeros(0, np.float32), SILENCE_RATE, 0.0, True)
+        if blocks:
+            self.counts["spoken"] += 1
+            until = (u.t_end or self.clock.now()) + self.delay_for(u.t0) + UNTIL_MARGIN_S
+            self._event(u, "end", t_audio_start=u.t0, t_audio_end=u.t_end, speaking_until=until)
+            self.log.info(f"{u.uid} spoken: {blocks} blocks from t={u.t0:.3f}")
+
+    # ------------------------------------------------------------------ blocks
+    def _cut(self) -> bool:
+        return self.interrupt and self._new_reply.is_set()
+
+    def _interrupted(self, u: _Utterance) -> None:
+        self.counts["interrupted"] += 1
+        self.log.info(f"{u.uid} interrupted by a newer reply")
+
+    def _wait_until(self, t: float) -> bool:
+        while not self._stop.is_set():
+            remaining = t - self.clock.now()
+            if remaining <= 0:
+                return True
+            self.clock.wait(self._stop, min(remaining, 0.02))
+        return False
+
+    def _catch_up_samples(self, t: float, block: int, sr: int) -> int:
+        """Samples for the block starting at ``t``: one block, or all the whole blocks already due
+        ``lead_s`` ahead of now, at most 0.5 s."""
+        due = int((self.clock.now() + self.lead_s - t) * sr) // block * block
+        return min(max(block, due), max(block, int(0.5 * sr) // block * block))
+
+    def _fill_silence(self, u: _Utterance, until: float, eou: bool) -> None:
+        """Blocks of silence from ``u.t_next`` to at least ``until`` (at least one block, each <= 0.5 s),
+        contiguous on the timeline; the last one ends the utterance when ``eou``."""
+        sr, t = u.sr, u.t_next
+        block = max(1, int(round(self.block_s * sr)))
+        total = max(block, math.ceil((until - t) * sr / block - 1e-6) * block)
+        step = max(block, int(0.5 * sr) // block * block)
+        for k in range(0, total, step):
+            n = min(step, total - k)
+            self._publish(u, np.zeros(n, np.float32), sr, t, eou and k + n >= total)
+            t += n / sr
+            self.counts["silence_fill_s"] += n / sr
+        u.t_next = t
+
+    def _publish(self, u: _Utterance, x: np.ndarray, sr: int, t: float, eou: bool) -> None:
+        self.publish(AudioBlock(x, int(sr), t, u.seq, u.uid, bool(eou)))
+        u.seq += 1
+        self.counts["blocks"] += 1
+
+    def _event(self, u: _Utterance, event: str, **extra) -> None:
+        payload = {"reply_id": u.reply.get("reply_id", ""), "audio_utterance_id": u.uid, "event": event}
+        self.event({**payload, "t_published": self.clock.now(), **extra})
+
+    # ------------------------------------------------------------------ diagnostics
+    def status(self) -> Status:
+        f = summarize_ms(list(self.first_audio_ms))
+        values = {
+            "engine": self.engine,
+            "state": self.state,
+            **self.counts,
+            "tts_first_audio_ms_median": f["median"],
+            "tts_first_audio_ms_p99": f["p99"],
+            "queued": self._queue.qsize(),
+            "last_error": self.last_error,
+        }
+        if self.last_error and not self.counts["spoken"]:
+            return ERROR, self.last_error, values
+        if self.counts["tts_errors"]:
+            return WARN, f"{self.counts['tts_errors']} TTS error(s); last: {self.last_error}", values
+        return OK, f"{self.state}: {self.counts['spoken']} replies spoken", values
