@@ -33,6 +33,7 @@ def _pair(
     class_input: bool = False,
     template_input: bool = False,
     beat_input: bool = False,
+    limit_margin: float = 0.0,
 ):
     tiny = tiny_model_config()
     cfg = dataclasses.replace(
@@ -46,9 +47,12 @@ def _pair(
         template_classes=tiny.aligner.num_outputs if template_input else 0,
         template_frames=12 if template_input else 0,
         beat_input=beat_input,
+        limit_margin=limit_margin,
     )
     gen = Generator(cfg.with_ablations(ab or Ablations()))
     _randomize(gen, std=0.06)  # a tame random network: not chaotic over the chunks' feedback
+    if limit_margin > 0:  # limits the random motion reaches: the bends are part of the comparison
+        gen.set_limits(torch.full((cfg.num_joints,), -0.15), torch.full((cfg.num_joints,), 0.15))
     if template_input:  # a bank with a 12-frame gesture for every class, both sides
         g = torch.Generator().manual_seed(3)
         with torch.no_grad():
@@ -74,13 +78,19 @@ def _chunks(stage: GeneratorStage, feats) -> np.ndarray:
 
 
 @pytest.mark.parametrize("guidance", ["none", "history", "history_audio"])
-# class_template: + beat input; the only_dit ablation in the slow tier (each case exports and runs both: ~1.5 s)
-@pytest.mark.parametrize("variant", ["full", "class_template", pytest.param("only_dit", marks=pytest.mark.slow)])
+# class_template: + beat input; bounded: + the bounded coordinate (limit_margin); the only_dit ablation
+# in the slow tier (each case exports and runs both: ~1.5 s)
+@pytest.mark.parametrize(
+    "variant", ["full", "class_template", "bounded", pytest.param("only_dit", marks=pytest.mark.slow)]
+)
 def test_generator_stage_gives_the_same_chunks_on_both_runtimes(tmp_path, monkeypatch, guidance, variant):
     monkeypatch.setenv("ROBOGESTURE_OUT", str(tmp_path / "out"))
     ab = Ablations(only_dit=True) if variant == "only_dit" else None
-    v3 = variant == "class_template"
-    tiny, gen, joints, aligner = _pair(tmp_path, ab, class_input=v3, template_input=v3, beat_input=v3)
+    v3 = variant in ("class_template", "bounded")
+    margin = 0.03 if variant == "bounded" else 0.0
+    tiny, gen, joints, aligner = _pair(
+        tmp_path, ab, class_input=v3, template_input=v3, beat_input=v3, limit_margin=margin
+    )
     a_stage = AlignerStage(aligner, 1, runtime="torch")
     codes = np.random.default_rng(0).integers(0, tiny.aligner.codebook_size, size=(160, tiny.aligner.num_codebooks))
     feats = a_stage.push(codes) + a_stage.flush()
@@ -94,6 +104,8 @@ def test_generator_stage_gives_the_same_chunks_on_both_runtimes(tmp_path, monkey
     }
     assert np.all(np.isfinite(out["torch"]))
     assert float(np.abs(out["torch"]).max()) > 0.05  # a random network moves: the comparison is not of zeros
+    if margin:
+        assert float(np.abs(out["torch"]).max()) <= 0.15 + margin + 1e-6
     np.testing.assert_allclose(out["onnx"], out["torch"], atol=ATOL, rtol=0)
 
 

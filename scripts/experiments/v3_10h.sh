@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # The v3 recipe on the standard 10 h semantic corpus (reports/models_v3.md section 6), 2-core budget:
 #
-#   ./scripts/experiments/v3_10h.sh [corpus|stage1|v3d|all|stage1m|v3e]   (default all; each step skips what is done)
+#   ./scripts/experiments/v3_10h.sh [corpus|stage1|v3d|all|stage1m|v3e|v3f]   (default all; each step skips what is done)
 #
 #   corpus  robogesture synth --corpus semantic --hours 10 --seed 1   (~30 min; the standard corpus)
 #   stage1  the whisper_rvq aligner: 0.5 s lookahead, semantic bag, 3000 x 32, WSD; the step with the
@@ -13,6 +13,8 @@
 #   stage1m the same aligner with code-span masking (train.code_mask_p 0.15, spans up to 5 frames),
 #           4000 x 32, validated on the whole val split; best val CE -> train_v3m/stage1/best/
 #   v3e     v3d's stage 2 on the stage1m aligner at its last step (train_v3e); not part of `all`
+#   v3f     v3e with the bounded output coordinate (model.generator.limit_margin 0.03 rad: no output
+#           passes a joint limit by more than that); train_v3f, not part of `all`
 #
 # Resumable (training --resume, cache builds save every 250 utterances). Data and runs:
 # ROBOGESTURE_DATA (default ~/.cache/robogesture)/corpus/semantic, train_v3w10, train_v3d.
@@ -75,5 +77,9 @@ if [[ $WHAT == v3e ]]; then
     # the final step, not the lowest-CE one: val top-1 / top-5 0.661 / 0.874 at 4000 against 0.625 / 0.849
     # at the lowest CE (1750); the hit rate follows the head's argmax, not its calibration
     stage2 train_v3e "$D/train_v3m/stage1/aligner"
+fi
+if [[ $WHAT == v3f ]]; then
+    step "v3f: v3e with the bounded output coordinate"
+    stage2 train_v3f "$D/train_v3m/stage1/aligner" model.generator.limit_margin=0.03
 fi
 step "done"

@@ -231,6 +231,11 @@ class GeneratorConfig:
     # speech directly (the cure the motion-model issue names for a generator that moves the same in
     # silence); audio dropout drops it too
     beat_input: bool = False
+    # bounded output (v3f): > 0 makes the generator work in a coordinate that is the joint angle
+    # inside its range and bends smoothly near each limit, so no output lies more than this many
+    # radians past a limit (by construction: the data rests on limits, and a network fitted to it
+    # overshoots them by a few tenths of a radian otherwise). 0 = plain radians (v1 .. v3e).
+    limit_margin: float = 0.0
 
     def __post_init__(self) -> None:
         for name in (
@@ -269,6 +274,10 @@ class GeneratorConfig:
                 f"GeneratorConfig.{name} must be an integer >= 0",
             )
         _check(self.mlp_mult > 0, "GeneratorConfig.mlp_mult must be > 0")
+        _check(
+            isinstance(self.limit_margin, (int, float)) and 0.0 <= self.limit_margin <= 0.2,
+            f"GeneratorConfig.limit_margin must be in [0, 0.2] rad, got {self.limit_margin!r}",
+        )
         _check(0.0 <= self.dropout < 1.0, "GeneratorConfig.dropout must be in [0, 1)")
         if self.history_blocks is not None:
             self.history_blocks = sorted({int(b) for b in self.history_blocks})

@@ -162,6 +162,9 @@ class Generator(nn.Module):
         self.register_buffer("joint_mean", torch.zeros(D))
         self.register_buffer("joint_std", torch.ones(D))
         self.register_buffer("rest_pose", torch.zeros(D))  # radians; the default initial history
+        if cfg.limit_margin > 0:  # radians; the range the bounded coordinate bends into (set_limits)
+            self.register_buffer("joint_lower", torch.full((D,), -math.pi))
+            self.register_buffer("joint_upper", torch.full((D,), math.pi))
         self.x_in = nn.Linear(D, d)
         self.pos = nn.Parameter(_sinusoid(H + T, d)[None] * 0.1)
         # each history token sees its frame and the frame-to-frame change (the kinematic state)
@@ -272,11 +275,62 @@ class Generator(nn.Module):
             self.joint_std.copy_(torch.as_tensor(std, dtype=torch.float32).clamp_min(min_std))
             self.rest_pose.copy_(torch.as_tensor(mean if rest_pose is None else rest_pose, dtype=torch.float32))
 
+    def set_limits(self, lower, upper) -> None:
+        """Joint limits (radians) of a bounded generator (``cfg.limit_margin`` > 0)."""
+        lower, upper = (torch.as_tensor(b, dtype=torch.float32) for b in (lower, upper))
+        m = self.cfg.limit_margin
+        if m <= 0:
+            raise ValueError("set_limits: this generator is not bounded (GeneratorConfig.limit_margin is 0)")
+        if lower.shape != self.joint_lower.shape or upper.shape != self.joint_upper.shape:
+            raise ValueError(f"set_limits: {tuple(lower.shape)} limits for {self.cfg.num_joints} joints")
+        if bool(torch.any(upper - lower < 4 * m)):
+            raise ValueError(f"set_limits: a joint range is narrower than 4 x limit_margin ({4 * m} rad)")
+        with torch.no_grad():
+            self.joint_lower.copy_(lower)
+            self.joint_upper.copy_(upper)
+
+    # The bounded coordinate u of a joint with limits [lo, hi] and margin m: q = u inside
+    # [lo + m, hi - m]; beyond, q = knee + 2m tanh((u - knee) / 2m), which is smooth (slope 1 at the
+    # knee) and never passes lo - m or hi + m. A frame resting on a limit sits 0.1 m past it in u,
+    # so the coordinate is the angle almost everywhere and the stats of the data in radians serve it.
+    def _to_angle(self, u: torch.Tensor) -> torch.Tensor:
+        m = self.cfg.limit_margin
+        if m <= 0:
+            return u
+        top, bottom = self.joint_upper - m, self.joint_lower + m
+        w = 2 * m
+        above = top + w * torch.tanh((u - top) / w)
+        below = bottom + w * torch.tanh((u - bottom) / w)
+        return torch.where(u > top, above, torch.where(u < bottom, below, u))
+
+    def _from_angle(self, q: torch.Tensor) -> torch.Tensor:
+        m = self.cfg.limit_margin
+        if m <= 0:
+            return q
+        top, bottom = self.joint_upper - m, self.joint_lower + m
+        w = 2 * m
+        edge = 1.0 - 1e-3  # an angle at or past limit + m maps to a finite u
+
+        def atanh(x: torch.Tensor) -> torch.Tensor:  # (ONNX opset 17 has no exporter for aten::atanh)
+            return 0.5 * torch.log((1.0 + x) / (1.0 - x))
+
+        above = top + w * atanh(((q - top) / w).clamp(0.0, edge))
+        below = bottom + w * atanh(((q - bottom) / w).clamp(-edge, 0.0))
+        return torch.where(q > top, above, torch.where(q < bottom, below, q))
+
     def normalize(self, q: torch.Tensor) -> torch.Tensor:
-        return (q - self.joint_mean) / self.joint_std
+        """Radians -> the generator's normalised coordinate."""
+        return (self._from_angle(q) - self.joint_mean) / self.joint_std
 
     def denormalize(self, m: torch.Tensor) -> torch.Tensor:
-        return m * self.joint_std + self.joint_mean
+        """The generator's normalised coordinate -> radians (within ``limit_margin`` of the limits
+        when bounded)."""
+        return self._to_angle(m * self.joint_std + self.joint_mean)
+
+    def angle_bounds(self) -> tuple[torch.Tensor, torch.Tensor] | None:
+        """(lower, upper) radians no output passes, or None for an unbounded generator."""
+        m = self.cfg.limit_margin
+        return None if m <= 0 else (self.joint_lower - m, self.joint_upper + m)
 
     def set_templates(self, bank) -> None:
         """Copy a :class:`robogesture.models.templates.TemplateBank` into the buffers."""

@@ -368,6 +368,8 @@ class GeneratorStage:
             ).lengths()
             self.templates = TemplateTracker(lengths, generator.cfg.chunk_frames, self.cfg.template_min_confidence)
         self._smooth, self._smooth_radius = smoothing_kernels(self.cfg, joints, fps)
+        bounds = generator.angle_bounds()
+        self._bounds = None if bounds is None else tuple(b.numpy().astype(np.float32) for b in bounds)
         self._smooth_matrices: dict[tuple[int, int], np.ndarray] = {}
         self._utterances = 0
         self.reset()
@@ -573,6 +575,12 @@ class GeneratorStage:
                 q = self._smooth_chunk(q)
             if cfg.blend_frames > 0 and self._has_previous:
                 q = self._blend(q)
+            if self._bounds is not None:
+                # a bounded generator's frames lie within limit_margin of the limits; the smoothing's
+                # local linear fit near the chunk's end and the blend with the previous chunk's
+                # extrapolation may carry a trend past that band: they are held to it (the drivers;
+                # coupled joints follow them again). A no-op on the network's own frames.
+                q = self.joints.apply_couplings(np.clip(q, *self._bounds))
         self._history = np.concatenate([self._history, q], axis=0)[-gen.cfg.history_frames :]
         self._has_previous = True
         self._null_history = False

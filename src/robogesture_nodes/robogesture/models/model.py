@@ -85,6 +85,8 @@ class GestureModel(nn.Module):
             raise ValueError("generator and aligner disagree on chunk/history frames")
         self.aligner = Aligner(aligner_cfg)
         self.generator = Generator(generator_cfg)
+        if generator_cfg.limit_margin > 0:  # the bounded coordinate bends at the robot's limits
+            self.generator.set_limits(joints.lower, joints.upper)
         self.joints = joints
         self.register_buffer("hand_mask", torch.tensor(joints.hand, dtype=torch.bool), persistent=False)
         self.register_buffer("coupled_mask", torch.tensor(joints.coupled, dtype=torch.bool), persistent=False)
