@@ -19,12 +19,13 @@
 #   MODEL_SET="model.aligner.lookahead_s=0.5" (a 0.5 s lookahead aligner: docs/MODELS.md)
 #   STAGE2_SET (default empty): train.* values for stage 2 only, e.g. STAGE2_SET="train.losses.lambda_limit=10"
 #   (the joint-limit hinge: docs/MODELS.md)
-#   RECIPE (default v1, the shipped pair's): v3 = whisper_rvq codes, a 0.5 s lookahead aligner (stage 1
-#   4000 steps, WSD schedule), then a frozen aligner and the v3 generator (gesture templates, the
-#   aligner's beat prediction as input, 3 / 6 Hz smoothing at inference, class input with a 50 % ground-truth teacher, weight per degree of freedom, history noise 0.1 and 30 %
-#   masking, audio dropout 0.1, joint-limit hinge, sources semantic 3 : beat 1; 10000 steps, WSD):
-#   reports/models_v3.md. RECIPE's values come first; MODEL_SET / STAGE2_SET / *_STEPS given
-#   explicitly override them.
+#   RECIPE (default v1, the shipped pair's): v3 = the v3f pair of reports/models_v3.md: whisper_rvq
+#   codes; stage 1 a 0.5 s lookahead aligner with code-span masking (4000 steps, WSD); stage 2 a frozen
+#   aligner and the v3 generator (gesture templates, class input with a 50 % ground-truth teacher, the
+#   aligner's beat prediction as input, the bounded output coordinate, 3 / 6 Hz smoothing at inference,
+#   weight per degree of freedom, history noise 0.1 and 30 % masking, audio dropout 0.1, joint-limit
+#   hinge 30, the semantic corpus only; 3000 steps, WSD). RECIPE's values come first; MODEL_SET /
+#   STAGE2_SET / *_STEPS given explicitly override them.
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 ROOT=$PWD
@@ -39,15 +40,16 @@ case $RECIPE in
   v3)
     TOKENIZER_CONFIG=${TOKENIZER_CONFIG:-config/tokenizer_whisper_rvq.yaml}
     MODEL_SET=${MODEL_SET:-"model.aligner.lookahead_s=0.5 model.generator.class_input=true
-      model.generator.template_input=true model.generator.beat_input=true model.inference.smooth_hz=3.0
-      model.inference.smooth_hz_hands=6.0"}
+      model.generator.template_input=true model.generator.beat_input=true model.generator.limit_margin=0.03
+      model.inference.smooth_hz=3.0 model.inference.smooth_hz_hands=6.0"}
     STAGE1_STEPS=${STAGE1_STEPS:-4000}
-    STAGE2_STEPS=${STAGE2_STEPS:-10000}
-    STAGE1_SET=${STAGE1_SET:-"train.schedule=wsd"}
+    STAGE2_STEPS=${STAGE2_STEPS:-3000}
+    STAGE1_SET=${STAGE1_SET:-"train.schedule=wsd train.best_metric=ce train.val_batches=58 train.code_mask_p=0.15
+      train.code_mask_span=5"}
     STAGE2_SET=${STAGE2_SET:-"train.schedule=wsd train.freeze_aligner=true train.p_class_teacher=0.5
       train.losses.hand_weight=1.0 train.losses.coupled_weight=0 train.history_noise=0.1 train.p_history_drop=0.3
-      train.p_audio_drop=0.1 train.losses.lambda_limit=10 train.p_template_drop=0.1 train.sources.semantic=3.0
-      train.sources.beat=1.0 train.ema_decay=0.995"}
+      train.p_audio_drop=0.1 train.losses.lambda_limit=30 train.p_template_drop=0.1 train.sources.semantic=1.0
+      train.sources.beat=0 train.ema_decay=0.995"}
     RUNS=${RUNS:-$DATA/train_v3}
     ;;
   *) echo "RECIPE: v1 or v3, got '$RECIPE'" >&2; exit 2 ;;

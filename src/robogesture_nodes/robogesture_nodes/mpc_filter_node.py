@@ -32,6 +32,7 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState, TimeReference
 from std_msgs.msg import Float64MultiArray
 
+from robogesture.diagnostics import Rejections, SinceLastReport
 from robogesture.filter_stream import FilterStream, PlayoutThread
 from robogesture.node_params import MpcFilterParams
 from robogesture.robot import RobotConfig
@@ -70,10 +71,9 @@ class MpcFilterNode(Node):
         # robot-facing topics: Unitree's names out (robot.yaml ros_joint_suffix), either form in
         self.conv = JointStateConverter(self.cfg.ros_joint_names, aliases=self.cfg.joint_names)
         self.meas_conv = JointStateConverter(self.cfg.ros_joint_names, aliases=self.cfg.joint_names)
-        self.stats = {"chunks_received": 0, "rejected_chunks": 0}
-        self.rejected_by: dict[str, int] = {}
-        self.last_reject = ""
-        self._prev_status = {"filter_errors": 0, "rejected_chunks": 0, "late_chunks": 0}
+        self.chunks_received = 0
+        self.rejections = Rejections()
+        self._since = SinceLastReport("filter_errors", "rejected_chunks", "late_chunks")
 
         self.cmd_pub = self.create_publisher(JointState, "/robot/joint_cmd", pub_qos("/robot/joint_cmd"))
         self.create_subscription(MotionChunk, "/gesture/motion_raw", self._on_chunk, sub_qos("/gesture/motion_raw"))
@@ -126,13 +126,11 @@ class MpcFilterNode(Node):
         )
 
     def _reject(self, reason: str, detail: str, msg: MotionChunk) -> None:
-        self.stats["rejected_chunks"] += 1
-        self.rejected_by[reason] = self.rejected_by.get(reason, 0) + 1
-        self.last_reject = f"seq {msg.seq} ({msg.utterance_id!r}): {reason}: {detail}"
-        self.get_logger().warn(f"chunk rejected: {self.last_reject}")
+        what = self.rejections.add(reason, f"seq {msg.seq} ({msg.utterance_id!r}): {reason}: {detail}")
+        self.get_logger().warn(f"chunk rejected: {what}")
 
     def _on_chunk(self, msg: MotionChunk) -> None:
-        self.stats["chunks_received"] += 1
+        self.chunks_received += 1
         now, stamp, utt, seq = now_sec(self), to_sec(msg.header.stamp), str(msg.utterance_id), int(msg.seq)
         try:
             Q = self.stream.frames_of(
@@ -158,24 +156,23 @@ class MpcFilterNode(Node):
         values = self.stream.diagnostics()
         lag = self.playout.lag_summary()
         values.update(
-            self.stats,
+            chunks_received=self.chunks_received,
+            rejected_chunks=self.rejections.count,
             frames_published=self.playout.frames_published,
             joint_cmd_rate_hz=self.playout.rate_hz(),
             publish_lag_ms_min=lag["min"],
             publish_lag_ms_median=lag["median"],
             publish_lag_ms_p99=lag["p99"],
             publish_lag_ms_max=lag["max"],
-            rejected_by_reason=",".join(f"{k}:{v}" for k, v in sorted(self.rejected_by.items())),
-            last_reject=self.last_reject,
+            rejected_by_reason=self.rejections.summary(),
+            last_reject=self.rejections.last,
             parameter_changes=self.params.changes,
             playout_priority=self.playout.priority if not self.playout.priority_error else 0,
         )
-        prev = self._prev_status
-        self._prev_status = {k: values[k] for k in prev}
-        if values["filter_errors"] > prev["filter_errors"]:
+        grown = self._since.update(values)
+        if grown["filter_errors"]:
             return ERROR, "safety filter failed on a chunk (rejected)", values
-        new_late = values["late_chunks"] - prev["late_chunks"]
-        new_rejects = values["rejected_chunks"] - prev["rejected_chunks"]
+        new_late, new_rejects = grown["late_chunks"], grown["rejected_chunks"]
         if new_late or new_rejects:
             parts = [f"{new_late} late chunk(s)"] if new_late else []
             parts += [f"{new_rejects} rejected chunk(s)"] if new_rejects else []
