@@ -61,7 +61,9 @@ def main(argv: list[str] | None = None) -> int:
         return f' "{now[0]}"' if now else ""
 
     w, h = (int(v) for v in args.size.split("x"))
-    renderer = Renderer(w, h, camera="front", quality="pretty")
+    # the front view with head room for a raised hand (the MJCF's front camera cuts it off)
+    camera = {"lookat": (0.0, 0.0, 1.1), "distance": 1.7, "azimuth": 180.0, "elevation": -6.0}
+    renderer = Renderer(w, h, camera=camera, quality="pretty")
     frames = list(renderer.render_frames(run.raw[idx], [f"{t:.2f} s{spoken(t)}" for t in idx / fps]))
     sheet = np.concatenate([np.concatenate(frames[:3], axis=1), np.concatenate(frames[3:], axis=1)], axis=0)
     out = save_png(sheet, args.out)
