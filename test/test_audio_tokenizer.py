@@ -1,4 +1,5 @@
-"""The shipped rvq_mel tokenizer: streaming == offline, hierarchy, config switch, bad input."""
+"""The rvq_mel tokenizer (whisper_rvq shares its first 5 codebooks): streaming == offline, hierarchy,
+config switch, bad input."""
 
 from __future__ import annotations
 
@@ -118,8 +119,10 @@ def test_reconstruction_error_falls_as_codebooks_are_added(tok, speech, speech_e
 
 
 def test_backend_switch_is_one_config_value(tmp_path):
-    spec = tokenizer_spec()  # config/tokenizer.yaml
-    assert (spec.name, spec.frame_rate, spec.num_codebooks) == ("rvq_mel", 50.0, make_tokenizer().num_codebooks)
+    spec = tokenizer_spec()  # config/tokenizer.yaml: the shipped models' codes
+    assert (spec.name, spec.frame_rate, spec.num_codebooks) == ("whisper_rvq", 50.0, make_tokenizer().num_codebooks)
+    r = tokenizer_spec({"backend": "rvq_mel"})
+    assert (r.name, r.frame_rate, r.num_codebooks, r.codebook_size) == ("rvq_mel", 50.0, 8, 256)
     w = tokenizer_spec({"backend": "whisper_rvq"})
     assert (w.name, w.frame_rate, w.num_codebooks, w.codebook_size) == ("whisper_rvq", 50.0, 8, 256)
     mimi = tokenizer_spec({"backend": "mimi"})

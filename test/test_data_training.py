@@ -448,7 +448,7 @@ def test_an_interrupted_cache_build_resumes_where_it_stopped(tmp_path, model_cfg
     )
     clean, _, _ = tr.load_targets(corpus, tok_cfg, tmp_path / "clean", beat_cfg, progress=False)
     monkeypatch.setattr(tr, "PARTIAL_EVERY", 3)
-    real, calls = make_tokenizer(), []
+    real, calls = make_tokenizer(tok_cfg), []
 
     class Dies:  # the build is killed while encoding the 6th utterance
         name, sample_rate, num_codebooks, codebook_size = (

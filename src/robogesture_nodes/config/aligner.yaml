@@ -12,7 +12,7 @@ aligner:
                               # (same length) ends that much later, so a gesture can anticipate a keyword
                               # near the next chunk's start; adds as much latency. < 0 = as the aligner was
                               # trained (its config.json aligner.lookahead_s, `--set model.aligner.lookahead_s`
-                              # in `robogesture train`; the shipped models: 0). Another value: the node warns
+                              # in `robogesture train`; the shipped models: 0.5). Another value: the node warns
     topk: 5                   # top classes per message
     tokenizer: ""             # expected AudioTokens.tokenizer; "" = the checkpoint's meta.tokenizer, else
                               # config/tokenizer.yaml's backend if its geometry fits the checkpoint

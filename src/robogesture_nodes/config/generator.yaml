@@ -29,7 +29,7 @@ generator:
                               # (0 = no upper-body gestures). Run-time: `ros2 param set /generator amplitude 0.5`
     robot_config: ""          # robot.yaml (joint order, fps); "" = the project's config/robot.yaml
     diagnostics_period: 1.0   # s
-    playout_delay: 1.5        # s; keep equal to mpc_filter's: a chunk's deadline = its audio start + this - deadline_margin
+    playout_delay: 3.0        # s; keep equal to mpc_filter's: a chunk's deadline = its audio start + this - deadline_margin
     deadline_margin: 0.25     # s the filter and transport need before a chunk's first frame is due
     degrade: steps,passes     # deadline in danger: fewer ODE steps, then one guidance pass | passes,steps | off
     degrade_steps: 2          # ODE steps of the degraded levels

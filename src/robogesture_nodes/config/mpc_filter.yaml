@@ -5,11 +5,14 @@
 # (MpcFilterParams); all read-only (read at start) except the two marked run-time.
 mpc_filter:
   ros__parameters:
-    playout_delay: 1.5        # s: frame k of a chunk stamped with audio time a is commanded at
+    playout_delay: 3.0        # s: frame k of a chunk stamped with audio time a is commanded at
                               # a + k / fps + playout_delay. Must exceed the chunk length (1 s: a chunk
-                              # can only be generated once its audio is complete) plus the processing
-                              # time (tokenizer + aligner + generator + filter); speaker playback uses
-                              # the same delay (tokenizer_node.yaml). With adaptive_playout: the initial one
+                              # can only be generated once its audio is complete) plus what the models
+                              # wait for (the shipped aligner's 0.5 s lookahead, which whisper_rvq's 1 s
+                              # code blocks make 1 s) plus the processing time (tokenizer + aligner +
+                              # generator + filter): the shipped pair needed 2.34 and 2.66 s at p99 in
+                              # two demo runs here (reports/graph.md), + playout_margin. Speaker playback uses the same
+                              # delay (tokenizer_node.yaml). With adaptive_playout: the initial one
     adaptive_playout: true    # the delay follows the measured need of the chunks (ready time - audio time of
                               # frame 0: p99 + playout_margin, within [playout_min, playout_max]), from the
                               # next utterance on; published latched on /pipeline/playout_delay for the

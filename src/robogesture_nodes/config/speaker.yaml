@@ -14,7 +14,7 @@ speaker:
                               # the silence fill (kept apart from lead_s: a large lead_s releases known
                               # audio early without padding the reply with silence)
     sentence_gap: 0.15        # s of silence between sentences
-    playout_delay: 1.5        # s; keep equal to mpc_filter's and the tokenizer's (speaking_until)
+    playout_delay: 3.0        # s; keep equal to mpc_filter's and the tokenizer's (speaking_until)
     max_queue: 2              # replies waiting while one is spoken (oldest dropped)
     interrupt: false          # true: a new reply cuts the one being spoken
     seed: 0                   # Piper noise seed

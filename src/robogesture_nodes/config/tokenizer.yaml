@@ -1,6 +1,6 @@
 # Audio tokenizer backend (robogesture.audio.tokenizer.make_tokenizer). Switching backend is this
 # one value; the aligner sizes itself from robogesture.audio.tokenizer.tokenizer_spec().
-backend: rvq_mel            # rvq_mel | whisper_rvq (embedded, trained by the project) | mimi (moshi's Mimi)
+backend: whisper_rvq            # rvq_mel | whisper_rvq (embedded, trained by the project) | mimi (moshi's Mimi)
 
 rvq_mel:
   # 16 kHz, 20 ms frames (50 Hz), 8 codebooks x 256; see models/tokenizer_rvq/MODEL_CARD.md

@@ -25,7 +25,7 @@ tokenizer:
     playback: false           # play the audio to a speaker delayed by playout_delay (in sync with motion);
                               # no output device -> reported on /diagnostics, the node carries on
     playback_device: ""       # sounddevice output name or index; "" = default
-    playout_delay: 1.5        # s; keep equal to mpc_filter's playout_delay
+    playout_delay: 3.0        # s; keep equal to mpc_filter's playout_delay
     max_chunk_s: 2.0          # source topic: longest AudioChunk accepted (s); longer ones and sample rates
                               # outside 8-96 kHz are dropped before any copy (rejected_too_long / _sample_rate)
     tokenizer_config: ""      # path of tokenizer.yaml; "" = the project's config/tokenizer.yaml

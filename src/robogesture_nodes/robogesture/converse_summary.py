@@ -34,9 +34,11 @@ from pathlib import Path
 import numpy as np
 
 from robogesture.demo_summary import _float, _last, commanded_frames, read_bag, render_frames, summarize
+from robogesture.node_params import MpcFilterParams
 
 DIALOGUE = ("/dialogue/utterance", "/dialogue/reply", "/dialogue/speech")
 MOTION_TAIL_S = 1.0  # frames of a reply: its audio span (+ the playout delay) and this much after
+DEFAULT_PLAYOUT_S = MpcFilterParams().playout_delay  # when the bag has no mpc_filter report
 
 
 @dataclass
@@ -158,7 +160,7 @@ def summarize_converse(bag: str | Path, classifier_dir: str | Path | None = None
     data = read_bag(bag)
     conv = read_converse(bag)
     demo = summarize(data)
-    default = _float(_last(data, "mpc_filter", "playout_delay_initial_s")) or 1.5
+    default = _float(_last(data, "mpc_filter", "playout_delay_initial_s")) or DEFAULT_PLAYOUT_S
     t = turns(conv, data, _classifier(classifier_dir), default)
     lat = [x["t_first_motion"] - x["t_user_end"] for x in t if x["t_first_motion"] is not None and x["t_user_end"]]
     summary = {
@@ -188,7 +190,7 @@ def sound_track(
     if listen is not None:
         x, rate = listen
         put(resample(np.asarray(x, np.float32), rate, sr).astype(np.float32), t0)
-    default = _float(_last(data, "mpc_filter", "playout_delay_initial_s")) or 1.5
+    default = _float(_last(data, "mpc_filter", "playout_delay_initial_s")) or DEFAULT_PLAYOUT_S
     for stamp, rate, x in conv.audio:
         if x.size:
             put(resample(x, rate, sr).astype(np.float32) if rate != sr else x, stamp + delay_for(conv, stamp, default))

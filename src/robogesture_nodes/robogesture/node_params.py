@@ -128,7 +128,7 @@ class MpcFilterParams:
     ``dist_th`` and ``activation_margin`` override two of them, also at run time."""
 
     playout_delay: float = param(
-        1.5, "s added to the audio time of every frame (the initial delay when adaptive_playout is on)", lo=0.0
+        3.0, "s added to the audio time of every frame (the initial delay when adaptive_playout is on)", lo=0.0
     )
     adaptive_playout: bool = param(
         True,
@@ -248,7 +248,7 @@ class GeneratorParams:
     robot_config: str = param("", "robot.yaml path; '' = the project's")
     diagnostics_period: float = param(1.0, "s between /diagnostics reports", lo=0.0, lo_open=True)
     playout_delay: float = param(
-        1.5,
+        3.0,
         "s; the mpc_filter's initial playout delay (keep them equal; its adaptive "
         "delay then comes on /pipeline/playout_delay); 0 = never degrade",
         lo=0.0,
@@ -379,7 +379,7 @@ class TokenizerParams:
     playback: bool = param(False, "play the audio to a speaker delayed by playout_delay (in sync with the motion)")
     playback_device: str = param("", "sounddevice output name or index; '' = default")
     playout_delay: float = param(
-        1.5, "s; keep equal to mpc_filter's playout_delay (then its adaptive delay on /pipeline/playout_delay)", lo=0.0
+        3.0, "s; keep equal to mpc_filter's playout_delay (then its adaptive delay on /pipeline/playout_delay)", lo=0.0
     )
     max_chunk_s: float = param(2.0, f"source topic: {MAX_CHUNK}", lo=0.0, lo_open=True)
     tokenizer_config: str = param("", "path of tokenizer.yaml; '' = the project's config/tokenizer.yaml")
@@ -519,7 +519,7 @@ class SpeakerParams:
     lead_s: float = param(0.1, "s a block of synthesized audio is released before its audio time", lo=0.0)
     fill_lead_s: float = param(0.1, "s before its audio time a missing next sentence starts the silence fill", lo=0.0)
     sentence_gap: float = param(0.15, "s of silence between sentences", lo=0.0)
-    playout_delay: float = param(1.5, "s; keep equal to mpc_filter's and the tokenizer's (speaking_until)", lo=0.0)
+    playout_delay: float = param(3.0, "s; keep equal to mpc_filter's and the tokenizer's (speaking_until)", lo=0.0)
     max_queue: int = param(2, "replies waiting while one is spoken (oldest dropped; 0 counts as 1)", lo=0)
     interrupt: bool = param(False, "true: a new reply cuts the one being spoken")
     seed: int = param(0, "Piper noise seed", lo=0)

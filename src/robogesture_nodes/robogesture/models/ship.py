@@ -285,12 +285,25 @@ def write_cards(
                 [
                     _eval_section(
                         report,
-                        ["fgd", "bc", "bc_gt", "div", "mse", "col_raw", "col_filtered", "semantic_hit_rate", "eclipse"],
+                        [
+                            "fgd",
+                            "bc",
+                            "bc_gt",
+                            "div",
+                            "mse",
+                            "col_raw",
+                            "col_filtered",
+                            "semantic_hit_rate",
+                            "semantic_hit_rate_oracle",
+                            "eclipse",
+                        ],
                     ),
                     "",
                     _limits_line(report),
                     "",
                     _diversity_line(report),
+                    "",
+                    _forced_line(report),
                 ]
             ),
         ),
@@ -346,10 +359,21 @@ def _limits_line(report: dict[str, Any] | None) -> str:
     lim = (report or {}).get("details", {}).get("limit_violations")
     if not lim:
         return ""
-    return (
+    line = (
         f"Joint-limit violations of the raw generated motion (before the safety filter): {lim.get('raw')} "
-        f"values in {lim.get('frames')} frames x {lim.get('joints')} joints."
+        f"values at or past a limit in {lim.get('frames')} frames x {lim.get('joints')} joints"
     )
+    beyond, largest = _number(lim.get("raw_beyond_tolerance")), _number(lim.get("raw_max_overshoot_rad"))
+    if beyond is not None:
+        line += f"; {int(beyond)} beyond {lim.get('tolerance_rad', LIMIT_TOLERANCE)} rad"
+        line += f" (the largest overshoot {largest:.3f} rad)" if largest is not None else ""
+    return line + ". After the filter: " + f"{lim.get('filtered')}."
+
+
+def _forced_line(report: dict[str, Any] | None) -> str:
+    """What a pair shipped with ``--force`` misses of the shipping bars ("" when it passes them)."""
+    problems = shipping_problems(report) if report is not None else []
+    return ("Shipped with `--force`, missing a shipping bar: " + "; ".join(problems) + ".") if problems else ""
 
 
 __all__ = ["LIMIT_TOLERANCE", "RunRecord", "shipping_problems", "write_cards"]
