@@ -45,17 +45,17 @@ SEM_UTTERANCES = [
 BEAT_UTTERANCES = [(4, "train")] * 6 + [(3, "val")]
 
 
-def _utterance(rng: np.random.Generator, robot: RobotConfig, seconds: float, semantic: bool):
-    n, ns = round(seconds * FPS), round(seconds * SR)
+def _utterance(rng: np.random.Generator, robot: RobotConfig, seconds: int, semantic: bool):
+    n, ns = seconds * FPS, seconds * SR
     t = np.arange(n) / FPS
     D = robot.dim
     motion = robot.rest + 0.05 * np.sin(2 * np.pi * 0.3 * t[:, None] + rng.uniform(0, 6.3, D))
-    strokes = np.sort(rng.uniform(0.3, seconds - 0.3, size=int(2 * seconds)))
+    strokes = np.sort(rng.uniform(0.3, seconds - 0.3, size=2 * seconds))
     for s in strokes:  # a smooth stroke: a sigmoid step in a random direction (speed peak at s)
         motion += rng.normal(0, 0.08, D) * (1.0 / (1.0 + np.exp(-(t[:, None] - s) / 0.05)))
     motion = robot.clip(motion).astype(np.float32)
     audio = rng.normal(0, 0.002, ns)
-    clicks = np.sort(rng.choice(np.arange(8, seconds * 10 - 2), size=int(2 * seconds), replace=False) / 10.0)
+    clicks = np.sort(rng.choice(np.arange(8, seconds * 10 - 2), size=2 * seconds, replace=False) / 10.0)
     clicks = clicks[np.concatenate([[True], np.diff(clicks) > 0.25])]
     for c in clicks:  # 30 ms decaying noise bursts
         i = int(c * SR)
@@ -257,51 +257,6 @@ def test_code_windows_with_a_trained_lookahead_equal_the_streaming_stage(model_c
             assert np.array_equal(a["codes"][0][inside], whole[idx[inside]])
             checked += 1
     assert checked == 24
-
-
-def test_the_last_partial_chunk_is_a_window_when_asked(tmp_path, model_cfg, robot):
-    """data.options.last_partial_chunk: the chunk an utterance ends in is a window too; its frames
-    past the end hold the last pose, carry no class, no semantic frame, no speed or onset, and its
-    codes are the window the streaming aligner's flush gives for that chunk."""
-    made = write_corpus(
-        tmp_path / "semantic", "semantic", [(3.5, "train"), (4.2, "train"), (3, "train"), (3.4, "val")], 5, robot
-    )
-    opts = {
-        "corpora": {"semantic": str(tmp_path / "semantic")},
-        "cache_dir": str(tmp_path / "cache"),
-        "progress": False,
-    }
-    whole = _source(gesture_data(opts, model_cfg, _tcfg(1)), "semantic")
-    assert whole.num_windows == 3 + 4 + 3
-    src = _source(gesture_data({**opts, "last_partial_chunk": True}, model_cfg, _tcfg(1)), "semantic")
-    assert src.num_windows == 4 + 5 + 3 and src.seconds == pytest.approx(3.5 + 4.2 + 3)
-    H = model_cfg.aligner.history_frames
-    tok = make_tokenizer()
-    stage = _Recorder(Aligner(dataclasses.replace(model_cfg.aligner, d_model=16, num_heads=2, num_layers=2)), 1)
-    for uid, truth in made.items():
-        if truth["split"] != "train":
-            continue
-        m, n = truth["motion"], len(truth["motion"])
-        k = n // CHUNK
-        if n % CHUNK == 0:
-            with pytest.raises(KeyError):
-                src.window_index(uid, k)
-            continue
-        a = src.arrays(np.array([src.window_index(uid, k)]))
-        own = n - k * CHUNK  # frames of the chunk inside the utterance
-        cur = a["motion"][0][H:]
-        assert np.array_equal(cur[:own], m[k * CHUNK :]) and np.array_equal(
-            cur[own:], np.repeat(m[-1:], CHUNK - own, 0)
-        )
-        assert not a["semantic_mask"][0][own:].any() and not a["frame_class"][0][own:].any()
-        assert not a["beat"][0][own:].any()
-        stage.reset()
-        windows = stage.push(tok.encode(truth["audio"], pad_end=True)) + stage.flush()
-        last = [w for w in windows if w.chunk_index == k]
-        assert len(last) == 1, "the streaming aligner emits the partial chunk on flush"
-        assert np.array_equal(a["codes"][0], last[0].codes) and np.array_equal(a["code_pad"][0], last[0].pad)
-    with pytest.raises(ValueError, match="last_partial_chunk"):
-        gesture_data({**opts, "last_partial_chunk": "yes"}, model_cfg, _tcfg(1))
 
 
 def test_beat_target_in_unit_range_speed_and_onsets(bundle1, corpora):

@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # The v3 recipe on the standard 10 h semantic corpus (reports/models_v3.md section 6), 2-core budget:
 #
-#   ./scripts/experiments/v3_10h.sh [corpus|stage1|v3d|all|stage1m|v3e|v3f|v3g]   (default all; each step skips what is done)
+#   ./scripts/experiments/v3_10h.sh [corpus|stage1|v3d|all|stage1m|v3e|v3f]   (default all; each step skips what is done)
 #
 #   corpus  robogesture synth --corpus semantic --hours 10 --seed 1   (~30 min; the standard corpus)
 #   stage1  the whisper_rvq aligner: 0.5 s lookahead, semantic bag, 3000 x 32, WSD; the step with the
@@ -15,8 +15,6 @@
 #   v3e     v3d's stage 2 on the stage1m aligner at its last step (train_v3e); not part of `all`
 #   v3f     v3e with the bounded output coordinate (model.generator.limit_margin 0.03 rad: no output
 #           passes a joint limit by more than that); train_v3f, not part of `all`
-#   v3g     v3f trained on each utterance's last, partial chunk too (data.options.last_partial_chunk:
-#           where the motion comes to rest); train_v3g, not part of `all`
 #
 # Resumable (training --resume, cache builds save every 250 utterances). Data and runs:
 # ROBOGESTURE_DATA (default ~/.cache/robogesture)/corpus/semantic, train_v3w10, train_v3d.
@@ -83,9 +81,5 @@ fi
 if [[ $WHAT == v3f ]]; then
     step "v3f: v3e with the bounded output coordinate"
     stage2 train_v3f "$D/train_v3m/stage1/aligner" model.generator.limit_margin=0.03
-fi
-if [[ $WHAT == v3g ]]; then
-    step "v3g: v3f with the last, partial chunk of every utterance"
-    stage2 train_v3g "$D/train_v3m/stage1/aligner" model.generator.limit_margin=0.03 data.options.last_partial_chunk=true
 fi
 step "done"

@@ -112,7 +112,6 @@ def gesture_data(options: Mapping[str, Any] | None, model_cfg: ModelConfig, trai
             source_index=index,
             source_names=names,
             templates=templates,
-            last_partial_chunk=opts["last_partial_chunk"],
         )
         src = WindowSource(name, corpus, targets, split_train, **common)
         if src.num_windows == 0:

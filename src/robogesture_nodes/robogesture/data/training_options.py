@@ -4,9 +4,7 @@
 :func:`robogesture.paths.data_dir`; relative paths are taken from the repository root),
 ``split_train`` (train), ``split_val`` (val; null: no validation), ``cache_dir`` (default
 ``out/cache/training_data``), ``std_floor`` (rad, default 0.02), ``beat_percentile`` (95),
-``speed_floor`` (0.1 rad/s), ``onset_floor`` (0.05), ``progress`` (true), ``last_partial_chunk``
-(false: only whole chunks are windows; true: each utterance's last, partial chunk too, padded with its
-final pose, :class:`robogesture.data.windows.WindowSource`). Unknown keys are an error.
+``speed_floor`` (0.1 rad/s), ``onset_floor`` (0.05), ``progress`` (true). Unknown keys are an error.
 """
 
 from __future__ import annotations
@@ -28,7 +26,6 @@ DEFAULT_OPTIONS: dict[str, Any] = {
     "speed_floor": 0.1,
     "onset_floor": 0.05,
     "progress": True,
-    "last_partial_chunk": False,
 }
 
 
@@ -47,8 +44,6 @@ def training_options(options: Mapping[str, Any] | None) -> dict[str, Any]:
     for key in ("std_floor", "speed_floor", "onset_floor"):
         if not (float(opts[key]) > 0 and math.isfinite(float(opts[key]))):
             raise ValueError(f"data.options.{key} must be a positive number, got {opts[key]!r}")
-    if not isinstance(opts["last_partial_chunk"], bool):
-        raise ValueError(f"data.options.last_partial_chunk must be true/false, got {opts['last_partial_chunk']!r}")
     if not 0 < float(opts["beat_percentile"]) <= 100:
         raise ValueError("data.options.beat_percentile must be in (0, 100]")
     return opts

@@ -20,10 +20,6 @@ and where each field comes from:
 - ``template``: the gesture-template track of the chunk's frames (stage 2 with template input).
 - ``source``: the index of the window's corpus in the names of ``train.sources``.
 
-Only whole chunks make windows, unless ``last_partial_chunk`` (``data.options.last_partial_chunk``):
-then the chunk an utterance ends in is a window too, its frames past the end holding the last pose
-(the robot at rest after speaking: without it, training never shows the generator an utterance's end).
-
 Everything lives in flat arrays per (corpus, split), and a batch is a handful of vectorised gathers.
 """
 
@@ -67,7 +63,6 @@ class WindowSource:
         source_names: Sequence[str] = (),
         fixed_order: bool = False,
         templates: TemplateBank | None = None,
-        last_partial_chunk: bool = False,
     ) -> None:
         self.name = name
         self.cfg = cfg
@@ -83,13 +78,11 @@ class WindowSource:
         L = cfg.window_frames
         motion, labels, sem, beat, codes, keyword, tracks = [], [], [], [], [], [], []
         f_off, n_frames, c_off, n_codes, w_utt, w_chunk, w_label = [0], [], [0], [], [], [], []
-        self.spoken_frames = 0  # the utterances' own frames (without the padding of last_partial_chunk)
         for u, e in enumerate(self.entries):
             i = position[e["id"]]
             m = corpus.motion(e)[:, joint_order]
             lab = corpus.labels(e)
             n = len(m)
-            self.spoken_frames += n
             mask = np.zeros(n, dtype=bool)
             for g in e.get("semantic", []):
                 mask[int(g["start_frame"]) : int(g["end_frame"])] = True
@@ -98,24 +91,10 @@ class WindowSource:
                 from robogesture.data.blending import chunk_labels as majority
 
                 chunk_labels = majority(lab, T)
-            b = targets.utterance_beat(i)
-            if last_partial_chunk and n % T:
-                # the chunk the utterance ends in, where the motion comes to rest: the frames past the
-                # end hold the last pose (no class, no semantic frame, no speed and no onset), its code
-                # frames past the end are padding (as the streaming aligner's flush pads them)
-                from robogesture.data.blending import chunk_labels as majority
-
-                pad = T - n % T
-                m = np.concatenate([m, np.repeat(m[-1:], pad, axis=0)])
-                lab = np.concatenate([lab, np.zeros(pad, lab.dtype)])
-                mask = np.concatenate([mask, np.zeros(pad, bool)])
-                b = np.concatenate([b, np.zeros((pad, *b.shape[1:]), b.dtype)])
-                chunk_labels = list(chunk_labels[: n // T]) + list(majority(lab[-T:], T))
-                n = len(m)
             motion.append(m)
             labels.append(lab)
             sem.append(mask)
-            beat.append(b)
+            beat.append(targets.utterance_beat(i))
             c = targets.utterance_codes(i)
             codes.append(c)
             keyword.append(keyword_frames(e, len(c), cfg.frame_rate))
@@ -164,7 +143,7 @@ class WindowSource:
 
     @property
     def seconds(self) -> float:
-        return float(self.spoken_frames) / self.cfg.fps
+        return float(self.n_frames.sum()) / self.cfg.fps
 
     def __len__(self) -> int:
         n, b = self.num_windows, self.batch_size
