@@ -34,6 +34,7 @@ from robogesture.diagnostics import ERROR, OK, WARN, Status
 from robogesture.dialogue.asr import Transcript
 from robogesture.dialogue.endpoint import Endpointer, Segment, StreamEndpointer
 from robogesture.timing import summarize_ms
+from robogesture.worker import StepWorker
 
 logger = logging.getLogger(__name__)
 
@@ -58,11 +59,13 @@ def utterance_payload(uid: str, seg: Segment, tr: Transcript, t_asr_start: float
     }
 
 
-class ListenerStream:
+class ListenerStream(StepWorker):
     """Endpointing and recognition (module doc). ``recognizer.transcribe(samples, sample_rate)``
     returns a :class:`~robogesture.dialogue.asr.Transcript` (a SpeechRecognizer); ``publish(payload)``
     sends an utterance; ``now()`` is the audio clock (the node's ROS clock); ``log``: info / error
     (rclpy's or Python's logger)."""
+
+    THREAD_NAME = "asr"
 
     def __init__(
         self,
@@ -124,20 +127,6 @@ class ListenerStream:
         self.speaking_until = max(self.speaking_until, speaking_until)
 
     # ------------------------------------------------------------------ recognition (worker thread)
-    def start(self) -> ListenerStream:
-        self._thread = threading.Thread(target=self.run, name="asr", daemon=True)
-        self._thread.start()
-        return self
-
-    def stop(self, timeout: float = 3.0) -> None:
-        self._stop.set()
-        if self._thread is not None:
-            self._thread.join(timeout=timeout)
-
-    def run(self) -> None:
-        while not self._stop.is_set():
-            self.step()
-
     def step(self, timeout: float = 0.1) -> bool:
         """Recognize the next queued utterance, waiting up to ``timeout`` s for one; False if none came."""
         try:

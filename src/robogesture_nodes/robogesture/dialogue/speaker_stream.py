@@ -53,6 +53,7 @@ from robogesture.audio.sources import AudioBlock
 from robogesture.diagnostics import ERROR, OK, WARN, Status
 from robogesture.dialogue.speech import SentenceStreamer, SpokenSentence, prosody_for
 from robogesture.timing import summarize_ms
+from robogesture.worker import StepWorker
 
 logger = logging.getLogger(__name__)
 SILENCE_RATE = 22050  # the sample rate of silence before any sentence set one
@@ -77,10 +78,12 @@ class _Utterance:
     tts_first: float = 0.0  # s from receiving the reply to its first audio
 
 
-class ReplySpeaker:
+class ReplySpeaker(StepWorker):
     """Replies spoken as audio blocks on ``clock`` (module doc). ``sentences(text, engine, voice,
     seed=, **prosody)`` makes the sentence stream of a reply (a SentenceStreamer: a test passes one
     of its own); ``log``: info / warning / error (rclpy's or Python's logger)."""
+
+    THREAD_NAME = "speaker"
 
     def __init__(
         self,
@@ -149,21 +152,6 @@ class ReplySpeaker:
         self._queue.put((reply, self.clock.monotonic(), self.clock.now()))
         if self.interrupt:
             self._new_reply.set()
-
-    def start(self) -> ReplySpeaker:
-        self._thread = threading.Thread(target=self.run, name="speaker", daemon=True)
-        self._thread.start()
-        return self
-
-    def stop(self, timeout: float = 3.0) -> None:
-        """Stop at the next block (the utterance in progress is ended) and join the thread."""
-        self._stop.set()
-        if self._thread is not None:
-            self._thread.join(timeout=timeout)
-
-    def run(self) -> None:
-        while not self._stop.is_set():
-            self.step()
 
     def step(self, timeout: float = 0.1) -> bool:
         """Speak the next queued reply, waiting up to ``timeout`` s for one; False if none came."""

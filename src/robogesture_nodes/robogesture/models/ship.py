@@ -17,6 +17,8 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from robogesture.evaluation.harness import METRIC_KEYS
+
 from .card import write_model_card
 from .checkpoint import CONFIG, WEIGHTS, file_sha256, read_config
 from .joints import LIMIT_TOLERANCE
@@ -283,21 +285,7 @@ def write_cards(
             "Test-split results (generated motion)",
             "\n".join(
                 [
-                    _eval_section(
-                        report,
-                        [
-                            "fgd",
-                            "bc",
-                            "bc_gt",
-                            "div",
-                            "mse",
-                            "col_raw",
-                            "col_filtered",
-                            "semantic_hit_rate",
-                            "semantic_hit_rate_oracle",
-                            "eclipse",
-                        ],
-                    ),
+                    _eval_section(report, [k for k in METRIC_KEYS if k != "semantic"]),
                     "",
                     _limits_line(report),
                     "",
