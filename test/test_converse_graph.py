@@ -244,6 +244,8 @@ def test_speaker_node_streams_a_reply_sentence_by_sentence(launch_node, probe):
     probe.wait_for(lambda: sum(p["event"] == "end" for p in probe.payloads(dt.SPEECH)) >= 2, 30, "reply#9", proc)
     assert {c.utterance_id for c in probe.audio[n:]} == {"reply#9"}
     probe.wait_for(lambda: "speaker" in probe.diag and int(probe.diag["speaker"]["bad_input"]) == 1, 10, "diagnostics")
+    # reply#9's "end" event can come before its last audio block: count reply#10's blocks after that one
+    probe.wait_for(lambda: probe.audio[-1].end_of_utterance, 5, "reply#9's last block", proc)
     # the speaker starved for 2.5 s in the middle of a reply (SIGSTOP): the reply stays one utterance,
     # its stamps contiguous but for the sentence gaps, the lost time filled with silence
     n, n_end = len(probe.audio), sum(p["event"] == "end" for p in probe.payloads(dt.SPEECH))
