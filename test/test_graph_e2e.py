@@ -340,13 +340,19 @@ def test_speech_through_the_graph_then_a_killed_generator(running, wav, cfg):
         15,
         "the bridge at rest",
     )
-    after = [m for m in probe.mc[n_mc:] if m[0] > last_cmd + 0.3]  # past the 0.2 s command timeout
-    assert after and all(m[2] for m in after), "the bridge did not hold after the commands stopped"
+    # HOLD starts command_timeout (0.2 s) after the bridge received the last command; on a loaded
+    # machine the bridge can receive it later than this probe, so the onset is read from the bridge's
+    # own motor commands, with headroom for a machine twice as slow; from the onset on it never follows
+    later = [m for m in probe.mc[n_mc:] if m[0] > last_cmd]
+    onset = next((k for k, m in enumerate(later) if m[2]), None)
+    assert onset is not None, "the bridge did not hold after the commands stopped"
+    assert later[onset][0] - last_cmd < 1.5, f"HOLD began {later[onset][0] - last_cmd:.2f} s after the last command"
+    after = later[onset:]
+    assert all(m[2] for m in after), "the bridge followed again after the commands stopped"
     # the hold is where the motion stops within the caps: braking takes at most 1/8 s (the waist's
-    # 1 rad/s at 8 rad/s^2), so from 0.45 s after the last command nothing moves until the ramp
-    # HOLD lasts hold_duration (1 s) from the command timeout, on the bridge's clock (the motor
-    # commands' stamps): however late this probe saw the last command, >= 0.4 s of it lies past 0.45 s
-    settled = [m for m in after if m[0] > last_cmd + 0.45]
+    # 1 rad/s at 8 rad/s^2); HOLD lasts hold_duration (1 s) on the bridge's clock (the motor
+    # commands' stamps), so >= 0.4 s of it lies past 0.25 s after the onset
+    settled = [m for m in after if m[1] > after[0][1] + 0.25]
     still = list(itertools.takewhile(lambda m: np.abs(m[3] - settled[0][3]).max() < 1e-3, settled))
     assert still and still[-1][1] - still[0][1] >= 0.4, f"the hold pose moved after {still[-1][1] - still[0][1]:.2f} s"
     dist = np.array([np.abs(m[3] - rest).max() for m in settled])
@@ -408,6 +414,12 @@ def test_speech_through_the_graph_then_a_killed_generator(running, wav, cfg):
 def test_estop_stops_motor_commands_within_one_tick(running, wav):
     run, probe = running
     x, _ = sf.read(wav, dtype="float32")
+
+    def generator_wired() -> bool:  # a generator is up and matched (the test above restarts it)
+        d = probe.diag.get("generator", [])
+        return (run / "ready" / "generator.ready").is_file() and bool(d) and int(d[-1]["motion_subscribers"]) >= 1
+
+    probe.wait_for(generator_wired, 60, "a generator matched to the filter")
     n_cmd = len(probe.cmd)
     probe.speak(x[: 3 * SR], "speech-4")
     probe.wait_for(lambda: len(probe.cmd) - n_cmd >= 5 and not probe.mc[-1][2], 30, "a following bridge")
