@@ -120,8 +120,9 @@ robogesture eval --corpus "$DATA/corpus/semantic" --models "$RUNS/stage2" --out 
 step "ship to models/"
 # refused (and models/, reports/ left as they are) when the pair leaves the joint limits before the
 # filter, collides after it or trails the ground truth's beat consistency: see $RUNS/eval/eval.md
-# SHIP_FORCE=1 ships a pair that misses a bar anyway (the cards say which): the shipped v3f pair's BC is
-# 0.0008 below the ground truth's (reports/models_v3.md section 9)
+# SHIP_FORCE=1 ships a pair that misses a bar anyway (the cards say which): the v3f pair's BC was
+# 0.0008 below the ground truth's until its templates took per-gesture handedness and a mid-chunk
+# onset (now 0.0038 above it; reports/models_v3.md sections 9-10), so a fresh run may land either side
 force=()
 [[ ${SHIP_FORCE:-0} == 1 ]] && force=(--force)
 robogesture ship --stage1 "$RUNS/stage1" --stage2 "$RUNS/stage2" --eval "$RUNS/eval/eval.json" --out "$ROOT/models" \

@@ -119,6 +119,45 @@ def test_tracker_starts_once_per_gesture_and_lets_it_finish():
     assert tr.started == [] and not tr.step(0, 1.0).any()
 
 
+def test_tracker_onset_offset_and_variant_draws():
+    lengths = np.array([[0, 0], [45, 45], [20, 20]])
+    two = np.array([False, True, False])
+    tr = TemplateTracker(lengths, chunk_frames=30, two_variants=two, variant="random", onset_frames=5)
+    tr.step(0, 0.9)
+    b = tr.step(1, 0.9)  # named in chunk 1: begins 5 frames into it; the frames before are not inside it
+    assert tr.started == [(1, 35)] and np.array_equal(b[:, 2], np.arange(30) - 5) and tr.active == 1
+    c = tr.step(1, 0.9)  # the same gesture goes on: 45 frames from frame 35 reach into chunk 2
+    assert np.array_equal(c[:, 2], np.arange(25, 55)) and tr.active == 1
+
+    def slots(seed: int, cls: int) -> list[int]:
+        out = []
+        tr.reset(seed)
+        for _ in range(40):  # 40 gestures: named, then a pause long enough for the template to end
+            out.append(int(tr.step(cls, 0.9)[0, 1]))
+            tr.step(0, 0.9), tr.step(0, 0.9)
+        return out
+
+    a = slots(3, 1)
+    assert a == slots(3, 1)  # the same seed draws the same slots
+    assert 8 <= sum(a) <= 32 and a != slots(4, 1)  # both variants of a two-variant class, seeded
+    assert set(slots(3, 2)) == {0}  # a one-variant class keeps slot 0
+    first = TemplateTracker(lengths, chunk_frames=30, two_variants=two, variant="first")
+    first.step(1, 0.9)
+    assert first.slot == 0 and first.started == [(1, 0)]  # the old behaviour, kept as a choice
+    with pytest.raises(ValueError, match="onset_frames"):
+        TemplateTracker(lengths, chunk_frames=30, onset_frames=30)
+    with pytest.raises(ValueError, match="variant"):
+        TemplateTracker(lengths, chunk_frames=30, variant="left")
+
+
+def test_bank_two_variants():
+    pose = np.zeros((3, 2, 4, 2), np.float32)
+    weight = np.ones((3, 2, 4), np.float32)
+    pose[1, 1, 2, 0] = 0.3  # class 1: the second slot differs
+    bank = TemplateBank(pose, weight, np.ones((3, 2, 2), bool), [[], ["right", "left"], ["both", "both"]])
+    assert bank.two_variants().tolist() == [False, True, False]
+
+
 def _template_generator(tiny: ModelConfig, seed: int = 0) -> tuple[Generator, TemplateBank]:
     cfg = ModelConfig(
         aligner=tiny.aligner,
@@ -202,7 +241,7 @@ def test_the_stage_tracks_templates_and_the_checkpoint_keeps_the_bank(tmp_path):
     loaded, _, inference = load_generator(tmp_path / "gen")
     for name in ("template_pose", "template_weight", "template_mask"):
         torch.testing.assert_close(getattr(loaded, name), getattr(gen, name))
-    stage = GeneratorStage(loaded, joints, inference)
+    stage = GeneratorStage(loaded, joints, dataclasses.replace(inference, template_onset_frames=0))
     M = cfg.history_frames + cfg.chunk_frames
     rng = np.random.default_rng(0)
 

@@ -51,3 +51,6 @@ inference:
   runtime: onnx             # onnx (ONNX Runtime, ~2x faster per chunk: reports/benchmarks.md) | torch (eager)
   initial_history: rest     # rest | null
   topk: 5
+  template_variant: random  # template_input generators: a begun gesture's handedness, even odds from the
+                            # utterance's seed (the audio cannot tell it) | first: always slot 0
+  template_onset_frames: 5  # frames into the first chunk naming a class at which its template begins

@@ -26,6 +26,7 @@ RUNTIMES = ("onnx", "torch")  # inference runtimes of the generator stage
 TAU_SAMPLING = ("uniform", "logit_normal")
 INITIAL_HISTORY = ("rest", "null")
 SEED_MODES = ("fixed", "counter", "entropy")
+TEMPLATE_VARIANTS = ("random", "first")
 SCHEDULES = ("cosine", "wsd")
 
 
@@ -343,6 +344,14 @@ class InferenceConfig:
     # template_input generators: the aligner's top-1 class starts its gesture template when its
     # probability is at least this (models/templates.py, TemplateTracker)
     template_min_confidence: float = 0.0
+    # the handedness of a gesture the audio cannot tell: "random" draws each begun gesture's variant
+    # slot with even odds from the utterance's noise seed (the corpus draws them evenly), "first"
+    # always takes slot 0 (before 2026-12-21: left-handed variants never ran, FGD 18.6 -> 14.7 on val)
+    template_variant: str = "random"
+    # frames after the first frame of the chunk that names a class at which its template begins. The
+    # corpus names a chunk when a gesture covers >= 1/3 of it and the chunk before when it covers >= 1/3
+    # of that one, so a chunk named first holds an onset in (-T/3, 2T/3]: 5 (of T = 30) is its middle
+    template_onset_frames: int = 5
     # onnx: the network runs in ONNX Runtime (models/onnx_runtime.py; reports/benchmarks.md), torch:
     # eager PyTorch; "": config/model.yaml's inference.runtime (default_runtime()). A deployment
     # choice: the stages resolve it when they are built.
@@ -355,6 +364,14 @@ class InferenceConfig:
             f"InferenceConfig.runtime must be one of {RUNTIMES} or '', got {self.runtime!r}",
         )
         _check(0.0 <= self.template_min_confidence <= 1.0, "InferenceConfig.template_min_confidence must be in [0, 1]")
+        _check(
+            self.template_variant in TEMPLATE_VARIANTS,
+            f"InferenceConfig.template_variant must be one of {TEMPLATE_VARIANTS}, got {self.template_variant!r}",
+        )
+        _check(
+            isinstance(self.template_onset_frames, int) and self.template_onset_frames >= 0,
+            "InferenceConfig.template_onset_frames must be an int >= 0 (less than the chunk's frames)",
+        )
         _check(self.solver in SOLVERS, f"InferenceConfig.solver must be one of {SOLVERS}, got {self.solver!r}")
         _check(
             self.guidance in GUIDANCE_MODES,

@@ -27,6 +27,8 @@ from .dit import Generator, GeneratorInputs
 from .joints import JointSpace
 from .templates import TemplateBank, TemplateTracker
 
+TEMPLATE_STREAM = 7  # the template variant draws' stream of an utterance's seed (the noise draws use chunk indices)
+
 
 def utterance_seed_of(name: str) -> int:
     """A stable, non-zero noise seed for an utterance name (the generator node's default: every
@@ -360,13 +362,20 @@ class GeneratorStage:
             self._onnx = OnnxGenerator(generator, self.cfg.num_threads)
         self.templates = None
         if generator.cfg.template_input:
-            lengths = TemplateBank(
+            bank = TemplateBank(
                 generator.template_pose.numpy(),
                 generator.template_weight.numpy(),
                 generator.template_mask.numpy() > 0,
                 [],
-            ).lengths()
-            self.templates = TemplateTracker(lengths, generator.cfg.chunk_frames, self.cfg.template_min_confidence)
+            )
+            self.templates = TemplateTracker(
+                bank.lengths(),
+                generator.cfg.chunk_frames,
+                self.cfg.template_min_confidence,
+                bank.two_variants(),
+                self.cfg.template_variant,
+                self.cfg.template_onset_frames,
+            )
         self._smooth, self._smooth_radius = smoothing_kernels(self.cfg, joints, fps)
         bounds = generator.angle_bounds()
         self._bounds = None if bounds is None else tuple(b.numpy().astype(np.float32) for b in bounds)
@@ -461,8 +470,6 @@ class GeneratorStage:
         self._history = pose.astype(np.float32)
         self._has_previous = initial_pose is not None and np.asarray(initial_pose).ndim == 2
         self._counter = 0
-        if self.templates is not None:
-            self.templates.reset()
         if utterance_seed is None:
             mode = self.cfg.seed_mode
             if mode == "counter":
@@ -473,6 +480,8 @@ class GeneratorStage:
                 utterance_seed = 0
         self._utterances += 1
         self.utterance_seed = int(utterance_seed)
+        if self.templates is not None:  # the variant slots: from the utterance's seed, apart from its noise
+            self.templates.reset([int(self.cfg.seed) & (2**63 - 1), self.utterance_seed & (2**63 - 1), TEMPLATE_STREAM])
 
     def noise_seed(self, chunk_index: int) -> int:
         """The torch seed of chunk ``chunk_index``'s initial noise in the current utterance (seed_mode

@@ -51,6 +51,14 @@ class TemplateBank:
         names = self.variants[int(class_id)] if 0 <= int(class_id) < len(self.variants) else []
         return names.index(variant) if variant in names else 0
 
+    def two_variants(self) -> np.ndarray:
+        """(C,) bool: the classes whose two variant slots hold different instances."""
+        same = [
+            np.array_equal(self.pose[c, 0], self.pose[c, 1]) and np.array_equal(self.weight[c, 0], self.weight[c, 1])
+            for c in range(self.pose.shape[0])
+        ]
+        return ~np.array(same, bool)
+
     def lengths(self) -> np.ndarray:
         """(C, 2) frames of each template (the last frame with weight > 0, plus one)."""
         w = self.weight > 0
@@ -140,22 +148,43 @@ class TemplateTracker:
     """The template track of a stream, one chunk at a time (inference).
 
     A class the aligner names (top-1, not "none", ``confidence`` >= ``min_confidence``) starts its
-    template (slot 0) at the first frame of that chunk when it was not named for the chunk before
-    and no template is still running: a gesture, once begun, runs to its end, and a class named
-    for several chunks in a row (one long gesture) starts once.
+    template ``onset_frames`` after the first frame of that chunk when it was not named for the
+    chunk before and no template is still running: a gesture, once begun, runs to its end, and a
+    class named for several chunks in a row (one long gesture) starts once. Its variant slot is 0,
+    or with ``two_variants`` (C,) bool (the classes whose two slots differ) and ``variant="random"``
+    drawn with even odds from the ``seed`` of :meth:`reset` (the audio cannot tell the handedness).
     """
 
-    def __init__(self, lengths: np.ndarray, chunk_frames: int, min_confidence: float = 0.0) -> None:
+    def __init__(
+        self,
+        lengths: np.ndarray,
+        chunk_frames: int,
+        min_confidence: float = 0.0,
+        two_variants: np.ndarray | None = None,
+        variant: str = "first",
+        onset_frames: int = 0,
+    ) -> None:
         self.lengths = np.asarray(lengths)
         self.T = int(chunk_frames)
         self.min_confidence = float(min_confidence)
+        if variant not in ("first", "random"):
+            raise ValueError(f"TemplateTracker: variant must be 'first' or 'random', got {variant!r}")
+        if not 0 <= int(onset_frames) < self.T:
+            raise ValueError(f"TemplateTracker: onset_frames must be in [0, {self.T}), got {onset_frames}")
+        n = len(self.lengths)
+        self.two_variants = np.zeros(n, bool) if two_variants is None else np.asarray(two_variants, bool)
+        if self.two_variants.shape != (n,):
+            raise ValueError(f"TemplateTracker: two_variants must have shape ({n},)")
+        self.variant, self.onset_frames = variant, int(onset_frames)
         self.reset()
 
-    def reset(self) -> None:
+    def reset(self, seed=0) -> None:
+        """A new utterance; ``seed`` (an int or a sequence of ints) draws its variant slots."""
         self.frame = 0  # frames of the utterance so far
-        self.class_id, self.onset, self.named = 0, 0, 0
+        self.class_id, self.onset, self.named, self.slot = 0, 0, 0, 0
         self.active = 0  # the class whose template runs in the chunk last stepped (0: none)
         self.started: list[tuple[int, int]] = []  # (class id, onset frame) of every template begun
+        self._rng = np.random.default_rng(seed)
 
     def running(self, at_frame: int) -> bool:
         return self.class_id > 0 and at_frame - self.onset < int(self.lengths[self.class_id, 0])
@@ -167,13 +196,15 @@ class TemplateTracker:
             self.frame = int(chunk_index) * self.T
         c = int(class_id) if 0 < int(class_id) < len(self.lengths) and confidence >= self.min_confidence else 0
         if c and c != self.named and not self.running(self.frame):
-            self.class_id, self.onset = c, self.frame
-            self.started.append((c, self.frame))
+            self.class_id, self.onset = c, self.frame + self.onset_frames
+            self.slot = int(self._rng.random() < 0.5) if self.variant == "random" and self.two_variants[c] else 0
+            self.started.append((c, self.onset))
         self.named = c
         track = np.zeros((self.T, 3), np.int32)
         self.active = self.class_id if self.running(self.frame) else 0
         if self.class_id > 0:
             track[:, 0] = self.class_id
+            track[:, 1] = self.slot
             track[:, 2] = np.arange(self.frame, self.frame + self.T) - self.onset
         self.frame += self.T
         return track
