@@ -27,7 +27,7 @@ from .dit import Generator, GeneratorInputs
 from .joints import JointSpace
 from .templates import TemplateBank, TemplateTracker
 
-TEMPLATE_STREAM = 7  # the template variant draws' stream of an utterance's seed (the noise draws use chunk indices)
+TEMPLATE_STREAM = 7  # the template variant draws: numpy default_rng((seed, utterance seed, 7)); the noise uses torch
 
 
 def utterance_seed_of(name: str) -> int:
@@ -480,7 +480,7 @@ class GeneratorStage:
                 utterance_seed = 0
         self._utterances += 1
         self.utterance_seed = int(utterance_seed)
-        if self.templates is not None:  # the variant slots: from the utterance's seed, apart from its noise
+        if self.templates is not None:  # the variant slots: from the utterance's seed
             self.templates.reset([int(self.cfg.seed) & (2**63 - 1), self.utterance_seed & (2**63 - 1), TEMPLATE_STREAM])
 
     def noise_seed(self, chunk_index: int) -> int:
