@@ -481,17 +481,19 @@ class GeneratorStage:
         self._utterances += 1
         self.utterance_seed = int(utterance_seed)
         if self.templates is not None:  # the variant slots: from the utterance's seed
-            self.templates.reset([int(self.cfg.seed) & (2**63 - 1), self.utterance_seed & (2**63 - 1), TEMPLATE_STREAM])
+            self.templates.reset(self._seed_key(TEMPLATE_STREAM))
 
     def noise_seed(self, chunk_index: int) -> int:
         """The torch seed of chunk ``chunk_index``'s initial noise in the current utterance (seed_mode
         fixed / utterance seed 0: seed * 1_000_003 + k, v1's stream)."""
         if self.utterance_seed == 0:
             return int(self.cfg.seed) * 1_000_003 + int(chunk_index)
-        ss = np.random.SeedSequence(
-            [int(self.cfg.seed) & (2**63 - 1), self.utterance_seed & (2**63 - 1), int(chunk_index)]
-        )
+        ss = np.random.SeedSequence(self._seed_key(int(chunk_index)))
         return int(ss.generate_state(1, np.uint64)[0] % (1 << 63))
+
+    def _seed_key(self, stream: int) -> list[int]:
+        """The entropy of one of the current utterance's draws: (seed, utterance seed, stream)."""
+        return [int(self.cfg.seed) & (2**63 - 1), self.utterance_seed & (2**63 - 1), int(stream)]
 
     def _inputs(self, features: AlignerFeatures | None) -> GeneratorInputs:
         cfg = self.model.cfg

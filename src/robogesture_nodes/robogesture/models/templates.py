@@ -25,6 +25,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .config import TEMPLATE_VARIANTS
+
 TRACK_FIELDS = ("class_id", "slot", "index")
 VARIANT_SLOTS = 2
 
@@ -53,11 +55,8 @@ class TemplateBank:
 
     def two_variants(self) -> np.ndarray:
         """(C,) bool: the classes whose two variant slots hold different instances."""
-        same = [
-            np.array_equal(self.pose[c, 0], self.pose[c, 1]) and np.array_equal(self.weight[c, 0], self.weight[c, 1])
-            for c in range(self.pose.shape[0])
-        ]
-        return ~np.array(same, bool)
+        same_pose = np.all(self.pose[:, 0] == self.pose[:, 1], axis=(1, 2))
+        return ~(same_pose & np.all(self.weight[:, 0] == self.weight[:, 1], axis=1))
 
     def lengths(self) -> np.ndarray:
         """(C, 2) frames of each template (the last frame with weight > 0, plus one)."""
@@ -167,8 +166,8 @@ class TemplateTracker:
         self.lengths = np.asarray(lengths)
         self.T = int(chunk_frames)
         self.min_confidence = float(min_confidence)
-        if variant not in ("first", "random"):
-            raise ValueError(f"TemplateTracker: variant must be 'first' or 'random', got {variant!r}")
+        if variant not in TEMPLATE_VARIANTS:
+            raise ValueError(f"TemplateTracker: variant must be one of {TEMPLATE_VARIANTS}, got {variant!r}")
         if not 0 <= int(onset_frames) < self.T:
             raise ValueError(f"TemplateTracker: onset_frames must be in [0, {self.T}), got {onset_frames}")
         n = len(self.lengths)
