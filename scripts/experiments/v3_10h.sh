@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # The v3 recipe on the standard 10 h semantic corpus (reports/models_v3.md section 6), 2-core budget:
 #
-#   ./scripts/experiments/v3_10h.sh [corpus|stage1|v3d|all|stage1m|v3e|v3f]   (default all; each step skips what is done)
+#   ./scripts/experiments/v3_10h.sh [corpus|stage1|v3d|all|stage1m|v3e|v3f|corpus2|stage1x|v3g]   (default all; each step skips what is done)
 #
 #   corpus  robogesture synth --corpus semantic --hours 10 --seed 1   (~30 min; the standard corpus)
 #   stage1  the whisper_rvq aligner: 0.5 s lookahead, semantic bag, 3000 x 32, WSD; the step with the
@@ -15,6 +15,11 @@
 #   v3e     v3d's stage 2 on the stage1m aligner at its last step (train_v3e); not part of `all`
 #   v3f     v3e with the bounded output coordinate (model.generator.limit_margin 0.03 rad: no output
 #           passes a joint limit by more than that); train_v3f, not part of `all`
+#   corpus2 a second 10 h semantic corpus, seed 2 (corpus/semantic_s2, ~35 min): new sentences and
+#           voice draws in the same splits (data/splits.py: a sentence's split never depends on the seed)
+#   stage1x stage1m's recipe on both corpora (20 h; the head overfit 59 examples per class), 4000 x 32,
+#           validated on both val splits; train_v3x/stage1
+#   v3g     v3f's stage 2 on the stage1x aligner, both corpora; train_v3g, scored on corpus/semantic's test split
 #
 # Resumable (training --resume, cache builds save every 250 utterances). Data and runs:
 # ROBOGESTURE_DATA (default ~/.cache/robogesture)/corpus/semantic, train_v3w10, train_v3d.
@@ -26,6 +31,8 @@ cd "${ROBOGESTURE_ROOT:-$(dirname "${BASH_SOURCE[0]}")/../..}"
 # shellcheck source=scripts/experiments/common.sh
 . scripts/experiments/common.sh
 C=$D/corpus/semantic
+C2=$D/corpus/semantic_s2
+both=(--set "data.options.corpora.semantic_s2=$C2" --set train.sources.semantic_s2=1.0)
 STAGE2_EXTRA=${STAGE2_EXTRA:-}  # more train.* values for stage 2, space-separated
 
 common=(--no-progress --resume --set train.batch_size=32 --set "train.num_threads=$THREADS"
@@ -81,5 +88,21 @@ fi
 if [[ $WHAT == v3f ]]; then
     step "v3f: v3e with the bounded output coordinate"
     stage2 train_v3f "$D/train_v3m/stage1/aligner" model.generator.limit_margin=0.03
+fi
+if [[ $WHAT == corpus2 ]]; then
+    step "corpus 2: a second semantic corpus (seed 2)"
+    [[ -f $C2/meta.json ]] || rg synth --corpus semantic --hours 10 --out "$C2" --seed 2 --no-progress
+fi
+if [[ $WHAT == stage1x ]]; then
+    step "stage 1x: stage1m's aligner on both semantic corpora"
+    rg train --stage 1 --out "$D/train_v3x/stage1" "${common[@]}" "${both[@]}" --set train.max_steps=4000 \
+        --set train.lr=8e-4 --set train.warmup_steps=200 --set train.ckpt_every=250 --set train.val_every=250 \
+        --set train.schedule=wsd --set train.best_metric=ce --set train.val_batches=116 --set train.code_mask_p=0.15 \
+        --set train.code_mask_span=5
+fi
+if [[ $WHAT == v3g ]]; then
+    step "v3g: v3f's stage 2 on the stage1x aligner, both corpora"
+    stage2 train_v3g "$D/train_v3x/stage1/aligner" model.generator.limit_margin=0.03 \
+        "data.options.corpora.semantic_s2=$C2" train.sources.semantic_s2=1.0
 fi
 step "done"
