@@ -267,3 +267,52 @@ def test_the_stage_tracks_templates_and_the_checkpoint_keeps_the_bank(tmp_path):
     assert [c.template_class for c in chunks] == [0, 2, 0, 0]  # a 30-frame template: one chunk
     stage.reset(utterance_seed=5)
     assert stage.templates.started == []
+
+
+def test_the_template_blend_draws_the_owned_joints_to_the_running_template():
+    tiny = tiny_model_config()
+    gen, bank = _template_generator(tiny)
+    cfg = gen.cfg
+    joints = JointSpace.placeholder(4, 2)  # 6 joints: 4 body, then 2 hands
+    with torch.no_grad():
+        gen.template_mask[1:, :, 4] = 1.0  # the templates own body joints 0-2 and hand joint 4
+    base = dataclasses.replace(
+        tiny.inference,
+        template_onset_frames=0,
+        template_variant="first",
+        smooth_hz=0.0,
+        smooth_hz_hands=0.0,
+        blend_frames=0,
+        runtime="torch",
+    )
+    M = cfg.history_frames + cfg.chunk_frames
+    rng = np.random.default_rng(0)
+    a = [rng.normal(size=(M, cfg.audio_dim)).astype(np.float32) for _ in range(3)]
+    beat = rng.normal(size=(cfg.chunk_frames, 2)).astype(np.float32)
+    sem = rng.normal(size=cfg.semantic_dim).astype(np.float32)
+
+    def run(**kw) -> list[np.ndarray]:
+        stage = GeneratorStage(gen, joints, dataclasses.replace(base, **kw))
+        stage.reset(utterance_seed=3)
+        return [
+            stage.step(AlignerFeatures(k, *a, beat, np.zeros(0, np.float32), sem, class_id=c, confidence=0.9)).positions
+            for k, c in enumerate([0, 2, 0])
+        ]
+
+    off, hands, owned = run(), run(template_blend=1.0), run(template_blend=1.0, template_blend_joints="owned")
+    np.testing.assert_array_equal(hands[0], off[0])  # no template runs in chunk 0: no blend
+    np.testing.assert_array_equal(owned[0], off[0])
+    w = bank.weight[2, 0, : cfg.chunk_frames, None]  # class 2's template runs through chunk 1
+    target = bank.pose[2, 0, : cfg.chunk_frames]
+    expect = off[1] + w * (target - off[1])
+    np.testing.assert_allclose(hands[1][:, 4], expect[:, 4], atol=1e-5)  # the hand joint the template owns
+    np.testing.assert_array_equal(hands[1][:, [0, 1, 2, 3, 5]], off[1][:, [0, 1, 2, 3, 5]])  # the rest: the network's
+    np.testing.assert_allclose(owned[1][:, [0, 1, 2, 4]], expect[:, [0, 1, 2, 4]], atol=1e-5)
+    np.testing.assert_array_equal(owned[1][:, [3, 5]], off[1][:, [3, 5]])
+    peak = int(np.argmax(w))
+    assert abs(owned[1][peak, 0] - target[peak, 0]) < 0.02 < abs(off[1][peak, 0] - target[peak, 0])
+    assert not np.allclose(hands[2], off[2])  # the blended frames are the next chunk's history
+    with pytest.raises(ValueError, match="template_blend must be"):
+        dataclasses.replace(base, template_blend=1.5)
+    with pytest.raises(ValueError, match="template_blend_joints"):
+        dataclasses.replace(base, template_blend_joints="feet")

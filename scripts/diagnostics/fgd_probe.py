@@ -5,7 +5,7 @@
 Variants: ``own`` (the shipped models' inference; it also prints the splices of its motion with the
 ground truth: speech / tail after the last word, body / hands), ``slot0`` (every gesture template in
 its first handedness variant, onset at the chunk's first frame: the behaviour before 2026-12-21),
-``gS`` (noise_scale S, e.g. g1.15). Uses models/, models/fgd_encoder and the standard semantic corpus
+``gS`` (noise_scale S, e.g. g1.15), ``hF`` (the hands' low-pass at F Hz, h0 = off; shipped 6). Uses models/, models/fgd_encoder and the standard semantic corpus
 (ROBOGESTURE_DATA/corpus/semantic); the aligner features of the subset are cached in /tmp.
 """
 
@@ -25,6 +25,7 @@ from robogesture.data.corpus import Corpus
 from robogesture.evaluation import motion_metrics as mm
 from robogesture.evaluation.backend import ModelBackend
 from robogesture.evaluation.motion_encoder import cut_clips, load_motion_encoder
+from robogesture.models.inference import smoothing_kernels
 
 BODY = 17  # config/robot.yaml order: 17 waist and arm joints, then 24 hand joints
 STRIDE = 30  # FGD clip stride, as robogesture eval
@@ -89,10 +90,16 @@ def main() -> None:
             tracker.variant, tracker.onset_frames = "first", 0
         elif v.startswith("g"):
             g.cfg = dataclasses.replace(cfg0, noise_scale=float(v[1:]))
+        elif v.startswith("h"):
+            g.cfg = dataclasses.replace(cfg0, smooth_hz_hands=float(v[1:]))
         elif v != "own":
             raise SystemExit(f"unknown variant {v!r}")
+        g._smooth, g._smooth_radius = smoothing_kernels(g.cfg, g.joints, corpus.fps)
+        g._smooth_matrices = {}
         gen = generate(backend, data)
         g.cfg = cfg0
+        g._smooth, g._smooth_radius = smoothing_kernels(g.cfg, g.joints, corpus.fps)
+        g._smooth_matrices = {}
         if tracker is not None:
             tracker.variant, tracker.onset_frames = cfg0.template_variant, cfg0.template_onset_frames
         score(gen, v)

@@ -54,3 +54,6 @@ inference:
   template_variant: random  # template_input generators: a begun gesture's handedness, even odds from the
                             # utterance's seed (the audio cannot tell it) | first: always slot 0
   template_onset_frames: 5  # frames into the first chunk naming a class at which its template begins
+  template_blend: 1.0       # template_input generators: after the network the hands follow the running template
+                            # by this share of its blend weight, as the corpus was made (0 = off; docs/MODELS.md)
+  template_blend_joints: hands  # hands | owned (every joint the template owns)

@@ -27,6 +27,7 @@ TAU_SAMPLING = ("uniform", "logit_normal")
 INITIAL_HISTORY = ("rest", "null")
 SEED_MODES = ("fixed", "counter", "entropy")
 TEMPLATE_VARIANTS = ("random", "first")
+TEMPLATE_BLEND_JOINTS = ("hands", "owned")
 SCHEDULES = ("cosine", "wsd")
 
 
@@ -352,6 +353,13 @@ class InferenceConfig:
     # corpus names a chunk when a gesture covers >= 1/3 of it and the chunk before when it covers >= 1/3
     # of that one, so a chunk named first holds an onset in (-T/3, 2T/3]: 5 (of T = 30) is its middle
     template_onset_frames: int = 5
+    # template_input generators: after the network, the joints ``template_blend_joints`` names are drawn
+    # to the running template by this share of its own blend weight w(t): q += b w(t) (template - q) on
+    # the joints the template owns, the blend the corpus was made with (data/blending.py). 0 = off. The
+    # network under-draws the fingers (hand std 0.12 against the ground truth's 0.21 on val, 0.13 even
+    # with the true template track); hands at 1.0: val FGD 13.98 -> 6.97 (reports/models_v3.md section 11)
+    template_blend: float = 0.0
+    template_blend_joints: str = "hands"  # hands | owned (every joint the template owns, arms included)
     # onnx: the network runs in ONNX Runtime (models/onnx_runtime.py; reports/benchmarks.md), torch:
     # eager PyTorch; "": config/model.yaml's inference.runtime (default_runtime()). A deployment
     # choice: the stages resolve it when they are built.
@@ -371,6 +379,15 @@ class InferenceConfig:
         _check(
             isinstance(self.template_onset_frames, int) and self.template_onset_frames >= 0,
             "InferenceConfig.template_onset_frames must be an int >= 0 (less than the chunk's frames)",
+        )
+        _check(
+            isinstance(self.template_blend, int | float) and 0.0 <= self.template_blend <= 1.0,
+            "InferenceConfig.template_blend must be in [0, 1] (0 = off)",
+        )
+        _check(
+            self.template_blend_joints in TEMPLATE_BLEND_JOINTS,
+            f"InferenceConfig.template_blend_joints must be one of {TEMPLATE_BLEND_JOINTS}, "
+            f"got {self.template_blend_joints!r}",
         )
         _check(self.solver in SOLVERS, f"InferenceConfig.solver must be one of {SOLVERS}, got {self.solver!r}")
         _check(

@@ -376,6 +376,9 @@ class GeneratorStage:
                 self.cfg.template_variant,
                 self.cfg.template_onset_frames,
             )
+            owned = bank.mask if self.cfg.template_blend_joints == "owned" else bank.mask & np.asarray(joints.hand, bool)
+            self._blend_bank = (bank.pose.astype(np.float32), bank.weight.astype(np.float32), owned)
+        self._track: np.ndarray | None = None  # the template track of the chunk being made
         self._smooth, self._smooth_radius = smoothing_kernels(self.cfg, joints, fps)
         bounds = generator.angle_bounds()
         self._bounds = None if bounds is None else tuple(b.numpy().astype(np.float32) for b in bounds)
@@ -530,6 +533,7 @@ class GeneratorStage:
         if self.templates is not None:
             track = self.templates.step(features.class_id, features.confidence, features.chunk_index)
             template = torch.from_numpy(track.astype(np.int64))[None]
+            self._track = track
         return GeneratorInputs(
             hist, arrays["first"], arrays["shallow"], arrays["deep"], arrays["global_semantic"], classes, template, beat
         )
@@ -547,6 +551,7 @@ class GeneratorStage:
         if guidance is not None and guidance != guide.mode:
             guide = flow.Guidance(guidance, cfg.history_scale, cfg.audio_scale)
         _set_threads(cfg.num_threads)
+        self._track = None
         with torch.inference_mode():
             inputs = self._inputs(features)
             P = guide.passes
@@ -581,6 +586,8 @@ class GeneratorStage:
         if not valid:
             q = np.repeat(self._history[-1:], T, axis=0)
         else:
+            if cfg.template_blend > 0 and self._track is not None:
+                q = self._template_blend(q, self._track)
             q = self.joints.apply_couplings(q)  # coupled hand joints follow their drivers exactly
             if self._smooth is not None:
                 q = self._smooth_chunk(q)
@@ -605,6 +612,17 @@ class GeneratorStage:
             bool(features.end_of_utterance) if features is not None else False,
             self.templates.active if self.templates is not None else 0,
         )
+
+    def _template_blend(self, q: np.ndarray, track: np.ndarray) -> np.ndarray:
+        """``template_blend``: the chunk's frames drawn to the running template on the joints it owns
+        (the hands only, or all: ``template_blend_joints``) by ``template_blend`` times its blend weight."""
+        pose, weight, owned = self._blend_bank
+        c, s, i = np.asarray(track, np.int64).T
+        inside = (i >= 0) & (c > 0)
+        c, i = np.where(inside, c, 0), np.clip(i, 0, weight.shape[2] - 1)
+        w = self.cfg.template_blend * weight[c, s, i] * inside  # (T,)
+        wm = w[:, None] * owned[c, s]  # (T, D)
+        return (q + wm * (pose[c, s, i] - q)).astype(np.float32)
 
     def _smooth_chunk(self, q: np.ndarray) -> np.ndarray:
         """Low-pass the chunk (``smooth_hz`` / ``smooth_hz_hands``) with the past frames before it:
