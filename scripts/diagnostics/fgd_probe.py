@@ -5,8 +5,10 @@
 Variants: ``own`` (the shipped models' inference; it also prints the splices of its motion with the
 ground truth: speech / tail after the last word, body / hands), ``slot0`` (every gesture template in
 its first handedness variant, onset at the chunk's first frame: the behaviour before 2026-12-21),
-``gS`` (noise_scale S, e.g. g1.15), ``hF`` (the hands' low-pass at F Hz, h0 = off; shipped 6). Uses models/, models/fgd_encoder and the standard semantic corpus
-(ROBOGESTURE_DATA/corpus/semantic); the aligner features of the subset are cached in /tmp.
+``gS`` (noise_scale S, e.g. g1.15), ``hF`` (the hands' low-pass at F Hz, h0 = off; shipped 6) and
+``bB`` (template_blend B on the hands, b0 = off; shipped 1). Uses models/, models/fgd_encoder and
+the standard semantic corpus (ROBOGESTURE_DATA/corpus/semantic); the aligner features of the subset
+are cached in /tmp.
 """
 
 from __future__ import annotations
@@ -92,6 +94,8 @@ def main() -> None:
             g.cfg = dataclasses.replace(cfg0, noise_scale=float(v[1:]))
         elif v.startswith("h"):
             g.cfg = dataclasses.replace(cfg0, smooth_hz_hands=float(v[1:]))
+        elif v.startswith("b"):
+            g.cfg = dataclasses.replace(cfg0, template_blend=float(v[1:]))
         elif v != "own":
             raise SystemExit(f"unknown variant {v!r}")
         g._smooth, g._smooth_radius = smoothing_kernels(g.cfg, g.joints, corpus.fps)

@@ -376,7 +376,7 @@ class GeneratorStage:
                 self.cfg.template_variant,
                 self.cfg.template_onset_frames,
             )
-            owned = bank.mask if self.cfg.template_blend_joints == "owned" else bank.mask & np.asarray(joints.hand, bool)
+            owned = bank.mask if self.cfg.template_blend_joints == "owned" else bank.mask & np.asarray(joints.hand)
             self._blend_bank = (bank.pose.astype(np.float32), bank.weight.astype(np.float32), owned)
         self._track: np.ndarray | None = None  # the template track of the chunk being made
         self._smooth, self._smooth_radius = smoothing_kernels(self.cfg, joints, fps)
