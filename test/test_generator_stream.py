@@ -278,6 +278,9 @@ def test_the_setup_loads_the_checkpoint_and_warns_when_a_chunk_cannot_keep_time(
         "degraded (2 steps x 1 pass(es) at worst)"
     )
     assert setup.budget_warning(dataclasses.replace(p, playout_delay=0.0)) is None  # no deadlines
+    assert setup.stage.cfg.template_blend == inf.template_blend  # unset (-1): the checkpoint's
+    off = setup_generator(dataclasses.replace(p, template_blend=0.0))
+    assert off.stage.cfg.template_blend == 0.0 and GeneratorParams().inference_overrides().keys() == {"num_threads"}
     with pytest.raises(ValueError, match="no generator checkpoint"):
         setup_generator(GeneratorParams(checkpoint=str(tmp_path)))
 

@@ -16,6 +16,8 @@ generator:
     audio_scale: -1.0         # history_audio guidance scale; < 0 = the checkpoint's. Run-time
     noise_scale: 0.0          # std of the initial noise; 0 = the checkpoint's (default 1.0)
     blend_frames: -1          # first frames of a chunk cross-faded from the previous one; < 0 = the checkpoint's
+    template_blend: -1.0      # [0, 1]: the hands follow a running gesture template by this share of its blend
+                              # weight (0 = the network alone); < 0 = the checkpoint's (shipped 1.0; docs/MODELS.md)
     seed: -1                  # noise seed (chunk k of utterance u draws from seed, u, k); < 0 = the checkpoint's
     noise: utterance_id       # u per utterance: utterance_id (a hash of the id: every utterance its own noise,
                               # reproducible offline) | counter | entropy (fresh from the OS) | fixed (u = 0: v1)

@@ -226,6 +226,13 @@ class GeneratorParams:
     )
     noise_scale: float = param(0.0, "std of the initial noise; 0 = the checkpoint's", lo=0.0, hi=2.0)
     blend_frames: int = param(-1, "frames cross-faded at a chunk start; < 0 = the checkpoint's", lo=-1)
+    template_blend: float = param(
+        -1.0,
+        "share of a running gesture template's blend weight with which the hands follow it "
+        "(0 = the network alone); < 0 = the checkpoint's",
+        lo=-1.0,
+        hi=1.0,
+    )
     seed: int = param(-1, "noise seed (chunk k of utterance u draws from seed, u, k); < 0 = the checkpoint's", lo=-1)
     noise: str = param(
         "utterance_id",
@@ -271,6 +278,8 @@ class GeneratorParams:
             out["noise_scale"] = self.noise_scale
         if self.blend_frames >= 0:
             out["blend_frames"] = self.blend_frames
+        if self.template_blend >= 0:
+            out["template_blend"] = self.template_blend
         if self.seed >= 0:
             out["seed"] = self.seed
         if self.runtime:
