@@ -24,7 +24,8 @@
 #   aligner and the v3 generator (gesture templates, class input with a 50 % ground-truth teacher, the
 #   aligner's beat prediction as input, the bounded output coordinate, 3 / 6 Hz smoothing at inference,
 #   weight per degree of freedom, history noise 0.1 and 30 % masking, audio dropout 0.1, joint-limit
-#   hinge 30, the semantic corpus only; 3000 steps, WSD). RECIPE's values come first; MODEL_SET /
+#   hinge 30, the semantic corpus only; 3000 steps, WSD; at inference the hands follow the running
+#   template, config/model.yaml's inference.template_blend). RECIPE's values come first; MODEL_SET /
 #   STAGE2_SET / *_STEPS given explicitly override them. The shipped pair: RECIPE=v3 SHIP_FORCE=1.
 #   SHIP_FORCE (default 0): 1 = ship even when the pair misses a shipping bar (its cards say which)
 set -euo pipefail
@@ -122,7 +123,8 @@ step "ship to models/"
 # filter, collides after it or trails the ground truth's beat consistency: see $RUNS/eval/eval.md
 # SHIP_FORCE=1 ships a pair that misses a bar anyway (the cards say which): the v3f pair's BC was
 # 0.0008 below the ground truth's until its templates took per-gesture handedness and a mid-chunk
-# onset (now 0.0038 above it; reports/models_v3.md sections 9-10), so a fresh run may land either side
+# onset (0.0038 above it), and 0.0002 above it with the hands' template blend (reports/models_v3.md
+# sections 9-11), so a fresh run may land either side
 force=()
 [[ ${SHIP_FORCE:-0} == 1 ]] && force=(--force)
 robogesture ship --stage1 "$RUNS/stage1" --stage2 "$RUNS/stage2" --eval "$RUNS/eval/eval.json" --out "$ROOT/models" \
