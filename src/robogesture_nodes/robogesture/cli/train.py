@@ -108,6 +108,8 @@ def run(args) -> int:
             load_model_config(
                 model_path, root=root, require_tokenizer=True, tokenizer_config=tok_path, overrides=model_over
             )  # a real corpus needs the real tokenizer
+        if args.no_progress and data_section.get("kind") == "loader":  # nor the code cache's progress bar
+            data_section["options"] = {**(data_section.get("options") or {}), "progress": False}
         bundle = build_data(data_section, model_cfg, train_cfg)
         out_dir = args.out or resolve(data.get("out_dir", f"out/train/stage{args.stage}"), root)
     except (ValueError, TypeError, FileNotFoundError) as exc:
