@@ -36,26 +36,8 @@ ROOT=$PWD
 . scripts/env.sh
 
 DATA=${ROBOGESTURE_DATA:-$HOME/.cache/robogesture}
-RECIPE=${RECIPE:-v1}
-case $RECIPE in
-  v1) ;;
-  v3)
-    TOKENIZER_CONFIG=${TOKENIZER_CONFIG:-config/tokenizer_whisper_rvq.yaml}
-    MODEL_SET=${MODEL_SET:-"model.aligner.lookahead_s=0.5 model.generator.class_input=true
-      model.generator.template_input=true model.generator.beat_input=true model.generator.limit_margin=0.03
-      model.inference.smooth_hz=3.0 model.inference.smooth_hz_hands=6.0"}
-    STAGE1_STEPS=${STAGE1_STEPS:-4000}
-    STAGE2_STEPS=${STAGE2_STEPS:-3000}
-    STAGE1_SET=${STAGE1_SET:-"train.schedule=wsd train.best_metric=ce train.val_batches=58 train.code_mask_p=0.15
-      train.code_mask_span=5"}
-    STAGE2_SET=${STAGE2_SET:-"train.schedule=wsd train.freeze_aligner=true train.p_class_teacher=0.5
-      train.losses.hand_weight=1.0 train.losses.coupled_weight=0 train.history_noise=0.1 train.p_history_drop=0.3
-      train.p_audio_drop=0.1 train.losses.lambda_limit=30 train.p_template_drop=0.1 train.sources.semantic=1.0
-      train.sources.beat=0 train.ema_decay=0.995"}
-    RUNS=${RUNS:-$DATA/train_v3}
-    ;;
-  *) echo "RECIPE: v1 or v3, got '$RECIPE'" >&2; exit 2 ;;
-esac
+# shellcheck source=scripts/recipe.sh
+. scripts/recipe.sh
 RUNS=${RUNS:-$DATA/train}
 TOKENIZER_CONFIG=${TOKENIZER_CONFIG:-config/tokenizer.yaml}  # the codes the models learn (config/tokenizer_*.yaml)
 STAGE1_STEPS=${STAGE1_STEPS:-3000}
@@ -85,20 +67,11 @@ corpus beat 3 2
 
 common=(--no-progress --resume --tokenizer-config "$TOKENIZER_CONFIG" --set "train.batch_size=$BATCH" --set train.num_threads=2
         --set "data.options.cache_dir=$DATA/cache")
-for kv in ${MODEL_SET:-}; do
-    [[ $kv == model.*=* ]] || { echo "MODEL_SET: expected model.<key>=<value> items, got '$kv'" >&2; exit 2; }
-    common+=(--set "$kv")
-done
+add_sets common model "${MODEL_SET:-}"
 stage1_set=()
-for kv in ${STAGE1_SET:-}; do
-    [[ $kv == train.*=* ]] || { echo "STAGE1_SET: expected train.<key>=<value> items, got '$kv'" >&2; exit 2; }
-    stage1_set+=(--set "$kv")
-done
+add_sets stage1_set train "${STAGE1_SET:-}"
 stage2_set=()
-for kv in ${STAGE2_SET:-}; do
-    [[ $kv == train.*=* ]] || { echo "STAGE2_SET: expected train.<key>=<value> items, got '$kv'" >&2; exit 2; }
-    stage2_set+=(--set "$kv")
-done
+add_sets stage2_set train "${STAGE2_SET:-}"
 
 step "stage 1: the aligner ($STAGE1_STEPS steps)"
 robogesture train --stage 1 --out "$RUNS/stage1" "${common[@]}" --set "train.max_steps=$STAGE1_STEPS" \
