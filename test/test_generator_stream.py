@@ -251,7 +251,8 @@ def test_features_that_do_not_fit_the_network_are_rejected_and_an_abort_starts_a
 
 def test_the_setup_loads_the_checkpoint_and_warns_when_a_chunk_cannot_keep_time(model, tmp_path):
     ckpt = tmp_path / "generator"
-    save_generator(ckpt, model["gen"], model["joints"], model["inference"], aligner_sha256="0123456789abcdef0123")
+    inference = dataclasses.replace(model["inference"], template_blend=0.5)
+    save_generator(ckpt, model["gen"], model["joints"], inference, aligner_sha256="0123456789abcdef0123")
     p = GeneratorParams(checkpoint=str(ckpt), threads=1, runtime="torch", playout_delay=1.5)
     setup = setup_generator(p)
     assert setup.checkpoint == ckpt and setup.aligner_sha == "0123456789abcdef"
@@ -278,7 +279,7 @@ def test_the_setup_loads_the_checkpoint_and_warns_when_a_chunk_cannot_keep_time(
         "degraded (2 steps x 1 pass(es) at worst)"
     )
     assert setup.budget_warning(dataclasses.replace(p, playout_delay=0.0)) is None  # no deadlines
-    assert setup.stage.cfg.template_blend == inf.template_blend  # unset (-1): the checkpoint's
+    assert setup.stage.cfg.template_blend == 0.5  # unset (-1): the checkpoint's
     off = setup_generator(dataclasses.replace(p, template_blend=0.0))
     assert off.stage.cfg.template_blend == 0.0 and GeneratorParams().inference_overrides().keys() == {"num_threads"}
     with pytest.raises(ValueError, match="no generator checkpoint"):
