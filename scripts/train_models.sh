@@ -28,6 +28,7 @@
 #   template, config/model.yaml's inference.template_blend). RECIPE's values come first; MODEL_SET /
 #   STAGE2_SET / *_STEPS given explicitly override them. The shipped pair: RECIPE=v3 SHIP_FORCE=1.
 #   SHIP_FORCE (default 0): 1 = ship even when the pair misses a shipping bar (its cards say which)
+#   THREADS (default 2): torch threads per training run (1 beside tests or CI on a 2-core machine)
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 ROOT=$PWD
@@ -43,6 +44,7 @@ TOKENIZER_CONFIG=${TOKENIZER_CONFIG:-config/tokenizer.yaml}  # the codes the mod
 STAGE1_STEPS=${STAGE1_STEPS:-3000}
 STAGE2_STEPS=${STAGE2_STEPS:-4000}
 BATCH=${BATCH:-32}
+THREADS=${THREADS:-2}
 mkdir -p "$RUNS"
 
 step() { printf '\n== %s (%s)\n' "$1" "$(date '+%H:%M:%S')"; }
@@ -65,7 +67,7 @@ step "corpora"
 corpus semantic 10 1
 corpus beat 3 2
 
-common=(--no-progress --resume --tokenizer-config "$TOKENIZER_CONFIG" --set "train.batch_size=$BATCH" --set train.num_threads=2
+common=(--no-progress --resume --tokenizer-config "$TOKENIZER_CONFIG" --set "train.batch_size=$BATCH" --set "train.num_threads=$THREADS"
         --set "data.options.cache_dir=$DATA/cache")
 add_sets common model "${MODEL_SET:-}"
 stage1_set=()
