@@ -27,6 +27,9 @@ reads RUN's supervisor files. Per fault (``faults`` in faults.json):
   silence of the bridge (its process down) starts a new stretch (a new bridge starts at rest from
   the measured pose), and what float32 positions and float64 stamps can add by rounding is allowed;
 - ``held``: the bridge held (any holding motor command) during the fault;
+- ``left_graph``: the nodes that left the graph by themselves from the fault to the recovery (a
+  restart that came back deaf or mute, RUN/<node>.deaf; docs/GRAPH.md): their own restart is part
+  of the recovery, so the judge waits up to ``2 * LEFT_GRAPH_COST_S`` longer for the stream;
 - ``ok``: detected, within limits and caps, and back within ``RECOVERY_S`` (5 s) of the return.
 
 ``all_ok``: every fault ok.
@@ -63,6 +66,9 @@ FAULTS = tuple(f"{n}:{k}" for n in STAGES for k in ("kill", "hang")) + ("estop",
 RECOVERY_S = 5.0  # the stream must follow again within this long after the node's return
 SILENCE_S = 0.05  # no motor command for this long: the bridge is down
 RESTART_GAP_S = 0.2  # a gap this long in the motor commands' stamps: a new stretch (the bridge was down)
+# the most a restart that came back deaf cost the stream in reports/reliability.md (the 6 s hearing
+# timeout, up to 18 s more when the publisher is the one that must leave, the restart itself)
+LEFT_GRAPH_COST_S = 27.0
 
 
 class Judge(Node):
@@ -123,6 +129,11 @@ def _restarts(run: Path, node: str) -> int:
 
 def _pid(run: Path, node: str) -> int:
     return int((run / f"{node}.pid").read_text())
+
+
+def _left_graph(run: Path, since_wall: float) -> list[str]:
+    """The nodes that left the graph by themselves (RUN/<node>.deaf written) since ``since_wall``."""
+    return sorted(p.stem for p in run.glob("*.deaf") if p.stat().st_mtime >= since_wall)
 
 
 def judge_window(cfg: RobotConfig, mc, cmd, t0: float, t1: float, control_rate: float, exempt: float | None):
@@ -190,7 +201,7 @@ def inject(judge: Judge, run: Path, fault: str, hang_s: float, log) -> dict:
     node, _, kind = fault.partition(":")
     restarts0 = _restarts(run, node) if node in STAGES else 0
     n_mc = len(judge.mc)
-    t_fault = time.monotonic()
+    t_fault, wall_fault = time.monotonic(), time.time()
     sup_t = None
     if fault == "estop":
         judge.estop_pub.publish(Bool(data=True))
@@ -238,7 +249,8 @@ def inject(judge: Judge, run: Path, fault: str, hang_s: float, log) -> dict:
             except ProcessLookupError:
                 pass
         t_back = time.monotonic()
-    back = judge.pump(RECOVERY_S + 5.0, until=lambda: judge.following(t_back))
+    # long enough for a node that comes back deaf to leave and be restarted (left_graph); returns on the stream
+    back = judge.pump(RECOVERY_S + 5.0 + 2 * LEFT_GRAPH_COST_S, until=lambda: judge.following(t_back))
     t_rec = next((t for t, _, h, _ in judge.mc[n_mc:] if t > t_back and not h), None) if back else None
     judge.pump(1.0)
     window = judge.mc[n_mc:]
@@ -265,6 +277,7 @@ def inject(judge: Judge, run: Path, fault: str, hang_s: float, log) -> dict:
         "max_acceleration": round(amax, 3),
         "limit_violations": viol,
         "held": hold_t is not None,
+        "left_graph": _left_graph(run, wall_fault),
     }
     entry["ok"] = bool(
         first is not None
