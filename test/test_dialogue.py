@@ -169,7 +169,17 @@ def test_recognizes_a_spoken_question(recognizer, question):
 
 @pytest.fixture(scope="module")
 def short_context() -> asr_mod.SpeechRecognizer:
-    return asr_mod.SpeechRecognizer(asr_mod.AsrConfig(cpu_threads=1, audio_context_s=6.0))
+    """The listener's recognizer as config/listener.yaml sets it up (its reduced audio context, 10 s),
+    on one thread. (A 6 s context heard espeak's "hello" as "Hello? Hello?" on one CPU and not on
+    another: the window is part of what the listener hears with.)"""
+    import dataclasses
+
+    from robogesture.node_params import ListenerParams
+    from robogesture.params import load_params
+
+    cfg = load_params(ListenerParams, "listener").asr_config()
+    assert cfg.audio_context_s > 0, "these tests are about the reduced audio context the listener uses"
+    return asr_mod.SpeechRecognizer(dataclasses.replace(cfg, cpu_threads=1))
 
 
 def _word_errors(ref: str, hyp: str) -> int:
@@ -185,9 +195,10 @@ def _word_errors(ref: str, hyp: str) -> int:
 
 @pytest.mark.slow  # runs whisper-base (faster-whisper) on speech
 def test_reduced_audio_context_hears_the_same_words(recognizer, short_context):
-    """The 6 s audio context hears the reference words at least as well as the full 30 s one. (Exact
-    equality of the two transcripts held on one machine and not on another: 'Hello robot' came out as
-    'The LoroBot' from the full context on a different CPU, the same int8 model and audio.)"""
+    """The listener's reduced audio context hears the reference words at least as well as the full
+    30 s one. (Exact equality of the two transcripts held on one machine and not on another: 'Hello
+    robot' came out as 'The LoroBot' from the full context on a different CPU, the same int8 model
+    and audio.)"""
     texts = [
         "Hello robot. What is the weather like today?",
         "I'm trying to find the small, red book on the top shelf. Do you see it among the others?",
