@@ -58,7 +58,7 @@ def record(text: str, run: Path, tail_s: float) -> tuple[dict, dict[str, str]]:
     from robogesture.audio.resample import resample
     from robogesture.audio.tts import synthesize
     from robogesture_msgs.msg import AudioChunk
-    from robogesture_nodes.common import pub_qos
+    from robogesture_nodes.common import audio_block, pub_qos
 
     utt = synthesize(text, engine="piper", seed=0)
     x = resample(utt.samples, utt.sample_rate, SR).astype(np.float32)
@@ -93,11 +93,7 @@ def record(text: str, run: Path, tail_s: float) -> tuple[dict, dict[str, str]]:
         for i in range(n):
             while time.monotonic() < start + i * BLOCK / SR:
                 client.poll(0.002)
-            msg = AudioChunk()
-            msg.seq, msg.utterance_id, msg.sample_rate = i, "live-view", SR
-            msg.samples = x[i * BLOCK : (i + 1) * BLOCK]
-            msg.end_of_utterance = i == n - 1
-            pub.publish(msg)
+            pub.publish(audio_block(x, i, "live-view", SR, BLOCK))
         end = time.monotonic() + tail_s
         while time.monotonic() < end:
             client.poll(0.05)

@@ -56,6 +56,7 @@ from sensor_msgs.msg import JointState
 
 from robogesture.hearing import HearingCheck, Peer, Topic
 from robogesture.robot import JointOrder  # ROS-free; here for the nodes that import it from common
+from robogesture_msgs.msg import AudioChunk
 
 
 def _qos(depth: int, reliable: bool = True, latched: bool = False) -> QoSProfile:
@@ -95,6 +96,17 @@ def pub_qos(topic: str) -> QoSProfile:
 
 def sub_qos(topic: str) -> QoSProfile:
     return TOPIC_QOS[topic][1]
+
+
+# ---------------------------------------------------------------------------------------------- audio
+def audio_block(x: np.ndarray, i: int, utterance_id: str, sample_rate: int = 16000, block: int = 320) -> AudioChunk:
+    """Block ``i`` (``block`` samples; 20 ms at 16 kHz, a microphone's) of the utterance ``x`` as the
+    AudioChunk a microphone source would publish on /audio/input (the last block ends the utterance)."""
+    msg = AudioChunk()
+    msg.seq, msg.utterance_id, msg.sample_rate = i, utterance_id, sample_rate
+    msg.samples = np.asarray(x[i * block : (i + 1) * block], dtype=np.float32)
+    msg.end_of_utterance = (i + 1) * block >= len(x)
+    return msg
 
 
 # ---------------------------------------------------------------------------------------------- time

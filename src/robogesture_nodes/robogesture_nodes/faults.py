@@ -57,7 +57,7 @@ from std_srvs.srv import Trigger
 from robogesture.audio.resample import resample
 from robogesture.robot import RobotConfig
 from robogesture_msgs.msg import AudioChunk, MotorCommand
-from robogesture_nodes.common import QOS_ESTOP, QOS_JOINT_CMD, pub_qos, to_sec
+from robogesture_nodes.common import QOS_ESTOP, QOS_JOINT_CMD, audio_block, pub_qos, to_sec
 
 SR = 16000
 BLOCK = 320
@@ -103,11 +103,7 @@ class Judge(Node):
             now = time.monotonic()
             if now >= self._next_utt:
                 if self._i < self.n and now >= self._start + (self._i + 1) * BLOCK / SR:
-                    msg = AudioChunk()
-                    msg.seq, msg.utterance_id, msg.sample_rate = self._i, f"faults-{self._utt}", SR
-                    msg.samples = self.x[self._i * BLOCK : (self._i + 1) * BLOCK].astype(np.float32)
-                    msg.end_of_utterance = self._i == self.n - 1
-                    self.audio_pub.publish(msg)
+                    self.audio_pub.publish(audio_block(self.x, self._i, f"faults-{self._utt}", SR, BLOCK))
                     self._i += 1
                     if self._i == self.n:  # the next repetition after the gap
                         self._utt, self._i = self._utt + 1, 0

@@ -35,7 +35,7 @@ from sensor_msgs.msg import JointState
 from robogesture.audio.resample import resample
 from robogesture.demo_summary import arrival_rate_hz, process_sample
 from robogesture_msgs.msg import AudioChunk
-from robogesture_nodes.common import QOS_DIAGNOSTICS, QOS_JOINT_CMD, diagnostic_values, pub_qos, to_sec
+from robogesture_nodes.common import QOS_DIAGNOSTICS, QOS_JOINT_CMD, audio_block, diagnostic_values, pub_qos, to_sec
 
 SR = 16000
 BLOCK = 320  # 20 ms, a microphone's block
@@ -62,11 +62,7 @@ class SoakProbe(Node):
             self.diag[st.name] = diagnostic_values(st)
 
     def block(self, x: np.ndarray, i: int, n: int, utt: str) -> None:
-        msg = AudioChunk()
-        msg.seq, msg.utterance_id, msg.sample_rate = i, utt, SR
-        msg.samples = x[i * BLOCK : (i + 1) * BLOCK].astype(np.float32)
-        msg.end_of_utterance = i == n - 1
-        self.audio_pub.publish(msg)
+        self.audio_pub.publish(audio_block(x, i, utt, SR, BLOCK))
 
 
 def _diag_int(diag: dict[str, dict[str, str]], node: str, key: str) -> int:
