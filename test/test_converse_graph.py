@@ -54,6 +54,9 @@ FPS = 30.0
 # s, set on every node that uses it (config: 1.5 s). Measured need here: p99 1.7 s (the 1 s chunk + TTS, ASR and the
 # chain sharing 2 cores); headroom for a machine twice as slow
 PLAYOUT = 3.5
+# s, the replies' own delay ahead of real time (the profile's default is measured for the shipped models: see
+# reports/latency.md); the tiny test models' first chunk needs less, this is headroom for a machine twice as slow
+AHEAD = 1.2
 torch.set_num_threads(1)
 
 
@@ -344,7 +347,9 @@ def test_listener_node_hears_a_question_in_a_file(launch_node, probe, question_w
     t0 = float(lst["file_t0"])
     assert u["t_speech_end"] == pytest.approx(t0 + speech_end_in_file, abs=0.05), (u, t0)
     assert u["t_endpoint"] == pytest.approx(u["t_speech_end"] + 0.5, abs=0.03)
-    assert u["t_asr_start"] >= u["t_endpoint"] and u["t_published"] >= u["t_asr_start"]
+    # recognition started speculatively during T_idle (speculate_s 0.15), published after the endpoint
+    assert u["t_speech_end"] + 0.15 - 0.03 <= u["t_asr_start"] < u["t_endpoint"], u
+    assert u["t_published"] >= u["t_endpoint"] and int(lst["speculative_used"]) >= 1, lst  # (the noise too)
     assert lst["source"] == "file" and int(lst["rejected_chunks"]) == 0 and proc.poll() is None
 
 
@@ -371,6 +376,8 @@ def test_question_in_tagged_reply_and_gestures_out(tmp_path, model, question_wav
         "responder:endpoint_url:=http://127.0.0.1:9/v1",
         "--set",
         f"recorder:output:={tmp_path / 'bag'}",
+        "--set",
+        "speaker:ahead_delay:=0",  # the live path: real-time pace, the fixed delay (the command test: ahead)
         *[
             a
             for n in ("mpc_filter", "generator", "tokenizer", "speaker")
@@ -542,6 +549,8 @@ def test_converse_command_writes_turns_video_and_bag(tmp_path, model, two_turns_
         for a in ("--set", f"{n}:playout_delay:={PLAYOUT}")
     ]
     delay += ["--set", "mpc_filter:adaptive_playout:=false"]  # the second reply keeps the headroom too
+    # the replies go ahead of real time (the profile's default), with headroom for a slow machine
+    delay += ["--set", f"speaker:ahead_delay:={AHEAD}"]
     res = subprocess.run(
         ["bash", str(GRAPH), "converse", "--listen", str(two_turns_wav), "--out", str(out), *sets, *delay],
         capture_output=True,
@@ -558,6 +567,7 @@ def test_converse_command_writes_turns_video_and_bag(tmp_path, model, two_turns_
         "limit_violations",
         "collision_frames",
         "late_chunks",
+        "word_sync_max_s",
     }
     turns = summary["turns"]
     with AnyReader([out / "bag"]) as reader:
@@ -577,6 +587,9 @@ def test_converse_command_writes_turns_video_and_bag(tmp_path, model, two_turns_
         assert turn["user_text"] == u["text"] and turn["reply_text"] == r["text"] and turn["reply_tag"] == r["tag"]
         assert turn["t_user_end"] == pytest.approx(u["t_speech_end"])
         assert turn["t_user_end"] < turn["t_first_reply_audio"] <= turn["t_first_motion"] + 1.5 / FPS
+        assert turn["playout_delay_s"] == pytest.approx(AHEAD)  # the reply's own, not the live path's
+        # every word as heard has a motion frame commanded with it (within half a frame), unless late
+        assert turn["word_sync_max_s"] <= 0.5 / FPS + 1e-3 or summary["late_chunks"] > 0, turn
         # in sync: the reply's first frame plays with its first audio, unless the chain was late (counted
         # by the filter, which then drops the frames already past: CI once saw 2 frames dropped)
         lag = turn["t_first_motion"] - turn["t_first_reply_audio"]

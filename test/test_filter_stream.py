@@ -224,6 +224,22 @@ def test_adaptive_playout_sets_the_delay_of_the_next_utterance(cfg):
     assert d["playout_delay_changes"] == 1 and d["playout_delay_next_s"] == 0.5 and d["playout_delay_initial_s"] == 1.5
 
 
+def test_known_audio_plays_with_its_own_delay_and_is_not_learned_by_the_adapter(cfg):
+    clock = SimClock(T0)
+    stream, _, _ = make(cfg, clock, adaptive_playout=True, playout_delay=1.5, adapt_after=2, playout_release=0)
+    clock.t = T0 + 0.1  # ready 0.1 s after frame 0's audio time: the whole reply's audio was there
+    res = push(stream, clock, "reply#1~ahead400", 0, wave(cfg, 0), T0).playout
+    assert res.first_stamp == pytest.approx(T0 + 0.4, abs=1e-6) and stream.sched.playout_delay == pytest.approx(0.4)
+    clock.t = T0 + 0.15  # chunk 1 is ready before chunk 0 plays
+    got = push(stream, clock, "reply#1~ahead400", 1, wave(cfg, 30), T0 + 1.0, end=True)
+    assert got.new_delay is None and got.playout.first_stamp == pytest.approx(T0 + 1.4, abs=1e-6)
+    d = stream.diagnostics()
+    assert d["ahead_chunks"] == 2 and d["ahead_need_ms_median"] == pytest.approx(-375.0, abs=1e-3)
+    assert d["ahead_late_chunks"] == 0 and d["playout_delay_changes"] == 0 and stream.adapter.need_p99 is None
+    clock.t = T0 + 3.0  # the live path goes on with its own delay
+    assert push(stream, clock, "u", 0, wave(cfg, 60), T0 + 2.9).playout.first_stamp == pytest.approx(T0 + 4.4, abs=1e-6)
+
+
 def test_margins_change_at_run_time_or_are_refused_with_the_reason(cfg):
     stream, _, _ = make(cfg, SimClock(T0))
     base = stream.filter.config

@@ -13,7 +13,9 @@ import numpy as np
 import pytest
 import torch
 
+from robogesture.audio.source_runner import SourceClock
 from robogesture.diagnostics import ERROR, OK, WARN
+from robogesture.dialogue.speech import SentenceStreamer, SpokenSentence
 from robogesture.dialogue.style import GestureStyle
 from robogesture.generator_stream import (
     FEATURE_ARRAYS,
@@ -64,7 +66,14 @@ def model():
     codes = np.random.default_rng(0).integers(0, 64, (250, 4))
     feats = AlignerStage(aligner, 1, runtime="torch").push(codes)  # 5 chunks of features
     inference = InferenceConfig(steps=2, num_threads=1, guidance="history", runtime="torch")
-    return {"robot": robot, "gen": gen, "joints": JointSpace.from_robot(robot), "inference": inference, "feats": feats}
+    return {
+        "robot": robot,
+        "aligner": aligner,
+        "gen": gen,
+        "joints": JointSpace.from_robot(robot),
+        "inference": inference,
+        "feats": feats,
+    }
 
 
 def stage_of(model) -> GeneratorStage:
@@ -79,7 +88,7 @@ def make(model, clock=None, delays=None, **kw) -> GeneratorStream:
         model["robot"],
         Degrader(degrade_levels(stage, "steps,passes", 2, playout_delay)),
         clock or SimClock(T0),
-        delays or (lambda stamp: playout_delay),
+        delays or (lambda stamp, uid="": playout_delay),
         playout_delay,
         **kw,
     )
@@ -216,7 +225,7 @@ def test_the_reply_style_and_the_amplitude_scale_the_upper_body_about_rest(model
 def test_deadlines_use_the_utterances_playout_delay_and_degrade_when_short(model):
     clock = SimClock(T0)
     delay = {"d": 1.5}
-    s = make(model, clock=clock, delays=lambda stamp: delay["d"], playout_delay=1.5, deadline_margin=0.25)
+    s = make(model, clock=clock, delays=lambda stamp, uid="": delay["d"], playout_delay=1.5, deadline_margin=0.25)
     assert [lv.steps for lv in s.degrader.levels] == [2, 2] and [lv.passes for lv in s.degrader.levels] == [2, 1]
     clock.t = T0 + 1.1  # chunk 0 (audio T0 .. T0 + 1) ready 1.1 s after its start
     step(s, "u", 0, stamp=T0, model=model)
@@ -290,7 +299,7 @@ def test_the_report_says_what_happened_since_the_last_one(model, tmp_path):
     ckpt = tmp_path / "generator"
     save_generator(ckpt, model["gen"], model["joints"], model["inference"])
     setup = setup_generator(GeneratorParams(checkpoint=str(ckpt), threads=1, runtime="torch"))
-    s = GeneratorStream(setup.stage, setup.robot, setup.degrader, SimClock(T0), lambda stamp: 1.5, 1.5)
+    s = GeneratorStream(setup.stage, setup.robot, setup.degrader, SimClock(T0), lambda stamp, uid="": 1.5, 1.5)
     report = GeneratorDiagnostics(s, setup)
     assert report.status(0, 0, 0)[:2] == (OK, "idle: no /gesture/features publisher matched yet")
     assert report.status(0, 1, 1)[:2] == (OK, "idle: waiting for /gesture/features")
@@ -316,3 +325,124 @@ def test_the_report_says_what_happened_since_the_last_one(model, tmp_path):
     assert report.style_rejected("x" * 100, ValueError("no tag")) == f"style {'x' * 80!r}: no tag"
     level, _, values = report.status(3, 1, 2)
     assert level == OK and values["styles_rejected"] == 1 and values["last_reject"].endswith(": no tag")
+
+
+# ---------------------------------------------------------------------------------------------- known audio
+class SpeakerClock(SourceClock):
+    """The speaker's simulated clock: waiting advances it; nothing else does (compute takes no time)."""
+
+    def __init__(self, t: float) -> None:
+        super().__init__()
+        self.t = t
+
+    def now(self) -> float:
+        return self.t
+
+    def monotonic(self) -> float:
+        return self.t - T0
+
+    def wait(self, stop, seconds: float) -> bool:
+        self.t += seconds
+        return stop.is_set()
+
+
+class KnownReply:
+    """A reply's sentences, all synthesized already (what SentenceStreamer hands out)."""
+
+    WAITING = SentenceStreamer.WAITING
+
+    def __init__(self, seconds: list[float], sr: int = 16000) -> None:
+        self.sentences = [f"sentence {i}" for i in range(len(seconds))]
+        t = [np.arange(int(s * sr)) / sr for s in seconds]
+        self._items = [
+            SpokenSentence(
+                i,
+                self.sentences[i],
+                (0.3 * np.sin(2 * np.pi * (180 + 40 * i) * x) * (1.2 + np.sin(7 * x))).astype(np.float32),
+                sr,
+                0.0,
+                0.0,
+                i == len(seconds) - 1,
+            )
+            for i, x in enumerate(t)
+        ]
+        self.errors: list[str] = []
+
+    def get(self, timeout: float = 0.1):
+        return self._items.pop(0) if self._items else None
+
+    def close(self) -> None:
+        pass
+
+
+def speak_through_the_chain(model, ahead_delay: float, seconds: list[float]):
+    """A reply spoken by the speaker stream on a simulated clock, its blocks through the real
+    tokenizer, aligner and generator streams as they come: (sim time each motion chunk was made,
+    its stamp, its utterance id), the first block's stamp, and the delay every party resolves."""
+    from robogesture.aligner_stream import AlignerStream
+    from robogesture.audio.frontend import AudioFrontEnd
+    from robogesture.audio.tokenizer import make_tokenizer
+    from robogesture.dialogue.speaker_stream import ReplySpeaker
+    from robogesture.playout import PlayoutDelays
+    from robogesture.tokenizer_stream import TokenizerStream
+
+    clock = SpeakerClock(T0)
+    delays = PlayoutDelays(1.5)  # the live path's delay
+    made: list[tuple[float, float, str]] = []
+    gen = GeneratorStream(
+        stage_of(model),
+        model["robot"],
+        Degrader(degrade_levels(stage_of(model), "off", 2, 1.5)),
+        clock.now,
+        delays.for_utterance,
+        1.5,
+    )
+
+    def to_generator(out) -> None:
+        a = gen.arrive(out.utterance_id, out.chunk_seq)
+        if gen.step(a, out.features, out.stamp, out.end_of_utterance) is not None and out.features is not None:
+            made.append((clock.t, out.stamp, out.utterance_id))
+
+    aligner = AlignerStream(AlignerStage(model["aligner"], 1, runtime="torch"), to_generator, clock.now)
+    cb = model["aligner"].cfg
+
+    def to_aligner(tf, wall) -> None:
+        if len(tf.codes) or tf.frame.end_of_utterance:
+            codes = np.asarray(tf.codes)[:, : cb.num_codebooks] % cb.codebook_size
+            aligner.push(tf.frame.utterance_id, tf.codes_seq, tf.codes_stamp, codes, tf.frame.end_of_utterance)
+
+    tok = TokenizerStream(AudioFrontEnd(make_tokenizer({"backend": "rvq_mel"}), {}), "topic", to_aligner, clock.now)
+    blocks = []
+
+    def publish(b) -> None:
+        blocks.append(b)
+        tok.process(b, clock.t)
+
+    speaker = ReplySpeaker(
+        publish,
+        lambda e: None,
+        clock,
+        delays.for_utterance,
+        engine="espeak",
+        ahead_delay=ahead_delay,
+        sentences=lambda *a, **k: KnownReply(seconds),
+    )
+    speaker.speak({"reply_id": "reply#1", "text": "known"}, 0.0, clock.t)
+    uid = blocks[0].utterance_id
+    return made, blocks[0].t0, delays.for_utterance(blocks[0].t0, uid), uid
+
+
+def test_a_known_reply_is_generated_in_full_before_its_first_frame_plays(model):
+    """Ahead of real time (#17 item 1): on a simulated clock (compute takes no time) the whole reply
+    (3.4 s of audio in two sentences: 4 chunks) is tokenized, aligned and generated at its first
+    audio time, before its first frame plays (its own 0.4 s delay later); at real-time pace the
+    last chunk waits for its audio, seconds later, and plays with the live delay."""
+    made, t0, delay, uid = speak_through_the_chain(model, 0.4, [1.2, 2.2])
+    assert uid == "reply#1~ahead400" and delay == pytest.approx(0.4)
+    assert len(made) == 4 and [m[2] for m in made] == [uid] * 4
+    np.testing.assert_allclose([m[1] for m in made], t0 + np.arange(4) * 1.0, atol=1e-6)
+    assert max(m[0] for m in made) <= t0 + 1e-6 < t0 + delay  # all made before frame 0 plays
+
+    made, t0, delay, uid = speak_through_the_chain(model, 0.0, [1.2, 2.2])
+    assert uid == "reply#1" and delay == pytest.approx(1.5)
+    assert len(made) == 4 and max(m[0] for m in made) >= t0 + 3.0  # the last chunk waited for its audio

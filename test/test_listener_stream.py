@@ -158,3 +158,41 @@ def test_the_report_follows_the_source():
     assert values["rejected_chunks"] == 1 and values["file_t0"] == 0.0
     runner.state, runner.error = "error", "no such device"
     assert ls.status("mic", runner, intake)[:2] == (ERROR, "audio source failed: no such device")
+
+
+def make_speculating(*results, speculate_s=0.15):
+    clock, out = Clock(T0), []
+    cfg = EndpointConfig(idle_s=0.5, speculate_s=speculate_s)
+    return ListenerStream(Endpointer(cfg), Recognizer(*results), out.append, clock, False, Log()), out, clock
+
+
+def test_speculative_recognition_during_t_idle_is_used_when_no_voice_follows():
+    ls, out, clock = make_speculating(said("where are my keys"))
+    speech = np.concatenate([quiet(0.5), speechlike(0.8, 1)])
+    feed(ls, np.concatenate([speech, quiet(0.2)]), T0)  # 0.2 s of pause: the utterance so far is offered
+    assert ls.step(timeout=0.01) and not out and ls.counts["speculative"] == 1
+    feed(ls, quiet(0.8), T0 + speech.size / SR + 0.2)  # no voice until T_idle: the final segment
+    assert ls.step(timeout=0.01)
+    (u,) = out
+    assert u["text"] == "where are my keys" and u["endpoint_reason"] == "idle" and len(ls.asr.heard) == 1
+    assert ls.counts["speculative_used"] == 1 and ls.counts["speculative_wasted"] == 0
+    # the speculative segment held the speech up to the pause, the final one only adds silence
+    assert ls.asr.heard[0][0] < u["audio_s"] * SR and u["t_speech_end"] == pytest.approx(T0 + 1.3, abs=0.05)
+
+
+def test_speculation_is_wasted_when_speech_goes_on_and_off_by_default():
+    ls, out, clock = make_speculating(said("where are"), said("where are my keys"))
+    a, b = np.concatenate([quiet(0.5), speechlike(0.8, 1)]), speechlike(0.6, 2)
+    feed(ls, np.concatenate([a, quiet(0.25)]), T0)
+    assert ls.step(timeout=0.01) and ls.counts["speculative"] == 1
+    feed(ls, np.concatenate([b, quiet(1.0)]), T0 + a.size / SR + 0.25)  # the user went on after a pause
+    while ls.step(timeout=0.01):
+        pass
+    (u,) = out
+    assert u["text"] == "where are my keys" and len(ls.asr.heard) == 2 and ls.counts["speculative_used"] == 0
+    assert ls.counts["speculative_wasted"] >= 1  # the first pause's (a second pause's, queued behind: skipped)
+    ls, out, _, _ = make(said("x"))  # speculate_s 0 (the default): one recognition, after T_idle
+    feed(ls, np.concatenate([quiet(0.5), speechlike(0.8, 1), quiet(0.3)]), T0)
+    assert not ls.step(timeout=0.01) and ls.counts["speculative"] == 0
+    with pytest.raises(ValueError, match="speculate_s"):
+        EndpointConfig(idle_s=0.5, speculate_s=0.5)

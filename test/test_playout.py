@@ -338,6 +338,8 @@ def test_playout_delays_apply_from_the_first_utterance_after_the_change():
     assert d.set(1.2, 105.0) and not d.set(1.1, 104.0)  # an older change is ignored
     assert not d.set(float("nan"), 106.0) and not d.set(-1.0, 107.0)
     assert d.for_utterance(104.9) == 1.5 and d.for_utterance(105.0) == 1.2 and d.latest == 1.2
+    # known audio carries its own delay in its id: that one wins, whatever is in effect
+    assert d.for_utterance(105.0, "reply#2~ahead400") == pytest.approx(0.4) and d.for_utterance(105.0, "reply#2") == 1.2
 
 
 def test_scheduler_takes_a_new_delay_only_at_an_utterance_start():

@@ -20,6 +20,7 @@ from robogesture.audio.sources import AudioBlock
 from robogesture.diagnostics import ERROR, OK, WARN
 from robogesture.dialogue.speaker_stream import UNTIL_MARGIN_S, ReplySpeaker
 from robogesture.dialogue.speech import SentenceStreamer, SpokenSentence
+from robogesture.utterance import ahead_delay_of
 
 SR = 22050
 T = 1_700_000_000.0  # the ROS (epoch) time base, like the node's
@@ -159,9 +160,9 @@ class Rig:
         self.blocks.append((self.clock.t, b))
 
     @staticmethod
-    def _delay(t0: float) -> float:
+    def _delay(t0: float, utterance_id: str = "") -> float:
         assert t0 > T - 1
-        return DELAY
+        return ahead_delay_of(utterance_id) or DELAY
 
     def say(self, rid: str, plan: list[Planned] | Exception, text: str | None = None, **reply) -> None:
         text = text or rid
@@ -324,3 +325,41 @@ def test_stop_ends_the_utterance_in_progress():
     end = rig.events[-1]
     assert end["event"] == "end" and end["t_audio_end"] == pytest.approx(blocks[-2].t0 + 0.02)
     assert rig.speaker.counts["spoken"] == 1
+
+
+def test_ahead_of_real_time_a_known_reply_goes_out_at_once_with_its_own_playout_delay():
+    rig = Rig(ahead_delay=0.45)
+    plan = [Planned("hi there", 0.8, T + 0.3), Planned("how are you today", 1.5, T + 0.5), Planned("bye", 0.6, T + 0.6)]
+    rig.say("reply#9", plan, tempo=None)
+    rig.speaker.step()
+    uid = "reply#9~ahead450"
+    sent_at, blocks = rig.of(uid)
+    assert len(blocks) == len(rig.blocks) and [b.end_of_utterance for b in blocks][-1]
+    stamps, durs, steps = timeline(blocks)
+    # it starts once the audio made covers ahead_min_audio_s (1.6 s: the first sentence alone is 0.8 s)
+    assert stamps[0] == pytest.approx(T + 0.5, abs=0.011)
+    assert np.sum(np.abs(steps) > EPS) == 2 and steps[np.abs(steps) > EPS] == pytest.approx([GAP, GAP])
+    assert np.all(durs <= 0.5 + EPS)  # long blocks, never longer than 0.5 s (the subscribers' queues)
+    # every block goes out as soon as its sentence exists: seconds before its audio time
+    first_two = [t for t, b in zip(sent_at, blocks, strict=True) if b.t0 < stamps[0] + 0.8 + GAP + 1.5 - EPS]
+    assert max(first_two) <= T + 0.5 + 0.011 and max(sent_at) <= T + 0.6 + 0.011
+    assert stamps[-1] - sent_at[-1] > 2.0
+    x = np.concatenate([b.samples for b in blocks])
+    np.testing.assert_array_equal(x, np.concatenate([audio(p.seconds, i) for i, p in enumerate(plan)]))
+    ev = rig.events
+    assert all(e["reply_id"] == "reply#9" and e["audio_utterance_id"] == uid for e in ev)
+    end = stamps[-1] + durs[-1]
+    assert ev[-1]["speaking_until"] == pytest.approx(end + 0.45 + UNTIL_MARGIN_S)  # its own delay
+    assert rig.voice.calls[0]["lookahead"] >= len(plan)  # every sentence synthesized ahead, not one
+    assert rig.speaker.counts["late_sentences"] == 0 and rig.speaker.counts["silence_fill_s"] == 0
+
+
+def test_ahead_a_short_reply_starts_when_complete_and_bad_settings_are_refused():
+    rig = Rig(ahead_delay=0.3)
+    rig.say("reply#10", [Planned("ok", 0.4, T + 0.2), Planned("sure", 0.3, T + 0.4)], tempo=None)
+    rig.speaker.step()
+    sent_at, blocks = rig.of("reply#10~ahead300")
+    assert blocks and blocks[0].t0 == pytest.approx(T + 0.4, abs=0.011) and max(sent_at) <= T + 0.4 + 0.011
+    for bad in (-1.0, 11.0, float("nan")):
+        with pytest.raises(ValueError, match="ahead_delay"):
+            Rig(ahead_delay=bad)

@@ -3,7 +3,15 @@
 import numpy as np
 import pytest
 
-from robogesture.utterance import FrameTimeline, InputRejected, JoinNamer, UtteranceTracker, base_id
+from robogesture.utterance import (
+    FrameTimeline,
+    InputRejected,
+    JoinNamer,
+    UtteranceTracker,
+    ahead_delay_of,
+    ahead_id,
+    base_id,
+)
 
 
 def test_a_node_started_mid_utterance_goes_on_under_a_new_id_and_only_for_that_utterance():
@@ -19,6 +27,19 @@ def test_a_node_started_mid_utterance_goes_on_under_a_new_id_and_only_for_that_u
 def test_base_id_is_the_announced_id():
     assert base_id("reply#3~join17") == "reply#3" and base_id("reply#3") == "reply#3"
     assert base_id("reply#3~join17~join2") == "reply#3"  # joined twice (two stages restarted)
+    assert base_id("reply#3~ahead450") == base_id("reply#3~ahead450~join12") == "reply#3"
+
+
+def test_known_audio_carries_its_own_playout_delay_in_its_id():
+    uid = ahead_id("reply#3", 0.4504)
+    assert uid == "reply#3~ahead450" and ahead_delay_of(uid) == pytest.approx(0.45)
+    assert ahead_delay_of(f"{uid}~join7") == pytest.approx(0.45)  # a restarted stage's join keeps it
+    assert ahead_id(uid, 0.3) == "reply#3~ahead300"  # re-tagged, not tagged twice
+    assert ahead_delay_of("reply#3") is None and ahead_delay_of("x~ahead") is None and ahead_delay_of("") is None
+    assert ahead_delay_of("x~ahead450abc") is None and ahead_delay_of("x~ahead99999") is None  # > 10 s: not one
+    for bad in (-0.1, 10.5, float("nan")):
+        with pytest.raises(ValueError, match="own playout delay"):
+            ahead_id("u", bad)
 
 
 # ---------------------------------------------------------------------------------------------- tracker

@@ -44,7 +44,10 @@ profiles:
     # the interactive loop (docs/DIALOGUE.md): listener (mic, or --listen FILE.wav) -> responder ->
     # speaker (TTS) -> the tokenizer's topic source, which also plays the reply on the speaker
     nodes: [[recorder, sim, g1_bridge, mpc_filter, generator, aligner, tokenizer, speaker, responder], listener]
+    # the robot's replies go through ahead of real time with a playout delay of their own (speaker
+    # ahead_delay: the first chunk's measured need here, p99 0.83 s, + margin; reports/latency.md)
     set: ["tokenizer:wait_for_subscribers:=2", "tokenizer:playback:=true", "aligner:semantics:=fused",
+          "speaker:ahead_delay:=1.0",
           "g1_bridge:return_to_rest:=true",
           "recorder:topics:=[/audio/chunk, /audio/tokens, /gesture/features, /gesture/motion_raw, /robot/joint_cmd, /robot/motor_cmd, /joint_states, /robot/estop, /diagnostics, /pipeline/timing, /pipeline/playout_delay, /dialogue/utterance, /dialogue/reply, /dialogue/style, /dialogue/speech]"]
   bridge:

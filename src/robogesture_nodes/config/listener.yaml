@@ -23,6 +23,8 @@ listener:
     min_speech_s: 0.25        # utterances with less voiced audio are dropped (clicks, coughs)
     max_utterance_s: 15.0     # an utterance is cut here
     preroll_s: 0.2            # audio kept before the onset
+    speculate_s: 0.15         # after this much silence the utterance so far is recognized at once, during
+                              # T_idle; used if no voice follows before idle_s (0 = recognize after idle_s)
     margin_db: 12.0           # voiced: this far above the tracked noise floor ...
     min_dbfs: -45.0           # ... and above this level
     # speech recognition (robogesture.dialogue.asr): faster-whisper, whisper-base from PyPI

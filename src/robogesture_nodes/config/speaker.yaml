@@ -18,4 +18,11 @@ speaker:
     max_queue: 2              # replies waiting while one is spoken (oldest dropped)
     interrupt: false          # true: a new reply cuts the one being spoken
     seed: 0                   # Piper noise seed
+    ahead_delay: 0.0          # s; > 0: each reply's audio goes out ahead of real time (its whole known
+                              # audio, not paced) and is played with this delay of its own, carried in
+                              # its utterance id (<id>~ahead<ms>): what the first chunk's compute needs
+                              # plus a margin (the converse profile sets it; docs/DIALOGUE.md).
+                              # 0: real-time pace, with mpc_filter's adaptive playout delay
+    ahead_min_audio_s: 1.6    # s of audio made before an ahead reply starts (first chunk + lookahead)
+    ahead_max_s: 20.0         # s a block goes out at most ahead of its audio time (< mpc_filter max_lead)
     diagnostics_period: 1.0   # s

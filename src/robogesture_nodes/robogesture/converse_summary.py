@@ -9,8 +9,12 @@ ROS-free, like :mod:`robogesture.demo_summary` (whose figures it reuses). ``summ
   commanded motion within the eval harness's hit window of their keyword, with the same rules:
   :func:`robogesture.evaluation.semantic_metrics.keyword_hits`), ``t_user_end`` (end of the user's
   speech), ``t_first_reply_audio`` (the reply's first audio as played: its audio time + the playout
-  delay), ``t_first_motion`` (the commanded time of the reply's first /robot/joint_cmd frame);
+  delay), ``t_first_motion`` (the commanded time of the reply's first /robot/joint_cmd frame),
+  ``playout_delay_s`` (the reply's: its own for known audio released ahead of real time) and
+  ``word_sync_max_s`` (:func:`word_sync`: the largest offset between a word as heard and the motion
+  frame commanded nearest to it);
 - ``latency_s`` {``median``, ``max``} over the turns of ``t_first_motion - t_user_end``;
+  ``word_sync_max_s``: the largest of the turns';
 - ``joint_cmd_rate_hz``, ``limit_violations``, ``collision_frames``, ``late_chunks``: as the demo's.
 
 Times are seconds on the ROS clock. ``converse.mp4`` is the measured robot (/joint_states) from the
@@ -49,7 +53,8 @@ class ConverseBag:
     replies: list[dict] = field(default_factory=list)
     speech: list[dict] = field(default_factory=list)
     delays: list[tuple[float, float]] = field(default_factory=list)  # (delay, effective_from)
-    audio: list[tuple[float, int, np.ndarray]] = field(default_factory=list)  # /audio/chunk (stamp, sr, samples)
+    # /audio/chunk: (stamp, sample rate, samples, utterance id)
+    audio: list[tuple[float, int, np.ndarray, str]] = field(default_factory=list)
 
 
 def read_converse(bag: str | Path) -> ConverseBag:
@@ -78,18 +83,32 @@ def read_converse(bag: str | Path) -> ConverseBag:
                     out.delays.append((float(d[0]), float(d[1])))
             else:
                 t = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
-                out.audio.append((t, int(msg.sample_rate), np.asarray(msg.samples, np.float32)))
+                out.audio.append((t, int(msg.sample_rate), np.asarray(msg.samples, np.float32), str(msg.utterance_id)))
     return out
 
 
-def delay_for(conv: ConverseBag, start: float, default: float) -> float:
-    """The playout delay of an utterance starting at audio time ``start`` (mpc_filter's rule)."""
+def delay_for(conv: ConverseBag, start: float, default: float, utterance_id: str = "") -> float:
+    """The playout delay of an utterance starting at audio time ``start`` (mpc_filter's rule: the
+    one its id carries, else the adaptive delay in effect then)."""
     from robogesture.playout import PlayoutDelays
 
     delays = PlayoutDelays(default)
     for d, t in conv.delays:
         delays.set(d, t)
-    return delays.for_utterance(start)
+    return delays.for_utterance(start, utterance_id)
+
+
+def word_sync(words: list, delay: float, stamps: np.ndarray) -> float | None:
+    """The largest offset (s) over a reply's words between a word's start as heard (its audio time
+    + the reply's playout delay, as the tokenizer plays it) and the /robot/joint_cmd frame commanded
+    nearest to it; None when there are no words or no frames. Within half a frame means a motion
+    frame exists for every word at its time."""
+    if not len(stamps) or not words:
+        return None
+    heard = np.asarray([float(w[1]) for w in words]) + delay
+    i = np.clip(np.searchsorted(stamps, heard), 1, len(stamps) - 1)
+    near = np.where(np.abs(stamps[i - 1] - heard) <= np.abs(stamps[i] - heard), stamps[i - 1], stamps[i])
+    return float(np.max(np.abs(near - heard)))
 
 
 def _classifier(directory: str | Path | None):
@@ -126,11 +145,16 @@ def turns(conv: ConverseBag, data, classifier=None, default_delay: float = 1.5) 
             "t_user_end": u.get("t_speech_end"),
             "t_first_reply_audio": None,
             "t_first_motion": None,
+            "playout_delay_s": None,
+            "word_sync_max_s": None,
         }
         if sentences:
             t_audio = float(sentences[0]["t_audio_start"])
-            delay = delay_for(conv, t_audio, default_delay)
+            delay = delay_for(conv, t_audio, default_delay, str(sentences[0].get("audio_utterance_id") or ""))
             turn["t_first_reply_audio"] = t_audio + delay
+            turn["playout_delay_s"] = delay
+            words = [w for e in sentences for w in e.get("words") or [] if isinstance(w, list) and len(w) == 3]
+            turn["word_sync_max_s"] = word_sync(words, delay, stamps)
             t_end = (
                 float(end["t_audio_end"]) if end and end.get("t_audio_end") else float(sentences[-1]["t_audio_start"])
             )
@@ -166,6 +190,7 @@ def summarize_converse(bag: str | Path, classifier_dir: str | Path | None = None
     summary = {
         "turns": t,
         "latency_s": {"median": float(np.median(lat)) if lat else None, "max": float(np.max(lat)) if lat else None},
+        "word_sync_max_s": max((x["word_sync_max_s"] for x in t if x["word_sync_max_s"] is not None), default=None),
         **{k: demo[k] for k in ("joint_cmd_rate_hz", "limit_violations", "collision_frames", "late_chunks")},
     }
     return summary, data, conv
@@ -191,9 +216,12 @@ def sound_track(
         x, rate = listen
         put(resample(np.asarray(x, np.float32), rate, sr).astype(np.float32), t0)
     default = _float(_last(data, "mpc_filter", "playout_delay_initial_s")) or DEFAULT_PLAYOUT_S
-    for stamp, rate, x in conv.audio:
+    starts: dict[str, float] = {}  # the delay is an utterance's: from its first chunk's stamp (and its id)
+    for stamp, rate, x, uid in conv.audio:
+        start = starts.setdefault(uid, stamp)
         if x.size:
-            put(resample(x, rate, sr).astype(np.float32) if rate != sr else x, stamp + delay_for(conv, stamp, default))
+            y = resample(x, rate, sr).astype(np.float32) if rate != sr else x
+            put(y, stamp + delay_for(conv, start, default, uid))
     peak = float(np.abs(track).max()) if track.size else 0.0
     return track / peak * 0.9 if peak > 1.0 else track
 

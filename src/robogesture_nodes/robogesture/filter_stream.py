@@ -46,7 +46,7 @@ from robogesture.robot import JointOrder, RobotConfig
 from robogesture.safety import FilterConfig, SafetyFilter, collision_frames
 from robogesture.safety.filter import FALLBACK_TAGS
 from robogesture.timing import RollingStats, summarize_ms
-from robogesture.utterance import InputRejected, UtteranceTracker
+from robogesture.utterance import InputRejected, UtteranceTracker, ahead_delay_of
 
 MARGINS = ("dist_th", "activation_margin")
 
@@ -149,6 +149,7 @@ class FilterStream:
             "collision_frames_after": 0,
             "filter_errors": 0,
             "resets": 0,
+            "ahead_late_chunks": 0,  # known audio (its own delay): chunks late all the same
         }
         self.fallbacks: dict[str, int] = {}
         self.filter_status: dict[str, int] = {}
@@ -156,6 +157,7 @@ class FilterStream:
         self.chunk_ms = RollingStats(100)  # whole chunk
         self.latency_ms = RollingStats(100)  # tokenizer receipt of the chunk's last audio -> safe frames ready
         self.audio_lag_ms = RollingStats(100)  # ready - audio time of the chunk's end
+        self.ahead_need_ms = RollingStats(100)  # known audio: safe frames ready - audio time of frame 0
         self.headroom_ms: deque[float] = deque(maxlen=100)  # playout time of frame 0 - ready
 
     # ------------------------------------------------------------------ parameters
@@ -229,7 +231,8 @@ class FilterStream:
         arrival = self.tracker.arrive(utterance_id, seq)
         self.tracker.check_order(arrival)
         new = arrival.new
-        delay = self.delays.for_utterance(stamp)  # the delay this chunk plays with if it starts an utterance
+        # the delay this chunk plays with if it starts an utterance
+        delay = self.delays.for_utterance(stamp, utterance_id)
         skip = 0
         if new:  # frames that would play less than a frame after the previous utterance's: not filtered
             with self.lock:
@@ -258,7 +261,12 @@ class FilterStream:
                 delay=delay if new else None,
                 skipped=skip,
             )
-        new_delay = self._adapt(ready - stamp, ready, stamp) if len(Q) else None
+        if ahead_delay_of(utterance_id) is not None:  # known audio: its own delay, not the live path's need
+            new_delay = None
+            self.ahead_need_ms.add((ready - stamp) * 1e3)
+            self.stats["ahead_late_chunks"] += int(res.lateness > 0)
+        else:
+            new_delay = self._adapt(ready - stamp, ready, stamp) if len(Q) else None
         self.on_queued()
         self.tracker.accept(arrival, end_of_utterance)
         self.stats["chunks_accepted"] += 1
@@ -309,7 +317,7 @@ class FilterStream:
             sched = self.sched.diagnostics()
             stats = dict(self.stats)
         filt, chunk = self.filter_ms.summary(), self.chunk_ms.summary()
-        lat, alag = self.latency_ms.summary(), self.audio_lag_ms.summary()
+        lat, alag, ahead = self.latency_ms.summary(), self.audio_lag_ms.summary(), self.ahead_need_ms.summary()
         fallbacks = {k: v for k, v in self.fallbacks.items() if k in FALLBACK_TAGS}
         keys = (
             "late_chunks",
@@ -345,6 +353,9 @@ class FilterStream:
             "playout_adaptive": self.p.adaptive_playout,
             "playout_delay_changes": self.delay_changes,
             "playout_need_p99_ms": "" if self.adapter.need_p99 is None else round(self.adapter.need_p99 * 1e3, 1),
+            "ahead_need_ms_median": ahead["median"],  # known audio: chunk ready - its audio time
+            "ahead_need_ms_p99": ahead["p99"],
+            "ahead_chunks": ahead["n"],
             **{f"playout_{k}": v for k, v in self.adapter.stats.items()},
             "dist_th": self.filter.config.dist_th,
             "activation_margin": self.filter.config.activation_margin,

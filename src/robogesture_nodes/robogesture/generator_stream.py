@@ -200,7 +200,7 @@ class MotionOut:
 class GeneratorStream:
     """The stage on a stream of features messages (module doc).
 
-    ``delay_for(stamp)``: the playout delay of an utterance whose audio starts at ``stamp``;
+    ``delay_for(stamp, utterance_id)``: the playout delay of an utterance whose audio starts at ``stamp``;
     ``clock()``: the time (s, the stamps' clock) for the deadlines; ``noise``: the node's noise
     mode (utterance_id draws each utterance's noise from its id).
     """
@@ -305,7 +305,7 @@ class GeneratorStream:
         self.stage.reset(last, seed)
         self.tracker.start(arrival)
         self.template_class = 0
-        self.utt_delay = self.delay_for(stamp)
+        self.utt_delay = self.delay_for(stamp, arrival.utterance_id)
         self.stats["utterances"] += 1
         self.style, self.style_announced = self.styles.lookup(base_id(arrival.utterance_id))
         self.stats["styled_utterances"] += int(self.style_announced)

@@ -418,6 +418,12 @@ class ListenerParams:
     min_speech_s: float = param(0.25, "utterances with less voiced audio (s) are dropped (clicks, coughs)", lo=0.0)
     max_utterance_s: float = param(15.0, "s: an utterance is cut here (more than min_speech_s)", lo=0.0, lo_open=True)
     preroll_s: float = param(0.2, "s of audio kept before the onset", lo=0.0)
+    speculate_s: float = param(
+        0.15,
+        "s of silence after which the utterance so far is recognized speculatively, during T_idle "
+        "(used when no voice follows before idle_s); 0 = recognize only after idle_s",
+        lo=0.0,
+    )
     margin_db: float = param(12.0, "dB: voiced is this far above the tracked noise floor ...", lo=0.0)
     min_dbfs: float = param(-45.0, "dBFS: ... and above this level", lo=-math.inf, hi=0.0)
     model_dir: str = param("", "whisper model folder; '' = whisper-base assembled once under $ROBOGESTURE_DATA")
@@ -438,7 +444,16 @@ class ListenerParams:
 
     def endpoint_config(self) -> EndpointConfig:
         """The endpointer's settings (16 kHz)."""
-        names = ("idle_s", "onset_s", "min_speech_s", "max_utterance_s", "preroll_s", "margin_db", "min_dbfs")
+        names = (
+            "idle_s",
+            "onset_s",
+            "min_speech_s",
+            "max_utterance_s",
+            "preroll_s",
+            "margin_db",
+            "min_dbfs",
+            "speculate_s",
+        )
         return EndpointConfig(sample_rate=16000, **{n: getattr(self, n) for n in names})
 
     def asr_config(self) -> AsrConfig:
@@ -532,6 +547,19 @@ class SpeakerParams:
     max_queue: int = param(2, "replies waiting while one is spoken (oldest dropped; 0 counts as 1)", lo=0)
     interrupt: bool = param(False, "true: a new reply cuts the one being spoken")
     seed: int = param(0, "Piper noise seed", lo=0)
+    ahead_delay: float = param(
+        0.0,
+        "s: > 0 releases each reply's audio ahead of real time, played with this delay of its own "
+        "(what the first chunk's compute needs + a margin); 0 = real-time pace and the adaptive delay",
+        lo=0.0,
+        hi=10.0,
+    )
+    ahead_min_audio_s: float = param(
+        1.6, "s of audio made before a reply starts ahead of real time (first chunk + lookahead)", lo=0.0
+    )
+    ahead_max_s: float = param(
+        20.0, "s a block is released at most ahead of its audio time (< mpc_filter max_lead)", lo=0.0
+    )
     diagnostics_period: float = param(1.0, "s between /diagnostics reports", lo=0.0, lo_open=True)
 
 

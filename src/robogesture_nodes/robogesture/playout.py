@@ -38,6 +38,9 @@ it lasts or keeps coming back. A new delay is
 published with the audio time it takes effect from, and every party (the filter's scheduler, the
 speaker playback, the generator's deadlines) applies it from the first utterance that starts
 after that time: within an utterance the delay never changes, so speech and motion stay in sync.
+An utterance of known audio (the speaker's replies, released ahead of real time) carries its own
+delay in its id (robogesture.utterance.ahead_id): that delay wins, and its chunks are not learned
+by the adapter of the live path (their need says nothing about live audio's).
 """
 
 from __future__ import annotations
@@ -50,6 +53,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from .timing import RollingStats
+from .utterance import ahead_delay_of
 
 LATE_POLICIES = ("drop_late_frames", "drop_chunk")
 
@@ -364,8 +368,12 @@ class PlayoutDelays:
             self._entries.append((float(effective_from), float(delay)))
         return True
 
-    def for_utterance(self, start_stamp: float) -> float:
-        """The delay of an utterance whose first audio time is ``start_stamp``."""
+    def for_utterance(self, start_stamp: float, utterance_id: str = "") -> float:
+        """The delay of an utterance whose first audio time is ``start_stamp``: the one its id
+        carries (known audio, :func:`robogesture.utterance.ahead_id`), else the one in effect then."""
+        own = ahead_delay_of(utterance_id)
+        if own is not None:
+            return own
         with self._lock:
             return next((d for t, d in reversed(self._entries) if t <= start_stamp), self._entries[0][1])
 

@@ -37,16 +37,27 @@ stream comes back with the restarted stage's first chunk. Only the first utteran
 ever renamed: later ones start at seq 0 unless their first message was lost, which is not a join.
 :func:`base_id` strips the suffix where an id keys what was announced for the utterance (a reply's
 style, its words).
+
+**Known audio carries its playout delay.** The speaker releases a reply's audio ahead of real time
+and gives the reply a playout delay of its own (what its first chunk needs, not the live path's):
+its id is ``<id>~ahead<ms>`` (:func:`ahead_id`, :func:`ahead_delay_of`), which every party that
+plays or times the utterance reads (robogesture.playout.PlayoutDelays.for_utterance); :func:`base_id`
+strips it too.
 """
 
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import dataclass
 
 import numpy as np
 
 JOIN = "~join"
+AHEAD = "~ahead"
+MAX_AHEAD_DELAY_S = 10.0
+_AHEAD_RE = re.compile(r"~ahead(\d{1,6})(?=~|$)")
+_SUFFIX_RE = re.compile(r"~ahead\d{1,6}(?=~|$)|~join")
 
 
 class InputRejected(ValueError):
@@ -58,8 +69,27 @@ class InputRejected(ValueError):
 
 
 def base_id(utterance_id: str) -> str:
-    """The id an utterance was announced under (without a ``~join<seq>`` suffix)."""
-    return utterance_id.split(JOIN, 1)[0]
+    """The id an utterance was announced under: without its ``~ahead<ms>`` and ``~join<seq>`` suffixes."""
+    return _SUFFIX_RE.split(utterance_id, 1)[0]
+
+
+def ahead_id(utterance_id: str, delay_s: float) -> str:
+    """``utterance_id`` tagged with its own playout delay (``<id>~ahead<ms>``): known audio, released
+    ahead of real time (the speaker's replies). Every stage passes the id on unchanged, so each party
+    that plays or times the utterance (tokenizer playback, generator deadlines, mpc_filter playout)
+    reads the same delay from the id itself, with no race against another topic."""
+    if not (math.isfinite(delay_s) and 0 <= delay_s <= MAX_AHEAD_DELAY_S):
+        raise ValueError(f"an utterance's own playout delay must be in [0, {MAX_AHEAD_DELAY_S:g}] s, got {delay_s!r}")
+    return f"{base_id(utterance_id)}{AHEAD}{int(round(delay_s * 1e3))}"
+
+
+def ahead_delay_of(utterance_id: str) -> float | None:
+    """The playout delay an id carries (:func:`ahead_id`), in s; None for an untagged id."""
+    m = _AHEAD_RE.search(utterance_id or "")
+    if m is None:
+        return None
+    d = int(m.group(1)) / 1e3
+    return d if d <= MAX_AHEAD_DELAY_S else None
 
 
 class JoinNamer:

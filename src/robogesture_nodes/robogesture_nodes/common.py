@@ -4,7 +4,8 @@ QoS per topic (``TOPIC_QOS[topic] = (publisher profile, subscriber profile)``):
 
 | topic | publisher | subscriber |
 |---|---|---|
-| /audio/chunk, /audio/tokens, /gesture/features, /gesture/motion_raw | reliable, keep_last 50, volatile | same |
+| /audio/chunk, /audio/tokens | reliable, keep_last 500, volatile | same |
+| /gesture/features, /gesture/motion_raw | reliable, keep_last 50, volatile | same |
 | /robot/joint_cmd | reliable, keep_last 10, volatile | same |
 | /joint_states, /robot/motor_cmd | reliable, keep_last 5, volatile | best_effort, keep_last 5 |
 | /robot/estop | reliable, keep_last 1, transient_local | three readers: that, reliable volatile, best_effort volatile |
@@ -12,8 +13,10 @@ QoS per topic (``TOPIC_QOS[topic] = (publisher profile, subscriber profile)``):
 
 Why:
 
-- chunks: the models' input stream; a lost chunk is a gap in the speech. 50 covers more than a
-  second of the fastest stream (tokenizer frames) if a consumer stalls.
+- chunks: the models' input stream; a lost chunk is a gap in the speech. The audio topics keep 500:
+  10 s of the fastest stream (20 ms tokenizer frames), because a reply's known audio goes through
+  ahead of real time (the speaker's ``ahead_delay``), a whole sentence at once; 50 motion-rate
+  chunks are 50 s.
 - /robot/joint_cmd: 30 Hz playout frames the bridge interpolates between, so each one matters;
   a reliable writer also matches best-effort readers of other robot stacks. 10 frames = 0.33 s;
   older frames are outdated anyway, and keep_last never blocks the writer on stale motion.
@@ -69,6 +72,7 @@ def _qos(depth: int, reliable: bool = True, latched: bool = False) -> QoSProfile
 
 
 QOS_CHUNKS = _qos(50)
+QOS_AUDIO = _qos(500)
 QOS_JOINT_CMD = _qos(10)
 QOS_STATE_PUB = _qos(5)
 QOS_STATE_SUB = _qos(5, reliable=False)
@@ -78,8 +82,8 @@ QOS_DIAGNOSTICS = _qos(10)
 QOS_ROBOT_DESCRIPTION = _qos(1, latched=True)  # the URDF, as robot_state_publisher offers and reads it
 
 TOPIC_QOS: dict[str, tuple[QoSProfile, QoSProfile]] = {
-    "/audio/chunk": (QOS_CHUNKS, QOS_CHUNKS),
-    "/audio/tokens": (QOS_CHUNKS, QOS_CHUNKS),
+    "/audio/chunk": (QOS_AUDIO, QOS_AUDIO),
+    "/audio/tokens": (QOS_AUDIO, QOS_AUDIO),
     "/gesture/features": (QOS_CHUNKS, QOS_CHUNKS),
     "/gesture/motion_raw": (QOS_CHUNKS, QOS_CHUNKS),
     "/robot/joint_cmd": (QOS_JOINT_CMD, QOS_JOINT_CMD),

@@ -105,8 +105,8 @@ class PlayoutDelayFollower:
         else:
             self.rejected += 1
 
-    def for_utterance(self, start_stamp: float) -> float:
-        return self.delays.for_utterance(start_stamp)
+    def for_utterance(self, start_stamp: float, utterance_id: str = "") -> float:
+        return self.delays.for_utterance(start_stamp, utterance_id)
 
     @property
     def latest(self) -> float:

@@ -58,11 +58,17 @@ class SpeakerNode(Node):
             interrupt=prm.interrupt,
             tempo_to_rate=prm.tempo_to_rate,
             seed=prm.seed,
+            ahead_delay=prm.ahead_delay,
+            ahead_min_audio_s=prm.ahead_min_audio_s,
+            ahead_max_s=prm.ahead_max_s,
             log=self.get_logger(),
         ).start()
         self.speaker.warm_up()
         self.diagnostics = DiagnosticsPublisher(self, self.speaker.status, prm.diagnostics_period)
-        self.get_logger().info(f"speaker: {prm.tts_engine} -> {prm.output_topic}, playout delay {prm.playout_delay} s")
+        ahead = f"replies ahead of real time, {prm.ahead_delay} s delay" if prm.ahead_delay > 0 else "real-time pace"
+        self.get_logger().info(
+            f"speaker: {prm.tts_engine} -> {prm.output_topic}, {ahead}, playout delay {prm.playout_delay} s"
+        )
 
     def _on_reply(self, msg: String) -> None:
         try:

@@ -155,7 +155,7 @@ class TokenizerNode(Node):
             if self.playback is not None:
                 if f.utterance_id != self._played_utt:  # the delay changes only at an utterance's start
                     self._played_utt = f.utterance_id
-                    self.playback.delay_s = self.delays.for_utterance(f.stamp)
+                    self.playback.delay_s = self.delays.for_utterance(f.stamp, f.utterance_id)
                 self.playback.play(f.samples[: f.valid], f.stamp, f.sample_rate)
 
     # ------------------------------------------------------------------ topic source

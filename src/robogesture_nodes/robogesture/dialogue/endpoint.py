@@ -8,6 +8,15 @@ when ``idle_s`` of audio passed without a voiced frame (reason ``idle``), when i
 ``max_utterance_s`` (``max_length``) or when the stream ends (``flush``). Utterances with less than
 ``min_speech_s`` of voiced audio are dropped (a click, a cough) and counted.
 
+**Speculative segments** (``speculate_s`` > 0, the paper's ``max(ASR, T_idle)``): once ``speculate_s``
+of silence followed the last voiced frame (less than ``idle_s``), the utterance so far comes out
+once as a segment with reason ``speculative`` (the utterance goes on), so the recognizer can work
+during the rest of ``T_idle``. If the utterance then ends at ``idle_s`` with no voiced frame in
+between, its final segment has the same ``t_speech_start`` and ``t_speech_end``
+(:meth:`Segment.key`) and the listener uses the speculative transcript; if speech resumed, the
+speculation is wasted (a new pause speculates again). Speculative segments are not counted as
+segments.
+
 The noise floor follows quiet frames quickly and loud ones slowly, so a steady background noise
 stops counting as speech within a few seconds; what still gets through is judged by the
 recognizer (its own Silero VAD and confidence, :mod:`robogesture.dialogue.asr`).
@@ -35,6 +44,7 @@ class EndpointConfig:
     min_speech_s: float = 0.25  # voiced audio an utterance needs to be kept
     max_utterance_s: float = 15.0
     preroll_s: float = 0.2  # audio kept before the onset
+    speculate_s: float = 0.0  # silence after which the utterance so far is offered to the recognizer (0 = off)
     margin_db: float = 12.0  # above the noise floor
     min_dbfs: float = -45.0  # absolute floor for "voiced"
     initial_noise_dbfs: float = -70.0
@@ -44,6 +54,8 @@ class EndpointConfig:
     def __post_init__(self) -> None:
         if self.sample_rate <= 0 or self.frame_s <= 0:
             raise ValueError("EndpointConfig: sample_rate and frame_s must be positive")
+        if not 0 <= self.speculate_s < self.idle_s:
+            raise ValueError(f"EndpointConfig: speculate_s ({self.speculate_s}) must be in [0, idle_s)")
         if self.idle_s < self.frame_s:
             raise ValueError(f"EndpointConfig: idle_s ({self.idle_s}) must be at least one frame ({self.frame_s})")
         if self.max_utterance_s <= self.min_speech_s:
@@ -67,6 +79,11 @@ class Segment:
     @property
     def seconds(self) -> float:
         return self.samples.size / float(self.sample_rate)
+
+    @property
+    def key(self) -> tuple[float, float]:
+        """What a speculative segment and the final one of the same speech share."""
+        return (round(self.t_speech_start, 4), round(self.t_speech_end, 4))
 
 
 class Endpointer:
@@ -147,6 +164,7 @@ class Endpointer:
         self._voiced = 0
         self._peak = -120.0
         self._t_last_end = 0.0
+        self._speculated = False  # this pause was offered to the recognizer already
 
     def _frame(self, f: np.ndarray, t: float) -> Segment | None:
         cfg = self.config
@@ -177,27 +195,39 @@ class Endpointer:
             self._voiced += 1
             self._t_last_voiced_end = t_end
             self._peak = max(self._peak, e)
+            self._speculated = False
         if t_end - self._t_last_voiced_end >= cfg.idle_s - 1e-9:
             return self._close("idle", t_end)
+        if (
+            cfg.speculate_s > 0
+            and not self._speculated
+            and t_end - self._t_last_voiced_end >= cfg.speculate_s - 1e-9
+            and self._voiced * self._frame_s >= cfg.min_speech_s - 1e-9
+        ):
+            self._speculated = True
+            return self._segment("speculative", t_end)
         if t_end - self._t_utt_start >= cfg.max_utterance_s - 1e-9:
             self.stats["max_length_cuts"] += 1
             return self._close("max_length", t_end)
         return None
 
-    def _close(self, reason: str, t_decided: float) -> Segment | None:
-        cfg = self.config
-        voiced_s = self._voiced * self._frame_s
-        seg = Segment(
+    def _segment(self, reason: str, t_decided: float) -> Segment:
+        return Segment(
             np.concatenate(self._frames).astype(np.float32) if self._frames else np.zeros(0, np.float32),
             self._t_utt_start,
             self._t_speech_start,
             self._t_last_voiced_end,
             t_decided,
-            voiced_s,
+            self._voiced * self._frame_s,
             reason,
             self._peak,
-            cfg.sample_rate,
+            self.config.sample_rate,
         )
+
+    def _close(self, reason: str, t_decided: float) -> Segment | None:
+        cfg = self.config
+        seg = self._segment(reason, t_decided)
+        voiced_s = seg.voiced_s
         self._reset_utterance()
         if voiced_s < cfg.min_speech_s - 1e-9:
             self.stats["dropped_short"] += 1

@@ -12,6 +12,12 @@ to 16 kHz and endpoints it on its own timeline) and recognizes each utterance in
   /dialogue/utterance payload; silence, noise and too-short sounds (``no_speech``) are logged and
   counted, not published. A recognizer error is counted (``asr_errors``) and logged; listening
   goes on.
+- **Speculation** (the endpointer's ``speculate_s``): a ``speculative`` segment (the utterance so
+  far, after a short pause) is recognized at once and its transcript kept; when the utterance's
+  final segment has the same speech span (:attr:`Segment.key`: no voice since), that transcript is
+  used instead of a second recognition (``speculative_used``), so recognition overlaps ``T_idle``;
+  otherwise it is dropped (``speculative_wasted``). A speculative segment that is still queued when
+  a newer one (or the final) comes is skipped unrecognized.
 - **Own speech.** With ``mute_own_speech``, audio that starts before the robot's own reply stops
   playing (:meth:`ListenerStream.heard_speaker`: the speaker's ``speaking_until`` on
   /dialogue/speech) is not listened to.
@@ -95,7 +101,11 @@ class ListenerStream(StepWorker):
             "asr_errors": 0,
             "dropped_segments": 0,
             "failed_chunks": 0,  # counted by the node: audio messages it failed on
+            "speculative": 0,  # speculative segments recognized
+            "speculative_used": 0,  # ... whose transcript became the utterance's
+            "speculative_wasted": 0,  # ... that speech went on after (or superseded before recognition)
         }
+        self._spec: tuple[tuple[float, float], Transcript, float] | None = None  # (key, transcript, t_asr_start)
         self.asr_ms: deque[float] = deque(maxlen=200)
         self.last_text = ""
         self.recognizing = False  # the worker is transcribing an utterance
@@ -133,6 +143,9 @@ class ListenerStream(StepWorker):
             seg = self._segments.get(timeout=timeout)
         except queue.Empty:
             return False
+        if seg.reason == "speculative" and not self._segments.empty():  # already superseded
+            self.counts["speculative_wasted"] += 1
+            return True
         self.recognizing = True
         try:
             self._recognize(seg)
@@ -144,8 +157,21 @@ class ListenerStream(StepWorker):
         return True
 
     def _recognize(self, seg: Segment) -> None:
-        t_start = self.now()
-        tr = self.asr.transcribe(seg.samples, seg.sample_rate)
+        if seg.reason == "speculative":
+            if self._spec is not None:
+                self.counts["speculative_wasted"] += 1
+            t_start = self.now()
+            self._spec = (seg.key, self.asr.transcribe(seg.samples, seg.sample_rate), t_start)
+            self.counts["speculative"] += 1
+            return
+        spec, self._spec = self._spec, None
+        if spec is not None and spec[0] == seg.key:
+            _, tr, t_start = spec
+            self.counts["speculative_used"] += 1
+        else:
+            self.counts["speculative_wasted"] += int(spec is not None)
+            t_start = self.now()
+            tr = self.asr.transcribe(seg.samples, seg.sample_rate)
         self.asr_ms.append(tr.compute_s * 1e3)
         self._n_utt += 1
         uid = f"user#{self._n_utt}"

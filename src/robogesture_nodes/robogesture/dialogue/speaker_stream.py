@@ -21,6 +21,17 @@ time: the mpc_filter's adaptive one). The rules:
   the present when this thread fell behind), so a slow sentence never splits the reply's utterance
   (the tokenizer restarts its timeline on a jump over ``max_gap_fill_s``). A sentence that starts
   after such silence, or after its time, is counted (``late_sentences``).
+- **Ahead of real time** (``ahead_delay`` > 0; the converse profile's default). The whole reply's
+  audio is known before it is heard, so it need not wait for its audio's real-time pace: the
+  sentences are synthesized as fast as the TTS can (all ahead, not one), the reply starts once
+  the audio made covers ``ahead_min_audio_s`` (the first chunk plus the aligner's lookahead) or the
+  reply is complete, and each block is released as soon as it exists (at most ``ahead_max_s`` ahead
+  of its audio time, below the mpc_filter's ``max_lead``). The tokenizer, aligner and generator
+  then work through the reply as fast as they can, and the reply needs a playout delay of only
+  what its first chunk's compute takes plus a margin: ``ahead_delay`` (the TTS starts no next
+  sentence within it, so the first chunk has the CPU), which the reply carries in
+  its utterance id (``<id>~ahead<ms>``, robogesture.utterance.ahead_id) so that every party plays
+  and times it with that delay (the live path's adaptive delay is untouched).
 - **End.** The last block carries ``end_of_utterance``; when the last sentence failed or the
   speaker stopped, an empty block ends the utterance.
 - **Events.** start (the first sentence spoken), sentence (each next one) and end carry
@@ -53,6 +64,7 @@ from robogesture.audio.sources import AudioBlock
 from robogesture.diagnostics import ERROR, OK, WARN, Status
 from robogesture.dialogue.speech import SentenceStreamer, SpokenSentence, prosody_for
 from robogesture.timing import summarize_ms
+from robogesture.utterance import MAX_AHEAD_DELAY_S, ahead_delay_of, ahead_id
 from robogesture.worker import StepWorker
 
 logger = logging.getLogger(__name__)
@@ -90,7 +102,7 @@ class ReplySpeaker(StepWorker):
         publish: Callable[[AudioBlock], None],
         event: Callable[[dict], None],
         clock: SourceClock,
-        delay_for: Callable[[float], float],
+        delay_for: Callable[[float, str], float],
         *,
         engine: str = "piper",
         voice: str | None = None,
@@ -102,6 +114,9 @@ class ReplySpeaker(StepWorker):
         interrupt: bool = False,
         tempo_to_rate: bool = True,
         seed: int = 0,
+        ahead_delay: float = 0.0,
+        ahead_min_audio_s: float = 1.6,
+        ahead_max_s: float = 20.0,
         sentences: Callable[..., SentenceStreamer] = SentenceStreamer,
         log=None,
     ) -> None:
@@ -109,6 +124,9 @@ class ReplySpeaker(StepWorker):
         self.engine, self.voice, self.tempo_to_rate, self.seed = engine, voice, tempo_to_rate, seed
         self.block_s, self.lead_s, self.fill_lead_s, self.sentence_gap = block_s, lead_s, fill_lead_s, sentence_gap
         self.max_queue, self.interrupt, self.sentences, self.log = max_queue, interrupt, sentences, log or logger
+        if not (math.isfinite(ahead_delay) and 0 <= ahead_delay <= MAX_AHEAD_DELAY_S):
+            raise ValueError(f"ahead_delay must be in [0, {MAX_AHEAD_DELAY_S:g}] s (0 = off), got {ahead_delay!r}")
+        self.ahead_delay, self.ahead_min_audio_s, self.ahead_max_s = ahead_delay, ahead_min_audio_s, ahead_max_s
         self.counts = {
             "replies": 0,
             "spoken": 0,
@@ -175,12 +193,22 @@ class ReplySpeaker(StepWorker):
         u = _Utterance(reply, str(reply.get("reply_id") or f"reply@{recv_ros:.3f}"), recv_mono, recv_ros)
         prosody = prosody_for(self.engine, float(reply.get("tempo") or 1.0)) if self.tempo_to_rate else {}
         self.state = "synthesizing"
+        if self.ahead_delay > 0:  # every sentence synthesized as soon as it can be
+            prosody["lookahead"] = 1000
         streamer = self.sentences(reply["text"].strip(), self.engine, self.voice, seed=self.seed, **prosody)
         if not streamer.sentences:
             self.log.warning(f"{u.uid}: reply has no words to speak")
             streamer.close()
             return
         try:
+            first = self._gather(streamer) if self.ahead_delay > 0 else []
+            if first:
+                u.uid = ahead_id(u.uid, self.ahead_delay)
+                if hasattr(streamer, "defer"):  # the first chunk's compute first, then the next sentence
+                    streamer.defer(self.ahead_delay)
+            for s in first:
+                if not self._sentence(u, s):
+                    return
             while (s := streamer.get(timeout=0.01)) is not None:
                 if s is streamer.WAITING:
                     if self._fill_while_waiting(u):
@@ -194,6 +222,28 @@ class ReplySpeaker(StepWorker):
         finally:
             streamer.close()
             self._end(u)
+
+    def _gather(self, streamer: SentenceStreamer) -> list[SpokenSentence]:
+        """Ahead of real time: the first sentences, until their audio covers ``ahead_min_audio_s`` or
+        the reply is complete (sentences that failed are counted and left out)."""
+        out: list[SpokenSentence] = []
+        while sum(s.samples.size / s.sample_rate for s in out) < self.ahead_min_audio_s and not self._stop.is_set():
+            s = streamer.get(timeout=0.01)
+            if s is None:
+                break
+            if s is streamer.WAITING:
+                continue
+            if s.samples.size == 0:
+                self.counts["tts_errors"] += 1
+                self.last_error = streamer.errors[-1] if streamer.errors else "empty sentence"
+                self.log.error(f"{self.last_error}: sentence skipped")
+                continue
+            out.append(s)
+        return out
+
+    def _lead(self, u: _Utterance) -> float:
+        """How long before its audio time a block is released: ``ahead_max_s`` for known audio."""
+        return self.ahead_max_s if ahead_delay_of(u.uid) is not None else self.lead_s
 
     def _fill_while_waiting(self, u: _Utterance) -> bool:
         """The next sentence is not made yet: once it is due (``fill_lead_s`` ahead), silence up to
@@ -231,16 +281,16 @@ class ReplySpeaker(StepWorker):
             tts_s=s.synth_s,
             t_reply_received=u.recv_ros,
             tts_first_audio_s=u.tts_first,
-            speaking_until=u.t_next + dur + self.delay_for(u.t0) + UNTIL_MARGIN_S,
+            speaking_until=u.t_next + dur + self.delay_for(u.t0, u.uid) + UNTIL_MARGIN_S,
             words=[[w, round(u.t_next + a, 4), round(u.t_next + b, 4)] for w, a, b in s.words],  # on the timeline
         )
         n = max(1, int(round(self.block_s * s.sample_rate)))
         k = 0
         while k < s.samples.size:
             t_block = u.t_next + k / s.sample_rate
-            if not self._wait_until(t_block - self.lead_s):
+            if not self._wait_until(t_block - self._lead(u)):
                 return False
-            m = self._catch_up_samples(t_block, n, s.sample_rate)
+            m = self._catch_up_samples(t_block, n, s.sample_rate, self._lead(u))
             cut = self._cut()
             eou = cut or (s.last and k + m >= s.samples.size)
             self._publish(u, s.samples[k : k + m], s.sample_rate, t_block, eou)
@@ -262,7 +312,7 @@ class ReplySpeaker(StepWorker):
             self._publish(u, np.zeros(0, np.float32), SILENCE_RATE, 0.0, True)
         if blocks:
             self.counts["spoken"] += 1
-            until = (u.t_end or self.clock.now()) + self.delay_for(u.t0) + UNTIL_MARGIN_S
+            until = (u.t_end or self.clock.now()) + self.delay_for(u.t0, u.uid) + UNTIL_MARGIN_S
             self._event(u, "end", t_audio_start=u.t0, t_audio_end=u.t_end, speaking_until=until)
             self.log.info(f"{u.uid} spoken: {blocks} blocks from t={u.t0:.3f}")
 
@@ -282,10 +332,10 @@ class ReplySpeaker(StepWorker):
             self.clock.wait(self._stop, min(remaining, 0.02))
         return False
 
-    def _catch_up_samples(self, t: float, block: int, sr: int) -> int:
+    def _catch_up_samples(self, t: float, block: int, sr: int, lead: float) -> int:
         """Samples for the block starting at ``t``: one block, or all the whole blocks already due
-        ``lead_s`` ahead of now, at most 0.5 s."""
-        due = int((self.clock.now() + self.lead_s - t) * sr) // block * block
+        ``lead`` ahead of now, at most 0.5 s."""
+        due = int((self.clock.now() + lead - t) * sr) // block * block
         return min(max(block, due), max(block, int(0.5 * sr) // block * block))
 
     def _fill_silence(self, u: _Utterance, until: float, eou: bool) -> None:

@@ -94,6 +94,7 @@ class SentenceStreamer:
         self.t_start = time.monotonic()
         self._queue: queue.Queue = queue.Queue(maxsize=max(1, int(lookahead)))
         self._stop = threading.Event()
+        self._resume_at = 0.0  # time.monotonic() before which no next sentence is started (defer)
         self._thread = threading.Thread(target=self._work, name="tts-sentences", daemon=True)
         self._thread.start()
 
@@ -102,6 +103,8 @@ class SentenceStreamer:
 
         n = len(self.sentences)
         for i, s in enumerate(self.sentences):
+            while not self._stop.is_set() and time.monotonic() < self._resume_at:
+                self._stop.wait(min(0.02, self._resume_at - time.monotonic()))
             if self._stop.is_set():
                 break
             t = time.perf_counter()
@@ -157,6 +160,11 @@ class SentenceStreamer:
         while (item := self.get()) is not None:
             if item is not self.WAITING:
                 yield item
+
+    def defer(self, seconds: float) -> None:
+        """Start no next sentence for ``seconds`` (the one in progress finishes): the CPU goes to the
+        gesture chain's first chunk of the audio already made, which is needed sooner."""
+        self._resume_at = time.monotonic() + max(0.0, float(seconds))
 
     def close(self) -> None:
         self._stop.set()
