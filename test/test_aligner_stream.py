@@ -251,17 +251,18 @@ def test_known_words_steer_a_chunk_class_unknown_ones_keep_the_head(aligner):
         with pytest.raises((ValueError, TypeError)):
             steer.add_event(bad)
     words = [[w, T0 + 0.3 * i, T0 + 0.3 * i + 0.25] for i, w in enumerate("hmm hmm so angry hmm hmm".split())]
-    utt, added = steer.add_event({"event": "start", "audio_utterance_id": "reply#1", "words": words})
+    # a reply spoken ahead of real time: its id carries its playout delay; the words key its base id
+    utt, added = steer.add_event({"event": "start", "audio_utterance_id": "reply#1~ahead400", "words": words})
     assert utt == "reply#1" and [g.classes for g in added] == [("angry",)]
     out: list[ChunkOut] = []
     stream = AlignerStream(AlignerStage(aligner, 1, 5, runtime="torch"), out.append, SimClock(T0), steering=steer)
     codes = codes_of(aligner, 100)
-    feed(stream, codes, "reply#1~join0", T0)
+    feed(stream, codes, "reply#1~ahead400~join0", T0)
     feed(stream, codes, "mic-1", T0 + 5.0)
     head = offline(aligner, codes)
     expected = [ids[c[0]] if (c := steer.text.chunk_classes("reply#1", T0 + k)) else 0 for k in range(2)]
     assert expected[0] == ids["angry"]  # the gesture starts 0.4 s before its keyword at 0.9 s
-    steered = [o.features for o in out if o.utterance_id == "reply#1~join0"]  # a joined id keeps the reply's words
+    steered = [o.features for o in out if o.utterance_id == "reply#1~ahead400~join0"]  # joined: still its words
     assert [f.class_id for f in steered] == expected and all(f.confidence >= 0.8 - 1e-6 for f in steered)
     assert [int(f.topk_ids[0]) for f in steered] == expected
     assert [o.features.class_id for o in out if o.utterance_id == "mic-1"] == [f.class_id for f in head]

@@ -488,3 +488,19 @@ def test_sentences_are_spoken_in_order_and_the_first_is_ready_early():
     assert out[0].ready_at < out[2].ready_at  # sentence 1 was usable before the last one existed
     assert not st.errors
     assert prosody_for("piper", 1.25) == {"length_scale": 0.8} and prosody_for("espeak", 1.0) == {"rate": 175}
+
+
+def test_ahead_of_real_time_the_sentences_pause_once_the_first_chunks_audio_is_made():
+    """pause_after_s / pause_s (the speaker's ahead mode): every sentence made ahead, but none started
+    within pause_s of the sentence that completed the first chunk's audio; none of that without them."""
+    text = "Let me check. Ah, yes! It is the third one."
+    st = SentenceStreamer(text, engine="espeak", lookahead=10, pause_after_s=0.3, pause_s=0.6)
+    out = list(st)
+    st.close()
+    assert len(out) == 3 and out[0].samples.size / out[0].sample_rate >= 0.3
+    assert out[1].ready_at - out[0].ready_at >= 0.6  # paused after sentence 1 (it held >= 0.3 s)
+    assert out[2].ready_at - out[1].ready_at < 0.6  # ... once only
+    st = SentenceStreamer(text, engine="espeak", lookahead=10)
+    out = list(st)
+    st.close()
+    assert out[2].ready_at - out[0].ready_at < 0.6

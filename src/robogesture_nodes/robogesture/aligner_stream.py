@@ -266,6 +266,7 @@ class TextSteering:
         utt = event.get("audio_utterance_id")
         if not isinstance(utt, str) or not utt or not isinstance(event["words"], list):
             raise ValueError("a sentence event needs audio_utterance_id and a words list")
+        utt = base_id(utt)  # as the stream looks them up (a reply ahead of real time: <id>~ahead<ms>)
         return utt, self.text.add_sentence(utt, event["words"])
 
     def steer(self, f: AlignerFeatures, utterance_id: str, t0: float) -> None:

@@ -26,6 +26,7 @@ Set-up: :func:`chunker_options` (the ``chunker`` section of config/audio.yaml).
 from __future__ import annotations
 
 import threading
+import time
 from collections import deque
 from collections.abc import Callable
 from pathlib import Path
@@ -71,12 +72,14 @@ class TokenizerStream:
         self.frames_published = 0
         self.processing_errors = 0
         self.realtime_lag_ms: deque[float] = deque(maxlen=500)
+        self.block_ms: deque[float] = deque(maxlen=200)  # wall time of process() per input block
         self.events: deque[str] = deque(maxlen=5)  # the last warnings and errors, in words
         self.event_counts: dict[str, int] = {}
         self._since = SinceLastReport("rejects")
 
     def process(self, block: AudioBlock, received_wall: float) -> None:
         """One block (any thread): its chunker events, then every frame it completed, emitted."""
+        t = time.perf_counter()
         with self.lock:
             frames = self.frontend.push_block(block)
             for ev in self.frontend.chunker.drain_events():
@@ -89,6 +92,7 @@ class TokenizerStream:
                 self.emit(f, received_wall)
                 self.frames_published += 1
                 self.realtime_lag_ms.append((self.clock() - (f.stamp + self.frame_s)) * 1e3)
+            self.block_ms.append((time.perf_counter() - t) * 1e3)
 
     def note(self, event: str) -> None:
         """Something that happened to the input before the front end (a message dropped), in words."""
@@ -113,7 +117,8 @@ class TokenizerStream:
         with self.lock:
             d = self.frontend.diagnostics()
             lags = list(self.realtime_lag_ms)
-        lag = summarize_ms(lags)
+            blocks = list(self.block_ms)
+        lag, block = summarize_ms(lags), summarize_ms(blocks)
         rejects = int(sum(d.get(k, 0) for k in REJECT_COUNTERS)) + sum(intake.rejected.values())
         state = "listening" if runner is None else runner.state
         values: dict[str, object] = {
@@ -129,6 +134,9 @@ class TokenizerStream:
             **{k: v for k, v in d.items() if k != "tokenizer"},
             "realtime_lag_ms_median": lag["median"],
             "realtime_lag_ms_p99": lag["p99"],
+            "block_ms_median": block["median"],  # one input block through the front end and out
+            "block_ms_p99": block["p99"],
+            "block_ms_max": round(max(blocks), 2) if blocks else "",
             "events": by_key(self.event_counts),
             "last_event": self.events[-1] if self.events else "",
         }

@@ -88,6 +88,7 @@ class _Utterance:
     sr: int = SILENCE_RATE  # the last sentence's sample rate (silence is made at it)
     waited: bool = False  # silence filled while the next sentence was synthesized
     tts_first: float = 0.0  # s from receiving the reply to its first audio
+    out_at: float | None = None  # ahead: when the audio the first chunk needs was all published
 
 
 class ReplySpeaker(StepWorker):
@@ -140,6 +141,7 @@ class ReplySpeaker(StepWorker):
             "blocks": 0,
         }
         self.first_audio_ms: deque[float] = deque(maxlen=200)
+        self.ahead_out_ms: deque[float] = deque(maxlen=200)  # ahead: first audio -> its first chunk's audio all out
         self.state = "idle"
         self.last_error = ""
         self._queue: queue.Queue = queue.Queue()
@@ -193,8 +195,9 @@ class ReplySpeaker(StepWorker):
         u = _Utterance(reply, str(reply.get("reply_id") or f"reply@{recv_ros:.3f}"), recv_mono, recv_ros)
         prosody = prosody_for(self.engine, float(reply.get("tempo") or 1.0)) if self.tempo_to_rate else {}
         self.state = "synthesizing"
-        if self.ahead_delay > 0:  # every sentence synthesized as soon as it can be
-            prosody["lookahead"] = 1000
+        if self.ahead_delay > 0:  # every sentence synthesized as soon as it can be, but none while
+            # the first chunk's audio goes through the chain (its compute: ahead_delay)
+            prosody.update(lookahead=1000, pause_after_s=self.ahead_min_audio_s, pause_s=self.ahead_delay)
         streamer = self.sentences(reply["text"].strip(), self.engine, self.voice, seed=self.seed, **prosody)
         if not streamer.sentences:
             self.log.warning(f"{u.uid}: reply has no words to speak")
@@ -204,8 +207,6 @@ class ReplySpeaker(StepWorker):
             first = self._gather(streamer) if self.ahead_delay > 0 else []
             if first:
                 u.uid = ahead_id(u.uid, self.ahead_delay)
-                if hasattr(streamer, "defer"):  # the first chunk's compute first, then the next sentence
-                    streamer.defer(self.ahead_delay)
             for s in first:
                 if not self._sentence(u, s):
                     return
@@ -296,6 +297,9 @@ class ReplySpeaker(StepWorker):
             self._publish(u, s.samples[k : k + m], s.sample_rate, t_block, eou)
             u.t_end = t_block + min(m, s.samples.size - k) / s.sample_rate
             u.ended = u.ended or eou
+            if u.out_at is None and ahead_delay_of(u.uid) is not None and u.t_end >= u.t0 + self.ahead_min_audio_s:
+                u.out_at = self.clock.now()
+                self.ahead_out_ms.append((u.out_at - u.t0) * 1e3)
             k += m
             if cut:
                 self._interrupted(u)
@@ -363,13 +367,16 @@ class ReplySpeaker(StepWorker):
 
     # ------------------------------------------------------------------ diagnostics
     def status(self) -> Status:
-        f = summarize_ms(list(self.first_audio_ms))
+        f, out = summarize_ms(list(self.first_audio_ms)), summarize_ms(list(self.ahead_out_ms))
         values = {
             "engine": self.engine,
             "state": self.state,
             **self.counts,
             "tts_first_audio_ms_median": f["median"],
             "tts_first_audio_ms_p99": f["p99"],
+            "ahead_delay_s": self.ahead_delay,
+            "ahead_first_chunk_out_ms_median": out["median"],  # ahead: its audio all published after t0
+            "ahead_first_chunk_out_ms_max": round(max(self.ahead_out_ms), 1) if self.ahead_out_ms else "",
             "queued": self._queue.qsize(),
             "last_error": self.last_error,
         }

@@ -75,7 +75,10 @@ class SentenceStreamer:
     """Iterate over :class:`SpokenSentence` of ``text`` while later ones are synthesized.
 
     ``lookahead`` sentences are made ahead of the consumer (1: the next one while the current one
-    plays). :meth:`close` stops the worker after the sentence in progress.
+    plays). ``pause_after_s`` > 0: once the sentences made hold that much audio, the worker waits
+    ``pause_s`` before it starts the next one (ahead of real time, the gesture chain's first chunk
+    of the audio already made needs the CPU first). :meth:`close` stops the worker after the sentence
+    in progress.
     """
 
     def __init__(
@@ -86,6 +89,8 @@ class SentenceStreamer:
         seed: int = 0,
         lookahead: int = 1,
         max_words: int = 18,
+        pause_after_s: float = 0.0,
+        pause_s: float = 0.0,
         **prosody,
     ) -> None:
         self.sentences = split_sentences(text, max_words)
@@ -94,14 +99,15 @@ class SentenceStreamer:
         self.t_start = time.monotonic()
         self._queue: queue.Queue = queue.Queue(maxsize=max(1, int(lookahead)))
         self._stop = threading.Event()
-        self._resume_at = 0.0  # time.monotonic() before which no next sentence is started (defer)
+        self.pause_after_s, self.pause_s = float(pause_after_s), float(pause_s)
+        self._resume_at = 0.0  # time.monotonic() before which no next sentence is started
         self._thread = threading.Thread(target=self._work, name="tts-sentences", daemon=True)
         self._thread.start()
 
     def _work(self) -> None:
         from robogesture.audio import tts
 
-        n = len(self.sentences)
+        n, made_s = len(self.sentences), 0.0
         for i, s in enumerate(self.sentences):
             while not self._stop.is_set() and time.monotonic() < self._resume_at:
                 self._stop.wait(min(0.02, self._resume_at - time.monotonic()))
@@ -128,6 +134,9 @@ class SentenceStreamer:
                 item = SpokenSentence(
                     i, s, np.zeros(0, np.float32), 22050, time.perf_counter() - t, time.monotonic(), i == n - 1
                 )
+            before, made_s = made_s, made_s + item.samples.size / item.sample_rate
+            if self.pause_after_s > 0 and before < self.pause_after_s <= made_s:
+                self._resume_at = time.monotonic() + self.pause_s
             while not self._stop.is_set():
                 try:
                     self._queue.put(item, timeout=0.1)
@@ -160,11 +169,6 @@ class SentenceStreamer:
         while (item := self.get()) is not None:
             if item is not self.WAITING:
                 yield item
-
-    def defer(self, seconds: float) -> None:
-        """Start no next sentence for ``seconds`` (the one in progress finishes): the CPU goes to the
-        gesture chain's first chunk of the audio already made, which is needed sooner."""
-        self._resume_at = time.monotonic() + max(0.0, float(seconds))
 
     def close(self) -> None:
         self._stop.set()
