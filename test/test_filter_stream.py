@@ -240,6 +240,32 @@ def test_known_audio_plays_with_its_own_delay_and_is_not_learned_by_the_adapter(
     assert push(stream, clock, "u", 0, wave(cfg, 60), T0 + 2.9).playout.first_stamp == pytest.approx(T0 + 4.4, abs=1e-6)
 
 
+def test_the_first_chunks_of_replies_ahead_set_the_delay_proposed_for_the_next_ones(cfg):
+    clock = SimClock(T0)
+    stream, _, _ = make(cfg, clock, adaptive_playout=True, playout_margin=0.3, ahead_adapt_after=2, ahead_release=0)
+    told: list[float] = []
+    stream.on_ahead_delay = told.append
+    t = T0
+    for r, need in enumerate((0.5, 0.6)):  # each reply's first chunk ready `need` after its audio time
+        uid = f"reply#{r}~ahead1000"
+        clock.t = t + need
+        push(stream, clock, uid, 0, wave(cfg, 0), t)
+        clock.t = t + 0.7  # chunk 1 early (its audio time t + 1): not learned
+        push(stream, clock, uid, 1, wave(cfg, 30), t + 1.0, end=True)
+        t += 5.0
+    assert told == [pytest.approx(0.9, abs=0.01)]  # p99 of 0.5, 0.6 + the margin 0.3, after 2 replies
+    assert len(stream.ahead_adapter.need) == 2 and stream.diagnostics()["ahead_delay_proposed_s"] == 0.9
+    clock.t = t + 2.0  # a reply whose first chunk came 2 s after its audio time (late): a higher proposal
+    push(stream, clock, "reply#2~ahead900", 0, wave(cfg, 0), t)
+    assert told[-1] > 1.0 and stream.diagnostics()["ahead_late_chunks"] == 1
+    off, _, _ = make(cfg, SimClock(T0), adaptive_playout=False)
+    off.on_ahead_delay = told.append
+    n = len(told)
+    for r in range(3):  # fixed playout: nothing is proposed
+        push(off, SimClock(T0 + 5 * r + 0.5), f"x#{r}~ahead500", 0, wave(cfg, 0), T0 + 5 * r)
+    assert len(told) == n and len(off.ahead_adapter.need) == 3
+
+
 def test_margins_change_at_run_time_or_are_refused_with_the_reason(cfg):
     stream, _, _ = make(cfg, SimClock(T0))
     base = stream.filter.config

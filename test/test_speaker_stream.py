@@ -336,7 +336,7 @@ def test_ahead_of_real_time_a_known_reply_goes_out_at_once_with_its_own_playout_
     sent_at, blocks = rig.of(uid)
     assert len(blocks) == len(rig.blocks) and [b.end_of_utterance for b in blocks][-1]
     stamps, durs, steps = timeline(blocks)
-    # it starts once the audio made covers ahead_min_audio_s (1.6 s: the first sentence alone is 0.8 s)
+    # it starts once the audio made covers ahead_min_audio_s (2.1 s: the first sentence alone is 0.8 s)
     assert stamps[0] == pytest.approx(T + 0.5, abs=0.011)
     assert np.sum(np.abs(steps) > EPS) == 2 and steps[np.abs(steps) > EPS] == pytest.approx([GAP, GAP])
     assert np.all(durs <= 0.5 + EPS)  # long blocks, never longer than 0.5 s (the subscribers' queues)
@@ -363,3 +363,17 @@ def test_ahead_a_short_reply_starts_when_complete_and_bad_settings_are_refused()
     for bad in (-1.0, 11.0, float("nan")):
         with pytest.raises(ValueError, match="ahead_delay"):
             Rig(ahead_delay=bad)
+
+
+def test_ahead_the_next_reply_takes_the_delay_mpc_filter_proposes():
+    proposed: list[float | None] = [None]
+    rig = Rig(ahead_delay=0.45, ahead_proposed=lambda: proposed[0])
+    rig.say("reply#11", [Planned("a rather long first sentence", 2.0, T + 0.2)], tempo=None)
+    rig.speaker.step()
+    proposed[0] = 0.8  # what the first chunks measured needed, + the margin
+    rig.say("reply#12", [Planned("and a second one that is long", 2.0, rig.clock.t + 0.2)], tempo=None)
+    rig.speaker.step()
+    assert rig.of("reply#11~ahead450")[1] and rig.of("reply#12~ahead800")[1]
+    assert rig.speaker.status()[2]["ahead_delay_next_s"] == 0.8
+    proposed[0] = 99.0  # not a delay: the configured one
+    assert rig.speaker.delay_ahead() == 0.45 and Rig().speaker.delay_ahead() == 0.0  # 0 = off, whatever is proposed

@@ -26,6 +26,12 @@ mpc_filter:
     adapt_after: 5            # chunks measured before the first adaptation
     playout_stall_s: 1.0      # s above the median need: a stall (a hung or restarted node), not learned
                               # unless it lasts over 10 s of audio or is the 3rd within a minute
+    # replies ahead of real time (speaker ahead_delay > 0) play with their own delay (in their id) and
+    # are not learned above: the first chunk of each (and any late chunk) is, and with adaptive_playout
+    # its p99 + playout_margin is proposed latched on /pipeline/ahead_delay for the speaker's next replies
+    ahead_min: 0.3            # s floor of that proposal (the first chunk's tokenizer + models + filter)
+    ahead_adapt_after: 2      # replies measured before the first proposal
+    ahead_release: 5          # replies a lower proposal must be the target in a row (higher: at once)
     late_policy: drop_late_frames   # drop_late_frames: skip the frames of a late chunk already more than
                               # max_lag past, play the rest on time | drop_chunk: drop a late chunk.
                               # Either way late chunks are reported on /diagnostics and never shifted

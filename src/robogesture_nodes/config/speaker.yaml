@@ -23,6 +23,7 @@ speaker:
                               # its utterance id (<id>~ahead<ms>): what the first chunk's compute needs
                               # plus a margin (the converse profile sets it; docs/DIALOGUE.md).
                               # 0: real-time pace, with mpc_filter's adaptive playout delay
-    ahead_min_audio_s: 1.6    # s of audio made before an ahead reply starts (first chunk + lookahead)
+    ahead_min_audio_s: 2.1    # s of audio made before an ahead reply starts: what its first chunk needs (1 s
+                              # + the aligner's 0.5 s lookahead, which whisper_rvq's 1-s blocks round up to 2 s)
     ahead_max_s: 20.0         # s a block goes out at most ahead of its audio time (< mpc_filter max_lead)
     diagnostics_period: 1.0   # s

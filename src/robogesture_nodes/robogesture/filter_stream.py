@@ -19,7 +19,11 @@
    chunk (``filter_error``) and resets the filter.
 4. **Adaptive playout** (:class:`robogesture.playout.DelayAdapter`): each chunk's need (ready time
    - audio time of frame 0) is measured; with ``adaptive_playout`` a new delay applies from the
-   next utterance that starts after it was proposed (the node publishes it).
+   next utterance that starts after it was proposed (the node publishes it). A reply ahead of real
+   time (its own delay in its id) is not learned there: a second adapter learns the need of each
+   such reply's first chunk (and of any of its chunks that was late) and proposes the delay for
+   the next replies (``on_ahead_delay``; the node publishes it on /pipeline/ahead_delay for the
+   speaker).
 
 :class:`PlayoutThread` publishes each due frame the moment its time comes, in a thread of its own
 that does not wait for the executor, so filtering the next chunk (tens of ms) does not delay the
@@ -132,6 +136,13 @@ class FilterStream:
             reference=p.playout_delay,
             release=p.playout_release,
         )
+        # replies ahead of real time (their delay in their id): what their first chunk needs, proposed to
+        # the speaker (the first chunk of each, and any later one that was late, are learned)
+        self.ahead_adapter = DelayAdapter(
+            p.playout_margin, p.ahead_min, p.playout_max, p.ahead_adapt_after, window=50, release=p.ahead_release
+        )
+        self.ahead_proposed: float | None = None
+        self.on_ahead_delay: Callable[[float], None] = lambda d: None  # a new delay for replies ahead
         self.continue_within = p.stale_after  # s: a new utterance this close after the last frame continues it
         self.tracker = UtteranceTracker(join=False)
         self.order = JointOrder(cfg.joint_names)  # /gesture/motion_raw: the model's joint names
@@ -261,9 +272,10 @@ class FilterStream:
                 delay=delay if new else None,
                 skipped=skip,
             )
-        if ahead_delay_of(utterance_id) is not None:  # known audio: its own delay, not the live path's need
+        own = ahead_delay_of(utterance_id)
+        if own is not None:  # known audio: its own delay, not the live path's need
             new_delay = None
-            self.ahead_need_ms.add((ready - stamp) * 1e3)
+            self._adapt_ahead(ready - stamp, own, new or res.lateness > 0)
             self.stats["ahead_late_chunks"] += int(res.lateness > 0)
         else:
             new_delay = self._adapt(ready - stamp, ready, stamp) if len(Q) else None
@@ -292,6 +304,20 @@ class FilterStream:
             self.on_delay(new, now)
             return new
         return None
+
+    def _adapt_ahead(self, need: float, own: float, learn: bool) -> None:
+        """A chunk of a reply ahead of real time (played with its ``own`` delay) needed ``need`` s;
+        ``learn``: its first chunk, or a late one. With adaptive playout a new ahead delay is proposed."""
+        self.ahead_need_ms.add(need * 1e3)
+        if not learn:
+            return
+        self.ahead_adapter.add(need)
+        if not self.p.adaptive_playout:
+            return
+        new = self.ahead_adapter.propose(own if self.ahead_proposed is None else self.ahead_proposed)
+        if new is not None:
+            self.ahead_proposed = new
+            self.on_ahead_delay(new)
 
     def _account(self, Q_raw: np.ndarray, report, chunk_ms: float) -> None:
         s = self.stats
@@ -356,6 +382,7 @@ class FilterStream:
             "ahead_need_ms_median": ahead["median"],  # known audio: chunk ready - its audio time
             "ahead_need_ms_p99": ahead["p99"],
             "ahead_chunks": ahead["n"],
+            "ahead_delay_proposed_s": "" if self.ahead_proposed is None else round(self.ahead_proposed, 3),
             **{f"playout_{k}": v for k, v in self.adapter.stats.items()},
             "dist_th": self.filter.config.dist_th,
             "activation_margin": self.filter.config.activation_margin,

@@ -151,6 +151,13 @@ class MpcFilterParams:
         lo=0.0,
         lo_open=True,
     )
+    ahead_min: float = param(
+        0.3, "s; the floor of the delay proposed for replies ahead of real time (/pipeline/ahead_delay)", lo=0.0
+    )
+    ahead_adapt_after: int = param(2, "replies ahead of real time measured before the first proposal", lo=1)
+    ahead_release: int = param(
+        5, "replies a lower ahead delay must be the target in a row before it is proposed (0: at once)", lo=0
+    )
     late_policy: str = param(
         "drop_late_frames",
         "drop_late_frames: skip a late chunk's past frames | drop_chunk: drop it",
@@ -555,7 +562,10 @@ class SpeakerParams:
         hi=10.0,
     )
     ahead_min_audio_s: float = param(
-        1.6, "s of audio made before a reply starts ahead of real time (first chunk + lookahead)", lo=0.0
+        2.1,
+        "s of audio made before a reply starts ahead of real time (the first chunk + lookahead, "
+        "rounded up to the tokenizer's 1-s blocks)",
+        lo=0.0,
     )
     ahead_max_s: float = param(
         20.0, "s a block is released at most ahead of its audio time (< mpc_filter max_lead)", lo=0.0

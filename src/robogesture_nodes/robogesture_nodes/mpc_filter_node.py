@@ -52,7 +52,14 @@ from robogesture_nodes.common import (
     to_stamp,
 )
 from robogesture_nodes.params import NodeParams
-from robogesture_nodes.pipeline_timing import DELAY_TOPIC, QOS_DELAY, QOS_TIMING, AudioArrivalLog, delay_msg
+from robogesture_nodes.pipeline_timing import (
+    AHEAD_TOPIC,
+    DELAY_TOPIC,
+    QOS_DELAY,
+    QOS_TIMING,
+    AudioArrivalLog,
+    delay_msg,
+)
 from robogesture_nodes.pipeline_timing import TOPIC as TIMING_TOPIC
 
 
@@ -82,6 +89,8 @@ class MpcFilterNode(Node):
         self.delay_pub = self.create_publisher(Float64MultiArray, DELAY_TOPIC, QOS_DELAY)
         self.delay_pub.publish(delay_msg(p.playout_delay, -1.0))  # the initial delay, latched
         self.stream.on_delay = self._on_delay
+        self.ahead_pub = self.create_publisher(Float64MultiArray, AHEAD_TOPIC, QOS_DELAY)
+        self.stream.on_ahead_delay = self._on_ahead_delay
         self.diagnostics = DiagnosticsPublisher(self, self._status, p.diagnostics_period)
 
         # with sim time the ROS clock may run at any pace: re-read it at least every 10 ms
@@ -123,6 +132,15 @@ class MpcFilterNode(Node):
         self.get_logger().info(
             f"playout delay {delay:.2f} s from the next utterance on (need p99 "
             f"{a.need_p99:.3f} s over {len(a.need)} chunks)"
+        )
+
+    def _on_ahead_delay(self, delay: float) -> None:
+        """Replies ahead of real time: the delay their first chunk needs, for the speaker's next reply."""
+        self.ahead_pub.publish(Float64MultiArray(data=[float(delay)]))
+        a = self.stream.ahead_adapter
+        self.get_logger().info(
+            f"ahead delay {delay:.2f} s for the next replies (first-chunk need p99 {a.need_p99:.3f} s over "
+            f"{len(a.need)} replies)"
         )
 
     def _reject(self, reason: str, detail: str, msg: MotionChunk) -> None:

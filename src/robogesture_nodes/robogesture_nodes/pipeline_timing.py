@@ -21,6 +21,7 @@ stalls for a chunk's filtering still gets every entry.
 from __future__ import annotations
 
 import bisect
+import math
 from collections import deque
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -78,6 +79,12 @@ DELAY_TOPIC = "/pipeline/playout_delay"
 QOS_DELAY = QOS_ESTOP  # the same profile: reliable, keep_last 1, transient_local
 
 
+# /pipeline/ahead_delay (std_msgs/Float64MultiArray, data = [delay_s]): the playout delay mpc_filter
+# proposes for the speaker's replies ahead of real time (what their first chunk needs + the margin);
+# latched like the one above. The speaker gives each next reply this delay (in its id).
+AHEAD_TOPIC = "/pipeline/ahead_delay"
+
+
 def delay_msg(delay_s: float, effective_from: float):
     from std_msgs.msg import Float64MultiArray
 
@@ -95,8 +102,23 @@ class PlayoutDelayFollower:
 
         self.delays = PlayoutDelays(initial)
         self.received = self.rejected = 0
+        self.ahead: float | None = None  # the newest /pipeline/ahead_delay (follow_ahead)
         if follow:
             node.create_subscription(Float64MultiArray, DELAY_TOPIC, self._on_delay, QOS_DELAY)
+
+    def follow_ahead(self, node) -> None:
+        """Also follow /pipeline/ahead_delay (the speaker)."""
+        from std_msgs.msg import Float64MultiArray
+
+        node.create_subscription(Float64MultiArray, AHEAD_TOPIC, self._on_ahead, QOS_DELAY)
+
+    def _on_ahead(self, msg) -> None:
+        data = list(msg.data)
+        if len(data) == 1 and math.isfinite(data[0]) and 0 < data[0] <= 10.0:
+            self.ahead = float(data[0])
+            self.received += 1
+        else:
+            self.rejected += 1
 
     def _on_delay(self, msg) -> None:
         data = list(msg.data)

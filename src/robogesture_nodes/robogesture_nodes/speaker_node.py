@@ -40,6 +40,7 @@ class SpeakerNode(Node):
         super().__init__("speaker")
         prm = NodeParams(self, SpeakerParams).values
         self.delays = PlayoutDelayFollower(self, prm.playout_delay)  # the mpc_filter's adaptive delay
+        self.delays.follow_ahead(self)  # ... and the one it proposes for replies ahead of real time
         self.audio_pub = self.create_publisher(AudioChunk, prm.output_topic, pub_qos("/audio/chunk"))
         self.event_pub = self.create_publisher(String, dt.SPEECH, dt.QOS_DIALOGUE)
         self.create_subscription(String, dt.REPLY, self._on_reply, dt.QOS_DIALOGUE)
@@ -59,6 +60,7 @@ class SpeakerNode(Node):
             tempo_to_rate=prm.tempo_to_rate,
             seed=prm.seed,
             ahead_delay=prm.ahead_delay,
+            ahead_proposed=lambda: self.delays.ahead,
             ahead_min_audio_s=prm.ahead_min_audio_s,
             ahead_max_s=prm.ahead_max_s,
             log=self.get_logger(),

@@ -24,12 +24,14 @@ time: the mpc_filter's adaptive one). The rules:
 - **Ahead of real time** (``ahead_delay`` > 0; the converse profile's default). The whole reply's
   audio is known before it is heard, so it need not wait for its audio's real-time pace: the
   sentences are synthesized as fast as the TTS can (all ahead, not one), the reply starts once
-  the audio made covers ``ahead_min_audio_s`` (the first chunk plus the aligner's lookahead) or the
-  reply is complete, and each block is released as soon as it exists (at most ``ahead_max_s`` ahead
+  the audio made covers ``ahead_min_audio_s`` (what the first chunk needs: its 1 s plus the
+  aligner's 0.5 s lookahead, which whisper_rvq's 1-s encoder blocks round up to 2 s) or the reply
+  is complete, and each block is released as soon as it exists (at most ``ahead_max_s`` ahead
   of its audio time, below the mpc_filter's ``max_lead``). The tokenizer, aligner and generator
   then work through the reply as fast as they can, and the reply needs a playout delay of only
-  what its first chunk's compute takes plus a margin: ``ahead_delay`` (the TTS starts no next
-  sentence within it, so the first chunk has the CPU), which the reply carries in
+  what its first chunk's compute takes plus a margin: ``ahead_delay`` at first, then what
+  mpc_filter proposes from the first chunks it measured (``ahead_proposed``; the TTS starts no next
+  sentence within half that delay, so the first chunk has the CPU), which the reply carries in
   its utterance id (``<id>~ahead<ms>``, robogesture.utterance.ahead_id) so that every party plays
   and times it with that delay (the live path's adaptive delay is untouched).
 - **End.** The last block carries ``end_of_utterance``; when the last sentence failed or the
@@ -116,8 +118,9 @@ class ReplySpeaker(StepWorker):
         tempo_to_rate: bool = True,
         seed: int = 0,
         ahead_delay: float = 0.0,
-        ahead_min_audio_s: float = 1.6,
+        ahead_min_audio_s: float = 2.1,
         ahead_max_s: float = 20.0,
+        ahead_proposed: Callable[[], float | None] = lambda: None,
         sentences: Callable[..., SentenceStreamer] = SentenceStreamer,
         log=None,
     ) -> None:
@@ -128,6 +131,7 @@ class ReplySpeaker(StepWorker):
         if not (math.isfinite(ahead_delay) and 0 <= ahead_delay <= MAX_AHEAD_DELAY_S):
             raise ValueError(f"ahead_delay must be in [0, {MAX_AHEAD_DELAY_S:g}] s (0 = off), got {ahead_delay!r}")
         self.ahead_delay, self.ahead_min_audio_s, self.ahead_max_s = ahead_delay, ahead_min_audio_s, ahead_max_s
+        self.ahead_proposed = ahead_proposed
         self.counts = {
             "replies": 0,
             "spoken": 0,
@@ -195,18 +199,19 @@ class ReplySpeaker(StepWorker):
         u = _Utterance(reply, str(reply.get("reply_id") or f"reply@{recv_ros:.3f}"), recv_mono, recv_ros)
         prosody = prosody_for(self.engine, float(reply.get("tempo") or 1.0)) if self.tempo_to_rate else {}
         self.state = "synthesizing"
-        if self.ahead_delay > 0:  # every sentence synthesized as soon as it can be, but none while
-            # the first chunk's audio goes through the chain (its compute: ahead_delay)
-            prosody.update(lookahead=1000, pause_after_s=self.ahead_min_audio_s, pause_s=self.ahead_delay)
+        delay = self.delay_ahead()
+        if delay > 0:  # every sentence synthesized as soon as it can be, but none while the first
+            # chunk's audio goes through the chain (half the delay: chunk 1's audio is then still early)
+            prosody.update(lookahead=1000, pause_after_s=self.ahead_min_audio_s, pause_s=delay / 2)
         streamer = self.sentences(reply["text"].strip(), self.engine, self.voice, seed=self.seed, **prosody)
         if not streamer.sentences:
             self.log.warning(f"{u.uid}: reply has no words to speak")
             streamer.close()
             return
         try:
-            first = self._gather(streamer) if self.ahead_delay > 0 else []
+            first = self._gather(streamer) if delay > 0 else []
             if first:
-                u.uid = ahead_id(u.uid, self.ahead_delay)
+                u.uid = ahead_id(u.uid, delay)
             for s in first:
                 if not self._sentence(u, s):
                     return
@@ -223,6 +228,14 @@ class ReplySpeaker(StepWorker):
         finally:
             streamer.close()
             self._end(u)
+
+    def delay_ahead(self) -> float:
+        """The playout delay of the next reply ahead of real time: mpc_filter's proposal (what the
+        first chunks measured need, + its margin) once there is one, else ``ahead_delay``; 0: off."""
+        if self.ahead_delay <= 0:
+            return 0.0
+        proposed = self.ahead_proposed()
+        return float(proposed) if proposed is not None and 0 < proposed <= MAX_AHEAD_DELAY_S else self.ahead_delay
 
     def _gather(self, streamer: SentenceStreamer) -> list[SpokenSentence]:
         """Ahead of real time: the first sentences, until their audio covers ``ahead_min_audio_s`` or
@@ -375,6 +388,7 @@ class ReplySpeaker(StepWorker):
             "tts_first_audio_ms_median": f["median"],
             "tts_first_audio_ms_p99": f["p99"],
             "ahead_delay_s": self.ahead_delay,
+            "ahead_delay_next_s": self.delay_ahead(),
             "ahead_first_chunk_out_ms_median": out["median"],  # ahead: its audio all published after t0
             "ahead_first_chunk_out_ms_max": round(max(self.ahead_out_ms), 1) if self.ahead_out_ms else "",
             "queued": self._queue.qsize(),
