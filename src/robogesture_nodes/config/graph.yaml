@@ -49,7 +49,7 @@ profiles:
     set: ["tokenizer:wait_for_subscribers:=2", "tokenizer:playback:=true", "aligner:semantics:=fused",
           "speaker:ahead_delay:=1.0",
           "g1_bridge:return_to_rest:=true",
-          "recorder:topics:=[/audio/chunk, /audio/tokens, /gesture/features, /gesture/motion_raw, /robot/joint_cmd, /robot/motor_cmd, /joint_states, /robot/estop, /diagnostics, /pipeline/timing, /pipeline/playout_delay, /dialogue/utterance, /dialogue/reply, /dialogue/style, /dialogue/speech]"]
+          "recorder:topics:=[/audio/chunk, /audio/tokens, /gesture/features, /gesture/motion_raw, /robot/joint_cmd, /robot/motor_cmd, /joint_states, /robot/estop, /diagnostics, /pipeline/timing, /pipeline/playout_delay, /pipeline/ahead_delay, /dialogue/utterance, /dialogue/reply, /dialogue/style, /dialogue/speech]"]
   bridge:
     nodes: [sim, g1_bridge]                      # robot side only (tests, tuning)
     set: ["g1_bridge:return_to_rest:=true"]
