@@ -154,7 +154,7 @@ class MpcFilterParams:
     ahead_min: float = param(
         0.3, "s; the floor of the delay proposed for replies ahead of real time (/pipeline/ahead_delay)", lo=0.0
     )
-    ahead_adapt_after: int = param(2, "replies ahead of real time measured before the first proposal", lo=1)
+    ahead_adapt_after: int = param(2, "replies ahead of real time measured before the first proposal", lo=1, hi=50)
     ahead_release: int = param(
         5, "replies a lower ahead delay must be the target in a row before it is proposed (0: at once)", lo=0
     )
