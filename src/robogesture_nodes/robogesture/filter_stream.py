@@ -275,7 +275,8 @@ class FilterStream:
         own = ahead_delay_of(utterance_id)
         if own is not None:  # known audio: its own delay, not the live path's need
             new_delay = None
-            self._adapt_ahead(ready - stamp, own, new or res.lateness > 0)
+            if len(Q):
+                self._adapt_ahead(ready - stamp, own, new or res.lateness > 0)
             self.stats["ahead_late_chunks"] += int(res.lateness > 0)
         else:
             new_delay = self._adapt(ready - stamp, ready, stamp) if len(Q) else None
