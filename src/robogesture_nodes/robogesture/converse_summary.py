@@ -216,12 +216,13 @@ def sound_track(
         x, rate = listen
         put(resample(np.asarray(x, np.float32), rate, sr).astype(np.float32), t0)
     default = _float(_last(data, "mpc_filter", "playout_delay_initial_s")) or DEFAULT_PLAYOUT_S
-    starts: dict[str, float] = {}  # the delay is an utterance's: from its first chunk's stamp (and its id)
+    delays: dict[str, float] = {}  # the delay is an utterance's: from its first chunk's stamp (and its id)
     for stamp, rate, x, uid in conv.audio:
-        start = starts.setdefault(uid, stamp)
+        if uid not in delays:
+            delays[uid] = delay_for(conv, stamp, default, uid)
         if x.size:
             y = resample(x, rate, sr).astype(np.float32) if rate != sr else x
-            put(y, stamp + delay_for(conv, start, default, uid))
+            put(y, stamp + delays[uid])
     peak = float(np.abs(track).max()) if track.size else 0.0
     return track / peak * 0.9 if peak > 1.0 else track
 

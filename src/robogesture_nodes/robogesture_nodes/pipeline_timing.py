@@ -26,6 +26,7 @@ from collections import deque
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
+from robogesture.utterance import MAX_AHEAD_DELAY_S
 from robogesture_nodes.common import QOS_ESTOP
 
 TOPIC = "/pipeline/timing"
@@ -114,7 +115,7 @@ class PlayoutDelayFollower:
 
     def _on_ahead(self, msg) -> None:
         data = list(msg.data)
-        if len(data) == 1 and math.isfinite(data[0]) and 0 < data[0] <= 10.0:
+        if len(data) == 1 and math.isfinite(data[0]) and 0 < data[0] <= MAX_AHEAD_DELAY_S:
             self.ahead = float(data[0])
             self.received += 1
         else:

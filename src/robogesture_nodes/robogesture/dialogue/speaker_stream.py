@@ -66,7 +66,7 @@ from robogesture.audio.sources import AudioBlock
 from robogesture.diagnostics import ERROR, OK, WARN, Status
 from robogesture.dialogue.speech import SentenceStreamer, SpokenSentence, prosody_for
 from robogesture.timing import summarize_ms
-from robogesture.utterance import MAX_AHEAD_DELAY_S, ahead_delay_of, ahead_id
+from robogesture.utterance import MAX_AHEAD_DELAY_S, ahead_id
 from robogesture.worker import StepWorker
 
 logger = logging.getLogger(__name__)
@@ -90,6 +90,7 @@ class _Utterance:
     sr: int = SILENCE_RATE  # the last sentence's sample rate (silence is made at it)
     waited: bool = False  # silence filled while the next sentence was synthesized
     tts_first: float = 0.0  # s from receiving the reply to its first audio
+    ahead: bool = False  # released ahead of real time (its id carries its own delay)
     out_at: float | None = None  # ahead: when the audio the first chunk needs was all published
 
 
@@ -209,9 +210,9 @@ class ReplySpeaker(StepWorker):
             streamer.close()
             return
         try:
-            first = self._gather(streamer) if delay > 0 else []
+            first = self._gather(streamer, u.uid) if delay > 0 else []
             if first:
-                u.uid = ahead_id(u.uid, delay)
+                u.uid, u.ahead = ahead_id(u.uid, delay), True
             for s in first:
                 if not self._sentence(u, s):
                     return
@@ -220,9 +221,7 @@ class ReplySpeaker(StepWorker):
                     if self._fill_while_waiting(u):
                         return
                 elif s.samples.size == 0:
-                    self.counts["tts_errors"] += 1
-                    self.last_error = streamer.errors[-1] if streamer.errors else "empty sentence"
-                    self.log.error(f"{u.uid}: {self.last_error}: sentence skipped")
+                    self._skipped(streamer, u.uid)
                 elif not self._sentence(u, s):
                     return
         finally:
@@ -237,7 +236,13 @@ class ReplySpeaker(StepWorker):
         proposed = self.ahead_proposed()
         return float(proposed) if proposed is not None and 0 < proposed <= MAX_AHEAD_DELAY_S else self.ahead_delay
 
-    def _gather(self, streamer: SentenceStreamer) -> list[SpokenSentence]:
+    def _skipped(self, streamer: SentenceStreamer, uid: str) -> None:
+        """A sentence that failed to synthesize (an empty one): counted, logged, skipped."""
+        self.counts["tts_errors"] += 1
+        self.last_error = streamer.errors[-1] if streamer.errors else "empty sentence"
+        self.log.error(f"{uid}: {self.last_error}: sentence skipped")
+
+    def _gather(self, streamer: SentenceStreamer, uid: str) -> list[SpokenSentence]:
         """Ahead of real time: the first sentences, until their audio covers ``ahead_min_audio_s`` or
         the reply is complete (sentences that failed are counted and left out)."""
         out: list[SpokenSentence] = []
@@ -248,16 +253,10 @@ class ReplySpeaker(StepWorker):
             if s is streamer.WAITING:
                 continue
             if s.samples.size == 0:
-                self.counts["tts_errors"] += 1
-                self.last_error = streamer.errors[-1] if streamer.errors else "empty sentence"
-                self.log.error(f"{self.last_error}: sentence skipped")
+                self._skipped(streamer, uid)
                 continue
             out.append(s)
         return out
-
-    def _lead(self, u: _Utterance) -> float:
-        """How long before its audio time a block is released: ``ahead_max_s`` for known audio."""
-        return self.ahead_max_s if ahead_delay_of(u.uid) is not None else self.lead_s
 
     def _fill_while_waiting(self, u: _Utterance) -> bool:
         """The next sentence is not made yet: once it is due (``fill_lead_s`` ahead), silence up to
@@ -299,18 +298,19 @@ class ReplySpeaker(StepWorker):
             words=[[w, round(u.t_next + a, 4), round(u.t_next + b, 4)] for w, a, b in s.words],  # on the timeline
         )
         n = max(1, int(round(self.block_s * s.sample_rate)))
+        lead = self.ahead_max_s if u.ahead else self.lead_s  # before its audio time a block goes out
         k = 0
         while k < s.samples.size:
             t_block = u.t_next + k / s.sample_rate
-            if not self._wait_until(t_block - self._lead(u)):
+            if not self._wait_until(t_block - lead):
                 return False
-            m = self._catch_up_samples(t_block, n, s.sample_rate, self._lead(u))
+            m = self._catch_up_samples(t_block, n, s.sample_rate, lead)
             cut = self._cut()
             eou = cut or (s.last and k + m >= s.samples.size)
             self._publish(u, s.samples[k : k + m], s.sample_rate, t_block, eou)
             u.t_end = t_block + min(m, s.samples.size - k) / s.sample_rate
             u.ended = u.ended or eou
-            if u.out_at is None and ahead_delay_of(u.uid) is not None and u.t_end >= u.t0 + self.ahead_min_audio_s:
+            if u.ahead and u.out_at is None and u.t_end >= u.t0 + self.ahead_min_audio_s:
                 u.out_at = self.clock.now()
                 self.ahead_out_ms.append((u.out_at - u.t0) * 1e3)
             k += m
