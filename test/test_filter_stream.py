@@ -242,7 +242,7 @@ def test_known_audio_plays_with_its_own_delay_and_is_not_learned_by_the_adapter(
 
 def test_the_first_chunks_of_replies_ahead_set_the_delay_proposed_for_the_next_ones(cfg):
     clock = SimClock(T0)
-    stream, _, _ = make(cfg, clock, adaptive_playout=True, playout_margin=0.3, ahead_adapt_after=2, ahead_release=0)
+    stream, _, _ = make(cfg, clock, adaptive_playout=True, ahead_margin=0.3, ahead_adapt_after=2, ahead_release=0)
     told: list[float] = []
     stream.on_ahead_delay = told.append
     t = T0

@@ -43,6 +43,7 @@ from std_srvs.srv import Trigger
 from robogesture.audio import tts
 from robogesture.audio.resample import resample
 from robogesture.demo_summary import arrival_rate_hz
+from robogesture.node_params import MpcFilterParams
 from robogesture.robot import RobotConfig
 from robogesture_msgs.msg import AudioChunk, MotorCommand
 from robogesture_nodes.common import (
@@ -214,7 +215,8 @@ def test_demo_writes_video_bag_and_summary(tmp_path, model, wav):
     assert set(summary["processing_latency_ms"]) == {"median", "p99"}
     pd = summary["playout_delay"]  # adaptive (the default): measured, and what the next utterance gets
     assert pd["adaptive"] is True and pd["initial_s"] == pd["used_s"] == DEMO_DELAY, pd
-    target = min(max(pd["need_p99_ms"] / 1e3 + 0.3, 1.0), 5.0)  # p99 + margin within [min, max]
+    fp = MpcFilterParams()  # the node's defaults (config/mpc_filter.yaml sets the same)
+    target = min(max(pd["need_p99_ms"] / 1e3 + fp.playout_margin, fp.playout_min), fp.playout_max)  # p99 + margin
     assert pd["need_p99_ms"] > 1000  # a chunk needs its own second of audio first
     # adapt_after: 5 chunks; step 0.05 s; a lower delay only after 300 chunks (playout_release)
     if summary["chunks"] < 5 or target < DEMO_DELAY + 0.06:

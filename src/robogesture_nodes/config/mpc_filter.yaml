@@ -17,8 +17,9 @@ mpc_filter:
                               # frame 0: p99 + playout_margin, within [playout_min, playout_max]), from the
                               # next utterance on; published latched on /pipeline/playout_delay for the
                               # speaker playback and the generator's deadlines. false: playout_delay fixed
-    playout_margin: 0.3       # s above the p99 need: a single slow chunk came up to 0.25 s above the p99 of the
-                              # 100 before it in an hour of soak here (reports/reliability.md, "Soak")
+    playout_margin: 0.5       # s above the p99 need: in five 30-minute soaks here single chunks came up to
+                              # 0.25 s above the p99 of the 100 before them, and 0.3 left one late chunk in
+                              # each of the last two (reports/reliability.md, "Soak")
     playout_release: 300      # chunks (~5 min of speech) a lower delay must be the target in a row before it is
                               # adopted; a higher one is adopted at once (fast attack, slow release). 0 = at once
     playout_min: 1.0          # s floor: a chunk exists only once its 1 s of audio is complete
@@ -28,7 +29,8 @@ mpc_filter:
                               # unless it lasts over 10 s of audio or is the 3rd within a minute
     # replies ahead of real time (speaker ahead_delay > 0) play with their own delay (in their id) and
     # are not learned above: the first chunk of each (and any late chunk) is, and with adaptive_playout
-    # its p99 + playout_margin is proposed latched on /pipeline/ahead_delay for the speaker's next replies
+    # its p99 + ahead_margin is proposed latched on /pipeline/ahead_delay for the speaker's next replies
+    ahead_margin: 0.3         # s above the p99 need of the replies' first chunks
     ahead_min: 0.3            # s floor of that proposal (the first chunk's tokenizer + models + filter)
     ahead_adapt_after: 2      # replies measured before the first proposal
     ahead_release: 5          # replies a lower proposal must be the target in a row (higher: at once)

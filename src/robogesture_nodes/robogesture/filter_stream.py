@@ -139,7 +139,7 @@ class FilterStream:
         # replies ahead of real time (their delay in their id): what their first chunk needs, proposed to
         # the speaker (the first chunk of each, and any later one that was late, are learned)
         self.ahead_adapter = DelayAdapter(
-            p.playout_margin, p.ahead_min, p.playout_max, p.ahead_adapt_after, window=50, release=p.ahead_release
+            p.ahead_margin, p.ahead_min, p.playout_max, p.ahead_adapt_after, window=50, release=p.ahead_release
         )
         self.ahead_proposed: float | None = None
         self.on_ahead_delay: Callable[[float], None] = lambda d: None  # a new delay for replies ahead

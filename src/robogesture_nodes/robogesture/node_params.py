@@ -135,7 +135,7 @@ class MpcFilterParams:
         "set the delay from the measured chain latency (p99 + playout_margin), "
         "from the next utterance on; false = playout_delay fixed",
     )
-    playout_margin: float = param(0.3, "s above the p99 of the measured need", lo=0.0)
+    playout_margin: float = param(0.5, "s above the p99 of the measured need", lo=0.0)
     playout_release: int = param(
         300,
         "chunks a lower delay must be the target in a row before it is adopted "
@@ -153,6 +153,9 @@ class MpcFilterParams:
     )
     ahead_min: float = param(
         0.3, "s; the floor of the delay proposed for replies ahead of real time (/pipeline/ahead_delay)", lo=0.0
+    )
+    ahead_margin: float = param(
+        0.3, "s above the p99 need of the replies' first chunks, for the ahead delay proposed", lo=0.0
     )
     ahead_adapt_after: int = param(2, "replies ahead of real time measured before the first proposal", lo=1, hi=50)
     ahead_release: int = param(
