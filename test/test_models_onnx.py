@@ -10,10 +10,12 @@ import torch
 
 from robogesture.models.aligner import Aligner
 from robogesture.models.config import Ablations, InferenceConfig, default_runtime
-from robogesture.models.dit import Generator
+from robogesture.models.dit import Conditioning, Generator, GeneratorInputs
+from robogesture.models.flow import step_times
 from robogesture.models.inference import AlignerStage, GeneratorStage
 from robogesture.models.joints import JointSpace
-from robogesture.models.onnx_runtime import OnnxGenerator, fingerprint
+from robogesture.models.onnx_fused import build_velocity_graph
+from robogesture.models.onnx_runtime import OnnxGenerator, _example_inputs, _session, fingerprint, input_names
 from robogesture.models.synthetic import tiny_model_config
 
 torch.set_num_threads(1)
@@ -115,8 +117,6 @@ def test_shared_prefix_of_the_guidance_passes_is_exact():
     g = torch.Generator().manual_seed(0)
     cfg = gen.cfg
     M = cfg.history_frames + cfg.chunk_frames
-    from robogesture.models.dit import GeneratorInputs
-
     inp = GeneratorInputs(
         torch.randn(1, cfg.history_frames, cfg.num_joints, generator=g),
         *(torch.randn(1, M, cfg.audio_dim, generator=g) for _ in range(3)),
@@ -133,6 +133,57 @@ def test_shared_prefix_of_the_guidance_passes_is_exact():
     assert gen.shared_blocks == 2  # the later half of the 4 blocks sees the history
     assert float(plain.abs().max()) > 0.1
     torch.testing.assert_close(shared, plain, atol=1e-5, rtol=0)
+
+
+@pytest.mark.parametrize(
+    "ab",
+    [
+        Ablations(),
+        Ablations(no_film=True),
+        Ablations(reversed_history_injection=True),  # the history in the first blocks: no shared prefix
+        Ablations(only_dit=True),  # every block sees the history, no audio
+    ],
+    ids=["full", "no_film", "reversed_history", "only_dit"],
+)
+def test_fused_velocity_graph_computes_generator_velocity(tmp_path, ab):
+    """The hand-built velocity graph (onnx_fused.py) against Generator.velocity on 3 rows in 2 groups."""
+    import onnx
+
+    _, gen, _, _ = _pair(tmp_path, ab, class_input=not ab.only_dit)
+    model = build_velocity_graph(gen)
+    onnx.checker.check_model(model)
+    path = tmp_path / "velocity.onnx"
+    onnx.save(model, str(path))
+    _, vel = _example_inputs(gen)  # 3 rows in 2 groups; mods: the encode graph's at tau 0.25
+    kv = [(vel[f"k{i}"], vel[f"v{i}"]) if b.has_memory else None for i, b in enumerate(gen.blocks)]
+    biases = [gen._cross_bias(i) for i in range(len(gen.blocks))]
+    cond = Conditioning(kv, biases, vel["x_bias"], vel.get("semantic"), (vel["firsts"], vel["rows"]))
+    with torch.inference_mode():
+        ref = gen.velocity(vel["x"], vel["tau"], cond).numpy()
+    out = _session(path, 1).run(None, {n: vel[n].detach().numpy() for n in input_names(gen.cfg, "velocity")})[0]
+    assert float(np.abs(ref).max()) > 0.05
+    np.testing.assert_allclose(out, ref, atol=ATOL, rtol=0)
+    assert len(model.graph.node) <= 40 * gen.cfg.num_blocks  # fused: ~30 operators per block, not ~140
+
+
+def test_the_modulation_of_a_flow_time_encode_was_not_given_is_computed_on_the_spot(tmp_path):
+    """encode precomputes the modulation at the chunk's flow times; another tau gives the same v."""
+    _, gen, _, _ = _pair(tmp_path)
+    enc, vel = _example_inputs(gen)
+    onnx_gen = OnnxGenerator(gen, cache_dir=tmp_path)
+    named = dict(zip(input_names(gen.cfg, "encode"), enc))
+    inputs = GeneratorInputs(
+        named["history"], named["first"], named["shallow"], named["deep"], named["global_semantic"]
+    )
+    groups = (named["firsts"], named["rows"])
+    x, tau = vel["x"].numpy(), np.full(3, 0.625, np.float32)
+    told = onnx_gen.encode(inputs, named["history_drop"], named["audio_drop"], groups, [0.0, 0.625])
+    untold = onnx_gen.encode(inputs, named["history_drop"], named["audio_drop"], groups, [0.0])
+    assert 0.625 in told["mods_at"] and 0.625 not in untold["mods_at"]
+    v = onnx_gen.velocity(x, tau, told)
+    assert float(np.abs(v).max()) > 0.05
+    np.testing.assert_allclose(onnx_gen.velocity(x, tau, untold), v, atol=1e-5, rtol=0)
+    assert step_times(4) == [0.0, 0.25, 0.5, 0.75] and step_times(2, "midpoint") == [0.0, 0.25, 0.5, 0.75]
 
 
 def test_aligner_stage_gives_the_same_features_on_both_runtimes(tmp_path, monkeypatch):

@@ -90,6 +90,14 @@ class Guidance:
 VelocityFn = Callable[[torch.Tensor, torch.Tensor], torch.Tensor]
 
 
+def step_times(steps: int, solver: str = "euler") -> list[float]:
+    """The flow times at which :func:`integrate` evaluates the velocity, in order."""
+    dt = 1.0 / steps
+    if solver == "euler":
+        return [i * dt for i in range(steps)]
+    return [t for i in range(steps) for t in (i * dt, i * dt + 0.5 * dt)]
+
+
 def integrate(velocity: VelocityFn, x0: torch.Tensor, steps: int, solver: str = "euler") -> torch.Tensor:
     """Integrate dx/dtau = velocity(x, tau) from tau = 0 to 1 with ``steps`` uniform steps.
 

@@ -565,7 +565,7 @@ class GeneratorStage:
             rng = torch.Generator().manual_seed(self.noise_seed(index))
             noise = torch.randn((1, T, D), generator=rng) * cfg.noise_scale
             if self._onnx is not None:
-                cond = self._onnx.encode(inputs, hist_drop, audio_drop, groups)
+                cond = self._onnx.encode(inputs, hist_drop, audio_drop, groups, flow.step_times(n_steps, cfg.solver))
 
                 def v_theta(x: torch.Tensor, tau: torch.Tensor) -> torch.Tensor:
                     return torch.from_numpy(self._onnx.velocity(x.numpy(), tau.numpy(), cond))

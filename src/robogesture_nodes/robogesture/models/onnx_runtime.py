@@ -2,10 +2,11 @@
 
 The generator runs many small operators per chunk (batch 1-3, 30 frame tokens, d = 192), where
 torch eager spends more time dispatching than multiplying. :class:`OnnxGenerator` exports the two
-halves the stage calls -- :meth:`Generator.encode` (once per chunk) and :meth:`Generator.velocity`
-(once per ODE step) -- to ONNX graphs and runs them with ONNX Runtime; the ODE loop and the
-guidance combination stay in :class:`~robogesture.models.inference.GeneratorStage`, so steps,
-solver and guidance scales remain run-time choices.
+halves the stage calls -- :meth:`Generator.encode` (once per chunk, traced by the torch exporter)
+and :meth:`Generator.velocity` (once per ODE step, written out with fused operators by
+:mod:`robogesture.models.onnx_fused`) -- to ONNX graphs and runs them with ONNX Runtime; the ODE
+loop and the guidance combination stay in :class:`~robogesture.models.inference.GeneratorStage`, so
+steps, solver and guidance scales remain run-time choices.
 
 Graphs are exported from the loaded weights on first use and cached under
 ``out/cache/onnx/<fingerprint>/`` (the fingerprint hashes the weights, the config and the exporter
@@ -29,10 +30,11 @@ import numpy as np
 import torch
 from torch import nn
 
-from .dit import Conditioning, Generator, GeneratorInputs
+from .dit import Generator, GeneratorInputs
+from .onnx_fused import build_velocity_graph
 
 OPSET = 17
-FORMAT = 2  # bump when the exported graphs' inputs or outputs change
+FORMAT = 3  # bump when the exported graphs change (3: the fused velocity graph)
 
 
 class _EncodeGraph(nn.Module):
@@ -60,28 +62,18 @@ class _EncodeGraph(nn.Module):
         for kv in cond.kv:
             if kv is not None:
                 out += list(kv)
-        return tuple(out)
+        return (*out, modulations(g, named["taus"], cond.semantic, cond.x_bias.shape[0]))
 
 
-class _VelocityGraph(nn.Module):
-    """Generator.velocity with the conditioning as flat tensors."""
-
-    def __init__(self, gen: Generator) -> None:
-        super().__init__()
-        self.gen = gen
-
-    def forward(self, *args: torch.Tensor) -> torch.Tensor:
-        g = self.gen
-        named = dict(zip(input_names(g.cfg, "velocity"), args))
-        kv = [(named[f"k{i}"], named[f"v{i}"]) if b.has_memory else None for i, b in enumerate(g.blocks)]
-        cond = Conditioning(
-            kv,
-            [g._cross_bias(i) for i in range(len(g.blocks))],
-            named["x_bias"],
-            named.get("semantic"),
-            (named["firsts"], named["rows"]),
-        )
-        return g.velocity(named["x"], named["tau"], cond)
+def modulations(gen: Generator, taus: torch.Tensor, semantic: torch.Tensor | None, groups: int) -> torch.Tensor:
+    """(n, G, P): the adaLN modulation vector of every group at each of the ``n`` flow times of a
+    chunk (what :meth:`Generator.velocity` computes from tau at every step), in one matrix product."""
+    c = gen.t_embed(taus)[:, None]  # (n, 1, d)
+    if semantic is not None:
+        c = c + semantic[None]
+    else:
+        c = c.expand(-1, groups, -1)
+    return gen.modulation(c)
 
 
 def _memory_blocks(cfg) -> list[int]:
@@ -90,11 +82,13 @@ def _memory_blocks(cfg) -> list[int]:
 
 
 def conditioning_names(cfg) -> list[str]:
-    """The encode graph's outputs = the velocity graph's conditioning inputs."""
+    """The encode graph's outputs: the first block's input bias, the FiLM vector (if any), the K/V of
+    every block with memory, and ``mods`` (n, G, P), the modulation at each flow time, of which a
+    velocity call takes its own (G, P). The velocity graph's inputs are these but the FiLM vector."""
     names = ["x_bias"] + (["semantic"] if cfg.use_film or cfg.class_input else [])
     for i in _memory_blocks(cfg):
         names += [f"k{i}", f"v{i}"]
-    return names
+    return names + ["mods"]
 
 
 def input_names(cfg, graph: str) -> list[str]:
@@ -110,12 +104,14 @@ def input_names(cfg, graph: str) -> list[str]:
             names.append("template")
         if cfg.beat_input:
             names.append("beat")
-        return names + ["history_drop", "audio_drop", "firsts", "rows"]
-    return ["x", "tau"] + conditioning_names(cfg) + ["firsts", "rows"]
+        return names + ["history_drop", "audio_drop", "firsts", "rows", "taus"]
+    cond = [n for n in conditioning_names(cfg) if n != "semantic"]  # (the FiLM vector is in mods)
+    return ["x"] + cond + ["firsts", "rows"]
 
 
-def _example_inputs(gen: Generator) -> tuple[tuple[torch.Tensor, ...], tuple[torch.Tensor, ...]]:
-    """Example inputs of both graphs (3 rows in 2 groups: every axis that varies, varies)."""
+def _example_inputs(gen: Generator) -> tuple[tuple[torch.Tensor, ...], dict[str, torch.Tensor]]:
+    """Example inputs of both graphs (3 rows in 2 groups, 3 flow times: every axis that varies,
+    varies): the encode graph's in order, the velocity graph's by name (+ ``tau``, its flow time)."""
     cfg = gen.cfg
     B, H, T, D = 3, cfg.history_frames, cfg.chunk_frames, cfg.num_joints
     M = H + T
@@ -133,12 +129,19 @@ def _example_inputs(gen: Generator) -> tuple[tuple[torch.Tensor, ...], tuple[tor
         "audio_drop": torch.tensor([False, False, True]),
         "firsts": torch.tensor([0, 2]),
         "rows": torch.tensor([0, 0, 1]),
+        "taus": torch.tensor([0.0, 0.25, 0.5]),
     }
     enc = tuple(values[n] for n in input_names(cfg, "encode"))
     with torch.inference_mode():
-        cond = _EncodeGraph(gen)(*enc)
-    x = torch.randn(1, T, D, generator=g).expand(B, -1, -1).contiguous()
-    vel = (x, torch.full((B,), 0.25)) + tuple(c.clone() for c in cond) + (values["firsts"], values["rows"])
+        cond = dict(zip(conditioning_names(cfg), (c.clone() for c in _EncodeGraph(gen)(*enc))))
+    vel = {n: cond[n] for n in conditioning_names(cfg)}
+    vel.update(
+        x=torch.randn(1, T, D, generator=g).expand(B, -1, -1).contiguous(),
+        tau=torch.full((B,), 0.25),
+        mods=cond["mods"][1],
+        firsts=values["firsts"],
+        rows=values["rows"],
+    )
     return enc, vel
 
 
@@ -169,19 +172,18 @@ def export_generator(gen: Generator, out_dir: str | Path) -> Path:
     """Write ``encode.onnx`` and ``velocity.onnx`` (+ ``export.json``) for ``gen`` into ``out_dir``."""
     out = Path(out_dir)
     gen = gen.eval()
-    enc_in, vel_in = _example_inputs(gen)
+    enc_in, _ = _example_inputs(gen)
     cfg = gen.cfg
     t0 = time.perf_counter()
     shared = min(cfg.blocks_with_history(), default=cfg.num_blocks)  # Generator.shared_blocks
     per_group = {"firsts", "x_bias", "semantic"} | {f"{kv}{i}" for i in range(shared) for kv in "kv"}
-    for graph, module, example, outputs in (
-        ("encode", _EncodeGraph(gen), enc_in, conditioning_names(cfg)),
-        ("velocity", _VelocityGraph(gen), vel_in, ["v"]),
-    ):
-        names = input_names(cfg, graph)
-        # axis 0 of every tensor is the batch of guidance passes (rows) or of their groups
-        axes = {n: {0: "groups" if n in per_group else "rows"} for n in names + outputs}
-        _export(module, example, out / f"{graph}.onnx", names, outputs, axes)
+    names = input_names(cfg, "encode")
+    outputs = conditioning_names(cfg)
+    # axis 0 of every tensor is the batch of guidance passes (rows) or of their groups
+    axes = {n: {0: "groups" if n in per_group else "rows"} for n in names + outputs}
+    axes.update(taus={0: "steps"}, mods={0: "steps", 1: "groups"})
+    _export(_EncodeGraph(gen), enc_in, out / "encode.onnx", names, outputs, axes)
+    _save(build_velocity_graph(gen), out / "velocity.onnx")
     meta = {
         "format": FORMAT,
         "opset": OPSET,
@@ -208,6 +210,15 @@ def _prune(cache: Path, keep: int = KEEP_EXPORTS) -> None:
     folders = sorted((d for d in cache.iterdir() if d.is_dir()), key=lambda d: d.stat().st_mtime, reverse=True)
     for old in folders[keep:]:
         shutil.rmtree(old, ignore_errors=True)
+
+
+def _save(model, path: Path) -> None:
+    """Write an ``onnx.ModelProto`` (under a temporary name, then moved: never half a file)."""
+    import onnx
+
+    tmp = path.with_name(path.name + f".{os.getpid()}.tmp")
+    onnx.save(model, str(tmp))
+    tmp.replace(path)
 
 
 def _export(
@@ -253,6 +264,7 @@ class OnnxGenerator:
     """The generator's encode / velocity through ONNX Runtime (numpy in, numpy out)."""
 
     def __init__(self, gen: Generator, num_threads: int = 1, cache_dir: str | Path | None = None) -> None:
+        self.gen = gen.eval()
         self.cfg = gen.cfg
         self.directory = Path(cache_dir or _default_cache()) / fingerprint(gen)
         self.exported = False
@@ -280,8 +292,10 @@ class OnnxGenerator:
         history_drop: torch.Tensor,
         audio_drop: torch.Tensor | None,
         groups: tuple[torch.Tensor, torch.Tensor],
+        taus: list[float] | tuple[float, ...] = (0.0,),
     ) -> dict[str, np.ndarray]:
-        """The conditioning of a batch of guidance passes (``inputs`` already repeated per pass)."""
+        """The conditioning of a batch of guidance passes (``inputs`` already repeated per pass),
+        with the modulation at each of the chunk's flow times ``taus`` (:func:`flow.step_times`)."""
         B = inputs.history.shape[0]
         T = self.cfg.chunk_frames
         values = {
@@ -297,17 +311,34 @@ class OnnxGenerator:
             "audio_drop": torch.zeros(B, dtype=torch.bool) if audio_drop is None else audio_drop,
             "firsts": groups[0],
             "rows": groups[1],
+            "taus": torch.tensor([float(t) for t in taus], dtype=torch.float32),
         }
         feed = {n: np.ascontiguousarray(values[n].numpy()) for n in self._enc_names}
         out = dict(zip(self._cond_names, self._encode.run(None, feed)))
         out["firsts"], out["rows"] = values["firsts"].numpy(), values["rows"].numpy()
+        mods = out.pop("mods")
+        out["mods_at"] = {_tau_key(t): m for t, m in zip(taus, mods)}
         return out
 
-    def velocity(self, x: np.ndarray, tau: np.ndarray, cond: dict[str, np.ndarray]) -> np.ndarray:
-        feed = dict(cond)
+    def velocity(self, x: np.ndarray, tau: np.ndarray, cond: dict) -> np.ndarray:
+        """v at flow time ``tau`` (the same in every row: the rows are passes of one sample)."""
+        mods = cond["mods_at"].get(_tau_key(tau[0]))
+        if mods is None:  # a flow time encode was not told of: its modulation now (torch)
+            semantic = cond.get("semantic")
+            G = cond["x_bias"].shape[0]
+            with torch.inference_mode():
+                t = torch.tensor([float(tau[0])])
+                sem = None if semantic is None else torch.from_numpy(semantic)
+                mods = modulations(self.gen, t, sem, G)[0].numpy()
+            cond["mods_at"][_tau_key(tau[0])] = mods
+        feed = {n: cond[n] for n in self._vel_names if n not in ("x", "mods")}
         feed["x"] = np.ascontiguousarray(x, dtype=np.float32)
-        feed["tau"] = np.ascontiguousarray(tau, dtype=np.float32)
-        return self._velocity.run(None, {n: feed[n] for n in self._vel_names})[0]
+        feed["mods"] = mods
+        return self._velocity.run(None, feed)[0]
+
+
+def _tau_key(t) -> float:
+    return round(float(t), 5)
 
 
 ALIGNER_OUTPUTS = ("first", "shallow", "deep", "beat", "logits", "global_semantic", "pooled")
