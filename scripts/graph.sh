@@ -33,7 +33,7 @@
 # writes DIR/summary.json (turns, triggers, gesture hits, latency: robogesture/converse_summary.py),
 # DIR/converse.mp4 (the robot, with the recording and the robot's reply on the sound track), DIR/bag.
 # `faults` runs the `sim` profile with FILE looping into it and injects faults one after the other
-# (every stage node killed, then hung for up to 4 s with a 2 s heartbeat timeout; an e-stop and
+# (every stage node killed, then hung for up to 6 s with a 4 s heartbeat timeout; an e-stop and
 # re-arm; robogesture_nodes/faults.py),
 # judged from outside: DIR/faults.json (per fault: detected_s, recovered_s, max_velocity and
 # max_acceleration as ratios to the caps, limit_violations, held, ok; all_ok). Exit 0 when all_ok.
@@ -161,6 +161,39 @@ stop_all() {
   log "graph stopped"
 }
 
+# A ready node whose heartbeat (RUN_DIR/ready/<name>.alive, its mtime) is older than
+# HEARTBEAT_TIMEOUT is hung: it is killed (then restarted as if it had died). When several are
+# silent at once only one is killed per round: a stopped process first (/proc state T), else the one
+# silent longest, and the others' silence counts again from that kill. Nodes can be silent because
+# of a peer (after a node's SIGKILL every heartbeat has stalled for up to 3 s, and a 2 s timeout once
+# killed the whole graph: reports/reliability.md, "Heartbeat stalls after a SIGKILL").
+SILENCE_FROM_MS=0
+kill_hung() {
+  local name alive mtime age st culprit="" rank worst=-1 now_ms silent=0
+  now_ms=$(( ${EPOCHREALTIME/./} / 1000 ))
+  for name in "${NAMES[@]}"; do
+    alive="$ROBOGESTURE_READY_DIR/$name.alive"
+    [ -f "$ROBOGESTURE_READY_DIR/$name.ready" ] && [ -f "$alive" ] && kill -0 "${PID[$name]}" 2>/dev/null || continue
+    mtime=$(stat -c %.3Y "$alive" 2>/dev/null) || continue
+    mtime=${mtime/./}
+    [ "$mtime" -ge "$SILENCE_FROM_MS" ] || mtime=$SILENCE_FROM_MS
+    age=$(( now_ms - mtime ))
+    [ "$age" -gt $(( HEARTBEAT_TIMEOUT * 1000 )) ] || continue
+    silent=$(( silent + 1 ))
+    st=$(sed 's/.*) //' "/proc/${PID[$name]}/stat" 2>/dev/null | cut -d' ' -f1)
+    rank=$age; [ "$st" = T ] && rank=$(( age + 1000000000 ))
+    if [ "$rank" -gt "$worst" ]; then worst=$rank; culprit=$name; fi
+  done
+  [ -n "$culprit" ] || return 0
+  age=$(( worst % 1000000000 ))
+  log "$culprit silent for $(( age / 1000 )).$(( age / 100 % 10 ))s (no heartbeat for more than ${HEARTBEAT_TIMEOUT}s): hung, killing it$([ $silent -gt 1 ] && echo " (first of $silent silent nodes; the others get ${HEARTBEAT_TIMEOUT}s more)")"
+  rm -f "$ROBOGESTURE_READY_DIR/$culprit.alive" "$ROBOGESTURE_READY_DIR/$culprit.ready"
+  echo "$EPOCHSECONDS $(( age / 1000 ))" >"$RUN_DIR/$culprit.hung"
+  kill -KILL -- "-${PID[$culprit]}" 2>/dev/null
+  SILENCE_FROM_MS=$now_ms
+  sleep 0.05
+}
+
 supervise() {
   ros_env
   mkdir -p "$RUN_DIR/logs" "$ROBOGESTURE_READY_DIR"
@@ -177,7 +210,7 @@ supervise() {
   mapfile -t profile_sets < <(sed -n 's/^set //p' <<<"$spec")
   EXTRA=("${profile_sets[@]+"${profile_sets[@]}"}" "${EXTRA[@]+"${EXTRA[@]}"}")
   HEARTBEAT_TIMEOUT=${ROBOGESTURE_HEARTBEAT_TIMEOUT:-$(sed -n 's/^heartbeat //p' <<<"$spec")}
-  HEARTBEAT_TIMEOUT=${HEARTBEAT_TIMEOUT%.*}  # whole seconds (the .alive files' mtime resolution)
+  HEARTBEAT_TIMEOUT=${HEARTBEAT_TIMEOUT%.*}  # whole seconds
   export ROBOGESTURE_HEARING_TIMEOUT=${ROBOGESTURE_HEARING_TIMEOUT:-$(sed -n 's/^hearing //p' <<<"$spec")}
   for name in $(sed -n 's/^norestart //p' <<<"$spec") "${HOLD_DOWN[@]+"${HOLD_DOWN[@]}"}"; do NO_RESTART[$name]=1; done
   while read -r name pkg exe params wave; do
@@ -203,8 +236,9 @@ supervise() {
   done
   touch "$RUN_DIR/graph.ready"
   log "graph ready (heartbeat timeout ${HEARTBEAT_TIMEOUT}s${NO_RESTART[*]+; not restarted by themselves: ${!NO_RESTART[*]}})"
-  local now delay state alive age
+  local now delay state
   while [ $STOPPING = 0 ]; do
+    kill_hung
     for name in "${NAMES[@]}"; do
       state=$(cat "$RUN_DIR/$name.state" 2>/dev/null)
       [ "$state" = failed ] && continue
@@ -215,17 +249,6 @@ supervise() {
           start_node "$name"
         fi
         continue
-      fi
-      alive="$ROBOGESTURE_READY_DIR/$name.alive"
-      if [ -f "$ROBOGESTURE_READY_DIR/$name.ready" ] && [ -f "$alive" ] && kill -0 "${PID[$name]}" 2>/dev/null; then
-        age=$(( EPOCHSECONDS - $(stat -c %Y "$alive" 2>/dev/null || echo "$EPOCHSECONDS") ))
-        if [ "$age" -gt "$HEARTBEAT_TIMEOUT" ]; then
-          log "$name silent for ${age}s (no heartbeat for more than ${HEARTBEAT_TIMEOUT}s): hung, killing it"
-          rm -f "$alive" "$ROBOGESTURE_READY_DIR/$name.ready"
-          echo "$EPOCHSECONDS $age" >"$RUN_DIR/$name.hung"
-          kill -KILL -- "-${PID[$name]}" 2>/dev/null
-          sleep 0.05
-        fi
       fi
       if ! kill -0 "${PID[$name]}" 2>/dev/null; then
         now=$(date +%s%N)
@@ -422,8 +445,10 @@ cmd_faults() {
   prepare_one_shot "$out"
   mkdir -p "$out"
   rm -rf "$out/bag" "$RUN_DIR" "$out/faults.json"
-  # a 2 s heartbeat timeout (10 s in normal runs): a hung node is noticed while it hangs
-  export ROBOGESTURE_HEARTBEAT_TIMEOUT=${ROBOGESTURE_HEARTBEAT_TIMEOUT:-2}
+  # a 4 s heartbeat timeout (10 s in normal runs): a hung node (6 s) is noticed while it hangs, and
+  # the 2-3 s that every node's heartbeat can stall right after a peer's SIGKILL (Fast DDS's
+  # shared memory; reports/reliability.md) is not taken for a hang
+  export ROBOGESTURE_HEARTBEAT_TIMEOUT=${ROBOGESTURE_HEARTBEAT_TIMEOUT:-4}
   local args=(up --profile sim --run-dir "$RUN_DIR" --set "recorder:output:=$out/bag" --set "recorder:topics:=[/diagnostics]")
   local kv; for kv in "${EXTRA[@]+"${EXTRA[@]}"}"; do args+=(--set "$kv"); done
   for kv in "${REMAPS[@]+"${REMAPS[@]}"}"; do args+=(--remap "$kv"); done

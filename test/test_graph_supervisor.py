@@ -114,8 +114,8 @@ def test_a_hung_node_is_killed_and_restarted_and_a_no_restart_node_waits_for_res
         assert "sim silent for" in log and "hung, killing it" in log
         print(f"hung sim detected {detected:.1f} s after SIGSTOP (heartbeat timeout 4 s)")
         # never well before the timeout: the silence began at the last heartbeat (up to 1 s before the
-        # SIGSTOP) and the supervisor reads whole-second mtimes
-        assert detected >= 4.0 - 2.0
+        # SIGSTOP, the diagnostics period)
+        assert detected >= 4.0 - 1.2
         # ---- a no-restart node that dies stays down ...
         os.kill(pids["g1_bridge"], signal.SIGKILL)
         wait_for(lambda: (run / "g1_bridge.state").read_text().strip() == "down", 20, "g1_bridge down")
@@ -133,6 +133,52 @@ def test_a_hung_node_is_killed_and_restarted_and_a_no_restart_node_waits_for_res
         assert new_pid != pids["g1_bridge"] and alive(new_pid)
         assert (run / "g1_bridge.restarts").read_text().strip() == "1"
     finally:
+        down = graph("down", "--run-dir", str(run))
+    assert down.returncode == 0
+    wait_for(lambda: not any(alive(p) for p in all_pids), 15, "all nodes to exit")
+
+
+def test_of_two_nodes_silent_at_once_only_one_is_killed_and_the_other_gets_time(tmp_path):
+    """Both nodes SIGSTOPped together: one is killed (silent longest), the other's silence counts
+    again from that kill, and it lives when it resumes within the heartbeat timeout (a node blocked
+    on a hung peer's shared-memory lock is not hung itself)."""
+    run = tmp_path / "graph"
+    env = {**os.environ, "ROBOGESTURE_HEARTBEAT_TIMEOUT": "3"}
+    up = subprocess.run(
+        ["bash", str(GRAPH), "up", "--profile", "bridge", "--run-dir", str(run)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        env=env,
+    )
+    assert up.returncode == 0, up.stderr
+    pids = node_pids(run)
+    all_pids = list(pids.values())
+    try:
+        for name in ("sim", "g1_bridge"):
+            wait_for(lambda name=name: (run / "ready" / f"{name}.alive").is_file(), 10, f"{name}'s first heartbeat")
+        for pid in pids.values():
+            os.kill(pid, signal.SIGSTOP)
+        wait_for(lambda: any((run / f"{n}.hung").is_file() for n in pids), 20, "the supervisor to kill one")
+        (first,) = [n for n in pids if (run / f"{n}.hung").is_file()]
+        (other,) = [n for n in pids if n != first]
+        # its heartbeat is at most 1 s (the diagnostics period) younger than the killed one's: 1.5 s on,
+        # it has been silent for more than 3 s, but counted from the kill for 1.5 s only
+        time.sleep(1.5)
+        os.kill(pids[other], signal.SIGCONT)
+        wait_for(lambda: (run / "ready" / f"{first}.ready").is_file(), 60, f"the killed {first} restarted")
+        all_pids.append(int((run / f"{first}.pid").read_text()))
+        time.sleep(4.0)  # past another heartbeat timeout: the resumed node is alive and was never judged hung
+        log = (run / "supervisor.log").read_text()
+        assert f"{first} silent for" in log and f"{other} silent for" not in log, log
+        assert not (run / f"{other}.hung").exists() and alive(pids[other])
+        assert (run / f"{other}.restarts").read_text().strip() == "0"
+    finally:
+        for pid in all_pids:
+            try:
+                os.kill(pid, signal.SIGCONT)
+            except ProcessLookupError:
+                pass
         down = graph("down", "--run-dir", str(run))
     assert down.returncode == 0
     wait_for(lambda: not any(alive(p) for p in all_pids), 15, "all nodes to exit")

@@ -7,7 +7,7 @@ after the other, injects each fault while the robot is following a stream:
 
 - ``NODE:kill``: SIGKILL; the supervisor restarts the node (RUN/<node>.restarts);
 - ``NODE:hang``: SIGSTOP, then SIGCONT after ``--hang`` s, unless the supervisor noticed the silent
-  heartbeat first (graph.sh faults runs it with a 2 s heartbeat timeout) and killed and restarted it;
+  heartbeat first (graph.sh faults runs it with a 4 s heartbeat timeout) and killed and restarted it;
 - ``estop``: /robot/estop true for 2 s, false, then the /robot/rearm service;
 
 for NODE in tokenizer, aligner, generator, mpc_filter, g1_bridge. The judge is this process: it
@@ -294,7 +294,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--audio", required=True, type=Path)
     ap.add_argument("--out", required=True, type=Path, help="faults.json")
     ap.add_argument("--only", default="", help=f"comma-separated subset of {','.join(FAULTS)}")
-    ap.add_argument("--hang", type=float, default=4.0, help="s a hung node stays stopped (if not killed first)")
+    ap.add_argument("--hang", type=float, default=6.0, help="s a hung node stays stopped (if not killed first)")
     ap.add_argument("--gap", type=float, default=0.3, help="s between repetitions of the speech")
     ap.add_argument("--control-rate", type=float, default=200.0, help="the bridge's control rate (Hz)")
     ap.add_argument("--dump", action="store_true", help="also write the motor commands seen (OUT.npz)")
