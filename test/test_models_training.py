@@ -156,6 +156,16 @@ def test_resume_continues_exactly_where_the_checkpoint_left_off(tiny, data, tmp_
     assert [r["loss"] for r in rows if r["kind"] == "train"] == [r["loss"] for r in full_rows]
 
 
+def test_ema_turned_on_at_a_resume_starts_from_the_loaded_weights(tiny, data, tmp_path):
+    """A run checkpointed without EMA and extended with it: the average starts at the checkpoint's
+    weights (not at the initial ones the Trainer was built with)."""
+    Trainer(tiny, _cfg(2, max_steps=6, ckpt_every=6), data, tmp_path, progress=False).run()
+    resumed = Trainer(tiny, _cfg(2, max_steps=6, ckpt_every=6, ema_decay=0.9), data, tmp_path, progress=False)
+    resumed.load_checkpoint(resumed.latest_checkpoint())
+    trained = resumed.trained_module.state_dict()
+    assert set(resumed.ema.shadow) and all(torch.equal(v, trained[k]) for k, v in resumed.ema.shadow.items())
+
+
 def test_outputs_logs_and_exported_stages(tiny, data, tmp_path):
     result = train(tiny, _cfg(2, max_steps=6, keep_checkpoints=1, ckpt_every=3), data, tmp_path, progress=False)
     summary = json.loads((tmp_path / "train_log.json").read_text())

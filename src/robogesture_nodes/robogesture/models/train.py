@@ -310,6 +310,9 @@ class Trainer:
 
             if (d / EMA_WEIGHTS).is_file():
                 self.ema.shadow = load_file(str(d / EMA_WEIGHTS))
+            else:  # EMA turned on for a run that had none: average from the loaded weights, not the init
+                self.ema = EMA(self.trained_module, self.cfg.ema_decay)
+                log.info(f"[train] {d} has no EMA weights: the EMA starts from its weights at step {self.step}")
         self._load_rows(self.step)
 
     # ----- logs -------------------------------------------------------------------------------
