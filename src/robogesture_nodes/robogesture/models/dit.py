@@ -469,6 +469,14 @@ class Generator(nn.Module):
         return self.encode_embeddings(*self.embed_conditions(inputs, history_drop, audio_drop), groups=groups)
 
     # ----- velocity (every ODE step) -------------------------------------------------------
+    def modulations(self, tau: torch.Tensor, semantic: torch.Tensor | None) -> torch.Tensor:
+        """The adaLN modulation vectors (..., P) at flow times ``tau`` (any shape) with the FiLM
+        vector ``semantic`` (broadcast against ``tau``'s shape + (d,)), or the flow time's alone."""
+        c = self.t_embed(tau.reshape(-1)).reshape(*tau.shape, -1)
+        if semantic is not None:
+            c = c + semantic
+        return self.modulation(c)
+
     def velocity(self, x: torch.Tensor, tau: torch.Tensor, cond: Conditioning) -> torch.Tensor:
         """v_theta(M_tau, tau, C): ``x`` (B, T, D) normalised, ``tau`` (B,)."""
         d = self.cfg.d_model
@@ -478,10 +486,7 @@ class Generator(nn.Module):
             shared = self.shared_blocks
             x, tau = x[firsts], tau[firsts]
         h = self.x_in(x) + cond.x_bias
-        c = self.t_embed(tau)
-        if cond.semantic is not None:
-            c = c + cond.semantic
-        mods = self.modulation(c)
+        mods = self.modulations(tau, cond.semantic)
         step = DiTBlock.MODS * d
         for i, block in enumerate(self.blocks):
             if i == shared and cond.groups is not None:

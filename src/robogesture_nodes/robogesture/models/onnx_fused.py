@@ -29,7 +29,6 @@ import torch
 
 from .dit import DiTBlock, Generator
 
-OPSET = 17
 MS = "com.microsoft"
 
 
@@ -63,10 +62,10 @@ class _Builder:
 
     def linear(self, x: str, lin: torch.nn.Linear, stem: str, bias: bool = True) -> str:
         """x @ W^T (+ b)."""
-        w = self.const(f"{stem}_w", lin.weight.detach().numpy().T)
+        w = self.const(f"{stem}_w", _np(lin.weight).T)
         y = self.op("MatMul", [x, w], stem)
         if bias and lin.bias is not None:
-            y = self.op("Add", [y, self.const(f"{stem}_b", lin.bias.detach().numpy())], stem)
+            y = self.op("Add", [y, self.const(f"{stem}_b", _np(lin.bias))], stem)
         return y
 
 
@@ -78,7 +77,7 @@ def build_velocity_graph(gen: Generator):
     """An ``onnx.ModelProto`` computing ``gen.velocity`` (module docstring)."""
     from onnx import TensorProto, helper
 
-    from .onnx_runtime import _memory_blocks, input_names
+    from .onnx_runtime import OPSET, _memory_blocks, input_names
 
     cfg = gen.cfg
     d, D, T, heads = cfg.d_model, cfg.num_joints, cfg.chunk_frames, cfg.num_heads
@@ -133,8 +132,7 @@ def build_velocity_graph(gen: Generator):
         # self-attention
         a = modulate(h, s1, c1)
         qkv = block.attn.qkv
-        y = b.op("MatMul", [a, b.const(f"b{i}_qkv_w", _np(qkv.weight).T)], f"b{i}_qkv")
-        q, k, v = b.op("Split", [y], f"b{i}_qkv", outputs=3, axis=-1)
+        q, k, v = b.op("Split", [b.linear(a, qkv, f"b{i}_qkv", bias=False)], f"b{i}_qkv", outputs=3, axis=-1)
         att_in = [q, k, v, b.const(f"b{i}_qkv_b", _np(qkv.bias)), ""] + ([self_bias] if self_bias is not None else [])
         y = b.op("MultiHeadAttention", att_in, f"b{i}_self", num_heads=heads)
         y = b.linear(y, block.attn.out, f"b{i}_self_out")
@@ -153,7 +151,7 @@ def build_velocity_graph(gen: Generator):
         # MLP
         a = modulate(h, s3, c3)
         fc1, fc2 = block.mlp.fc1, block.mlp.fc2
-        y = b.op("MatMul", [a, b.const(f"b{i}_fc1_w", _np(fc1.weight).T)], f"b{i}_fc1")
+        y = b.linear(a, fc1, f"b{i}_fc1", bias=False)  # its bias goes into FastGelu
         y = b.op("FastGelu", [y, b.const(f"b{i}_fc1_b", _np(fc1.bias))], f"b{i}_gelu")
         y = b.linear(y, fc2, f"b{i}_fc2")
         h = b.op("Add", [h, b.op("Mul", [y, g3], "gate")], "res")

@@ -66,14 +66,9 @@ class _EncodeGraph(nn.Module):
 
 
 def modulations(gen: Generator, taus: torch.Tensor, semantic: torch.Tensor | None, groups: int) -> torch.Tensor:
-    """(n, G, P): the adaLN modulation vector of every group at each of the ``n`` flow times of a
-    chunk (what :meth:`Generator.velocity` computes from tau at every step), in one matrix product."""
-    c = gen.t_embed(taus)[:, None]  # (n, 1, d)
-    if semantic is not None:
-        c = c + semantic[None]
-    else:
-        c = c.expand(-1, groups, -1)
-    return gen.modulation(c)
+    """(n, G, P): the modulation of every group at each of the ``n`` flow times of a chunk
+    (:meth:`Generator.modulations`, which velocity computes at every step), in one matrix product."""
+    return gen.modulations(taus[:, None], semantic).expand(-1, groups, -1)
 
 
 def _memory_blocks(cfg) -> list[int]:
