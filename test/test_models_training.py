@@ -166,6 +166,22 @@ def test_ema_turned_on_at_a_resume_starts_from_the_loaded_weights(tiny, data, tm
     assert set(resumed.ema.shadow) and all(torch.equal(v, trained[k]) for k, v in resumed.ema.shadow.items())
 
 
+def test_ema_start_keeps_the_average_at_the_weights_until_that_step(tiny, data, tmp_path):
+    """Before ``ema_start`` the average is the weights themselves; after it, it lags them."""
+    held = Trainer(tiny, _cfg(2, max_steps=3, ema_decay=0.9, ema_start=3), data, tmp_path / "held", progress=False)
+    held.run()
+    weights = held.trained_module.state_dict()
+    assert set(held.ema.shadow) and all(torch.equal(v, weights[k]) for k, v in held.ema.shadow.items())
+    plain = Trainer(tiny, _cfg(2, max_steps=3, ema_decay=0.9), data, tmp_path / "plain", progress=False)
+    plain.run()
+    weights = plain.trained_module.state_dict()
+    assert not all(torch.equal(v, weights[k]) for k, v in plain.ema.shadow.items())
+    later = Trainer(tiny, _cfg(2, max_steps=5, ema_decay=0.9, ema_start=3), data, tmp_path / "later", progress=False)
+    later.run()
+    weights = later.trained_module.state_dict()
+    assert not all(torch.equal(v, weights[k]) for k, v in later.ema.shadow.items())
+
+
 def test_outputs_logs_and_exported_stages(tiny, data, tmp_path):
     result = train(tiny, _cfg(2, max_steps=6, keep_checkpoints=1, ckpt_every=3), data, tmp_path, progress=False)
     summary = json.loads((tmp_path / "train_log.json").read_text())

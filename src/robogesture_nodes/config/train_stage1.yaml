@@ -30,6 +30,7 @@ train:
   min_lr_ratio: 0.05
   grad_clip: 1.0
   ema_decay: 0.0
+  ema_start: 0                 # steps before which the EMA is the weights themselves (decay 0)
   val_every: 500
   val_batches: 20
   ckpt_every: 1000

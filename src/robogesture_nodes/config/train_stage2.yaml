@@ -33,6 +33,7 @@ train:
   min_lr_ratio: 0.05
   grad_clip: 1.0
   ema_decay: 0.999
+  ema_start: 0
   p_history_drop: 0.15                     # Anti-Inertia masking
   p_audio_drop: 0.0                        # > 0 enables guidance: history_audio
   val_every: 1000

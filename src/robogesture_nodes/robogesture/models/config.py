@@ -476,6 +476,10 @@ class TrainConfig:
     decay_fraction: float = 0.2
     grad_clip: float = 1.0
     ema_decay: float = 0.0  # 0 = no EMA
+    # steps during which the average is the weights themselves (decay 0), so it averages only the
+    # later, trained weights: a from-scratch 0.999 EMA otherwise keeps ~2 % of the random init at
+    # 4000 steps and validates as chance well past step 2000 (reports/models_notebook.md)
+    ema_start: int = 0
     p_history_drop: float = 0.15  # Anti-Inertia masking
     p_audio_drop: float = 0.0  # optional audio dropout (enables "history_audio" guidance)
     # std (normalised joint units) of Gaussian noise on the past motion, on frames and on the
@@ -535,6 +539,7 @@ class TrainConfig:
         _check(self.weight_decay >= 0, "TrainConfig.weight_decay must be >= 0")
         _check(self.grad_clip >= 0, "TrainConfig.grad_clip must be >= 0 (0 = off)")
         _check(0 <= self.ema_decay < 1, "TrainConfig.ema_decay must be in [0, 1)")
+        _check(isinstance(self.ema_start, int) and self.ema_start >= 0, "TrainConfig.ema_start must be >= 0")
         _check(0 <= self.p_history_drop < 1, "TrainConfig.p_history_drop must be in [0, 1)")
         _check(0 <= self.p_audio_drop < 1, "TrainConfig.p_audio_drop must be in [0, 1)")
         _check(0 <= self.p_class_teacher <= 1, "TrainConfig.p_class_teacher must be in [0, 1]")

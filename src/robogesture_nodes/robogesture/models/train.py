@@ -116,10 +116,12 @@ class EMA:
         self.shadow = {k: v.detach().clone() for k, v in module.state_dict().items() if v.is_floating_point()}
 
     @torch.no_grad()
-    def update(self, module: nn.Module) -> None:
+    def update(self, module: nn.Module, decay: float | None = None) -> None:
+        """One averaging step (``decay`` None: this EMA's; 0: the average becomes the weights)."""
+        weight = 1.0 - (self.decay if decay is None else decay)
         for k, v in module.state_dict().items():
             if k in self.shadow:
-                self.shadow[k].lerp_(v.detach(), 1.0 - self.decay)  # exact for values that do not change
+                self.shadow[k].lerp_(v.detach(), weight)  # exact for values that do not change
 
     def swap(self, module: nn.Module) -> None:
         """Exchange the module's weights with the averaged ones (call twice to restore)."""
@@ -391,8 +393,8 @@ class Trainer:
             metrics["grad_norm"] = float(torch.nn.utils.clip_grad_norm_(params, self.cfg.grad_clip))
         self.optimizer.step()
         self.scheduler.step()
-        if self.ema is not None:
-            self.ema.update(self.trained_module)
+        if self.ema is not None:  # self.step is this step's number - 1
+            self.ema.update(self.trained_module, 0.0 if self.step + 1 <= self.cfg.ema_start else None)
         self.train_time += time.perf_counter() - t0
         self.samples_seen += batch.size
         return metrics
