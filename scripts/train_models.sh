@@ -27,6 +27,9 @@
 #   hinge 30, the semantic corpus only; 3000 steps, WSD; at inference the hands follow the running
 #   template, config/model.yaml's inference.template_blend). RECIPE's values come first; MODEL_SET /
 #   STAGE2_SET / *_STEPS given explicitly override them. The shipped pair: RECIPE=v3 SHIP_FORCE=1.
+#   STAGE1_CORPUS (default empty): stage 1 also learns from this corpus ($DATA/corpus/<name>, made
+#   when missing: other sentences of the train split, seed 3, the standard corpus' index range, ~9 h),
+#   e.g. STAGE1_CORPUS=semantic_b
 #   SHIP_FORCE (default 0): 1 = ship even when the pair misses a shipping bar (its cards say which)
 #   THREADS (default 2): torch threads per training run (1 beside tests or CI on a 2-core machine)
 set -euo pipefail
@@ -66,12 +69,21 @@ step "tokenizers"
 step "corpora"
 corpus semantic 10 1
 corpus beat 3 2
+if [[ -n ${STAGE1_CORPUS:-} ]]; then  # stage 1's second corpus: other train-split sentences (seed 3)
+    dir=$DATA/corpus/$STAGE1_CORPUS
+    if [[ -f $dir/meta.json && -f $dir/index.jsonl ]]; then
+        echo "corpus $STAGE1_CORPUS: $dir exists (delete it to regenerate)"
+    else  # the standard corpus' index range, its train split only: about 9 h
+        robogesture synth --corpus semantic --indices 6351 --splits train --seed 3 --out "$dir"
+    fi
+fi
 
 common=(--no-progress --resume --tokenizer-config "$TOKENIZER_CONFIG" --set "train.batch_size=$BATCH" --set "train.num_threads=$THREADS"
         --set "data.options.cache_dir=$DATA/cache")
 add_sets common model "${MODEL_SET:-}"
 stage1_set=()
 add_sets stage1_set train "${STAGE1_SET:-}"
+[[ -z ${STAGE1_CORPUS:-} ]] || stage1_set+=(--set "train.sources.$STAGE1_CORPUS=1.0")
 stage2_set=()
 add_sets stage2_set train "${STAGE2_SET:-}"
 
