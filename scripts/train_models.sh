@@ -20,14 +20,16 @@
 #   STAGE2_SET (default empty): train.* values for stage 2 only, e.g. STAGE2_SET="train.losses.lambda_limit=10"
 #   (the joint-limit hinge: docs/MODELS.md)
 #   RECIPE (default v1, the shipped pair's): v3 = the v3f pair of reports/models_v3.md: whisper_rvq
-#   codes; stage 1 a 0.5 s lookahead aligner with code-span masking (4000 steps, WSD); stage 2 a frozen
+#   codes; stage 1 a 0.5 s lookahead aligner with code-span masking (6000 steps, WSD, EMA 0.999 of the
+#   weights from step 3000) on the semantic corpus and a second one of other train-split sentences
+#   (STAGE1_CORPUS=semantic_b); stage 2 a frozen
 #   aligner and the v3 generator (gesture templates, class input with a 50 % ground-truth teacher, the
 #   aligner's beat prediction as input, the bounded output coordinate, 3 / 6 Hz smoothing at inference,
 #   weight per degree of freedom, history noise 0.1 and 30 % masking, audio dropout 0.1, joint-limit
 #   hinge 30, the semantic corpus only; 3000 steps, WSD; at inference the hands follow the running
 #   template, config/model.yaml's inference.template_blend). RECIPE's values come first; MODEL_SET /
 #   STAGE2_SET / *_STEPS given explicitly override them. The shipped pair: RECIPE=v3 SHIP_FORCE=1.
-#   STAGE1_CORPUS (default empty): stage 1 also learns from this corpus ($DATA/corpus/<name>, made
+#   STAGE1_CORPUS (default empty; RECIPE=v3: semantic_b): stage 1 also learns from this corpus ($DATA/corpus/<name>, made
 #   when missing: other sentences of the train split, seed 3, the standard corpus' index range, ~9 h),
 #   e.g. STAGE1_CORPUS=semantic_b
 #   SHIP_FORCE (default 0): 1 = ship even when the pair misses a shipping bar (its cards say which)

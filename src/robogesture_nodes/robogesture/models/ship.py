@@ -93,16 +93,22 @@ def _data_section(runs: Sequence[RunRecord]) -> str:
             meta = _corpus_meta(src["corpus"])
             stats = meta.get("stats", {})
             by_split = stats.get("hours_by_split", {})
+            splits = " / ".join(f"{k} {_fmt(by_split[k])} h" for k in ("train", "val", "test") if k in by_split)
+            held_out = "test" in by_split or "val" in by_split
             lines.append(
                 f"- `{name}` corpus ({meta.get('kind', name)}-centric, seed {meta.get('seed')}): "
-                f"{_fmt(stats.get('hours'))} h, {stats.get('utterances')} utterances "
-                f"(train {_fmt(by_split.get('train'))} h / val {_fmt(by_split.get('val'))} h / "
-                f"test {_fmt(by_split.get('test'))} h; the test split's voices and prosody settings are "
-                f"never seen in training). Made by `{meta.get('command')}`."
+                f"{_fmt(stats.get('hours'))} h, {stats.get('utterances')} utterances ({splits}"
+                + (
+                    "; the test split's voices and prosody settings are never seen in training"
+                    if held_out
+                    else "; its train split only"
+                )
+                + f"). Made by `{meta.get('command')}`."
             )
-    weights = runs[-1].log.get("train_config", {}).get("sources", {})
-    if weights:
-        lines.append(f"- Stage-{runs[-1].stage} source weights per batch: {weights}.")
+    for run in runs:
+        weights = run.log.get("train_config", {}).get("sources", {})
+        if weights:
+            lines.append(f"- Stage-{run.stage} source weights per batch: {weights}.")
     lines.append("- Corpora are not committed: the commands above regenerate them bit for bit.")
     return "\n".join(lines)
 
@@ -115,7 +121,9 @@ def _training_section(runs: Sequence[RunRecord]) -> str:
         keys = ["loss", "beat_mse", "ce", "vel", "kin", "top1", "top5"]
         out.append(
             f"- Stage {run.stage}: {run.log.get('step')} steps x batch {tc.get('batch_size')}, lr {tc.get('lr')}, "
-            f"warm-up {tc.get('warmup_steps')}, EMA {tc.get('ema_decay')}; "
+            f"warm-up {tc.get('warmup_steps')}, EMA {tc.get('ema_decay')}"
+            + (f" from step {tc['ema_start']}" if tc.get("ema_start") else "")
+            + "; "
             f"{_fmt(run.log.get('train_time_s', 0) / 60, 3)} min of training on 2 CPU cores "
             f"({_fmt(run.log.get('samples_per_s'), 3)} samples/s); ablations: "
             f"{[k for k, v in tc.get('ablations', {}).items() if v] or 'none'}."
