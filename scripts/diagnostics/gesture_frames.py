@@ -22,7 +22,7 @@ import numpy as np
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("models", nargs="?", default="models")
-    ap.add_argument("--text", default="Hello! It is so nice to see you all here today.")
+    ap.add_argument("--text", default="Hello everyone! It is so nice to see you all here today.")
     ap.add_argument("--word", default="hello", help="the word whose gesture the frames show")
     ap.add_argument("--span", type=float, default=2.0, help="seconds from the word's start the six frames cover")
     ap.add_argument("--seed", type=int, default=0, help="the utterance's noise seed")
