@@ -19,7 +19,7 @@
 #   MODEL_SET="model.aligner.lookahead_s=0.5" (a 0.5 s lookahead aligner: docs/MODELS.md)
 #   STAGE2_SET (default empty): train.* values for stage 2 only, e.g. STAGE2_SET="train.losses.lambda_limit=10"
 #   (the joint-limit hinge: docs/MODELS.md)
-#   RECIPE (default v1, the shipped pair's): v3 = the v3f pair of reports/models_v3.md: whisper_rvq
+#   RECIPE (default v1): v3 = the shipped v3g pair (reports/models_notebook.md, last section; its generator the v3f one of reports/models_v3.md): whisper_rvq
 #   codes; stage 1 a 0.5 s lookahead aligner with code-span masking (6000 steps, WSD, EMA 0.999 of the
 #   weights from step 3000) on the semantic corpus and a second one of other train-split sentences
 #   (STAGE1_CORPUS=semantic_b); stage 2 a frozen
