@@ -54,12 +54,12 @@ mkdir -p "$RUNS"
 
 step() { printf '\n== %s (%s)\n' "$1" "$(date '+%H:%M:%S')"; }
 
-corpus() {  # name hours seed
+corpus() {  # name, then the synth options that make it
     local dir=$DATA/corpus/$1
     if [[ -f $dir/meta.json && -f $dir/index.jsonl ]]; then
         echo "corpus $1: $dir exists (delete it to regenerate)"
     else
-        robogesture synth --corpus "$1" --hours "$2" --out "$dir" --seed "$3"
+        robogesture synth --out "$dir" "${@:2}"
     fi
 }
 
@@ -69,16 +69,10 @@ step "tokenizers"
     robogesture train-tokenizer --backend whisper_rvq --tts 400 --seed 0 --out models/tokenizer_whisper_rvq
 
 step "corpora"
-corpus semantic 10 1
-corpus beat 3 2
-if [[ -n ${STAGE1_CORPUS:-} ]]; then  # stage 1's second corpus: other train-split sentences (seed 3)
-    dir=$DATA/corpus/$STAGE1_CORPUS
-    if [[ -f $dir/meta.json && -f $dir/index.jsonl ]]; then
-        echo "corpus $STAGE1_CORPUS: $dir exists (delete it to regenerate)"
-    else  # the standard corpus' index range, its train split only: about 9 h
-        robogesture synth --corpus semantic --indices 6351 --splits train --seed 3 --out "$dir"
-    fi
-fi
+corpus semantic --corpus semantic --hours 10 --seed 1
+corpus beat --corpus beat --hours 3 --seed 2
+# stage 1's second corpus: other train-split sentences, the standard corpus' index range (~9 h)
+[[ -z ${STAGE1_CORPUS:-} ]] || corpus "$STAGE1_CORPUS" --corpus semantic --indices 6351 --splits train --seed 3
 
 common=(--no-progress --resume --tokenizer-config "$TOKENIZER_CONFIG" --set "train.batch_size=$BATCH" --set "train.num_threads=$THREADS"
         --set "data.options.cache_dir=$DATA/cache")

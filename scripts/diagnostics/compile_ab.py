@@ -13,7 +13,6 @@ from __future__ import annotations
 import argparse
 import time
 
-import numpy as np
 import torch
 
 from robogesture.models import bench
@@ -41,17 +40,10 @@ def main() -> None:
     stages["compiled"] = compiled
     for st in stages.values():
         st.reset()
-        st.step(feats)
-    times: dict[str, list[float]] = {n: [] for n in stages}
-    for _ in range(args.calls):
-        for n, st in stages.items():
-            t0 = time.perf_counter()
-            st.step(feats)
-            times[n].append((time.perf_counter() - t0) * 1e3)
-    base = float(np.median(times["torch"]))
-    for n, t in times.items():
-        med = float(np.median(t))
-        print(f"{n:9s} per chunk median {med:6.2f} ms, p99 {np.percentile(t, 99):6.2f} ms, speedup x{base / med:.2f}")
+    result = bench._by_runtime(stages, lambda st: st.step(feats), args.calls)  # interleaved, as the bench
+    for n, r in result.items():
+        ms = r["per_chunk_ms"]
+        print(f"{n:9s} per chunk median {ms['median']:6.2f} ms, p99 {ms['p99']:6.2f} ms, speedup x{r['speedup']:.2f}")
 
 
 if __name__ == "__main__":
