@@ -87,7 +87,7 @@ ros_env() {
 
 # ----------------------------------------------------------------------------------------------
 # supervisor (runs in the foreground of its own process)
-declare -A PID RESTARTS NEXT_START CMD_OF WAVE NO_RESTART
+declare -A PID RESTARTS NEXT_START CMD_OF WAVE NO_RESTART NICE
 NAMES=()
 STOPPING=0
 HEARTBEAT_TIMEOUT=10
@@ -113,7 +113,7 @@ start_node() {
   rm -f "$ROBOGESTURE_READY_DIR/$name.ready" "$ROBOGESTURE_READY_DIR/$name.alive" "$ROBOGESTURE_READY_DIR/$name.deaf" \
     "$RUN_DIR/$name.restart_request"
   printf '\n===== start %s (restart %s) =====\n' "$(date -Is)" "${RESTARTS[$name]}" >>"$RUN_DIR/logs/$name.log"
-  setsid "${argv[@]}" >>"$RUN_DIR/logs/$name.log" 2>&1 </dev/null &
+  setsid nice -n "${NICE[$name]:-0}" "${argv[@]}" >>"$RUN_DIR/logs/$name.log" 2>&1 </dev/null &
   PID[$name]=$!
   echo "${PID[$name]}" >"$RUN_DIR/$name.pid"
   echo "${RESTARTS[$name]}" >"$RUN_DIR/$name.restarts"
@@ -213,8 +213,10 @@ supervise() {
   HEARTBEAT_TIMEOUT=${HEARTBEAT_TIMEOUT%.*}  # whole seconds
   export ROBOGESTURE_HEARING_TIMEOUT=${ROBOGESTURE_HEARING_TIMEOUT:-$(sed -n 's/^hearing //p' <<<"$spec")}
   for name in $(sed -n 's/^norestart //p' <<<"$spec") "${HOLD_DOWN[@]+"${HOLD_DOWN[@]}"}"; do NO_RESTART[$name]=1; done
+  local level
+  while read -r name level; do [ -n "$name" ] && NICE[$name]=$level; done < <(sed -n 's/^nice //p' <<<"$spec")
   while read -r name pkg exe params wave; do
-    case "$name" in set|heartbeat|hearing|norestart) continue ;; esac
+    case "$name" in set|heartbeat|hearing|norestart|nice) continue ;; esac
     NAMES+=("$name")
     WAVE[$name]=$wave
     CMD_OF[$name]=$(node_cmd "$name" "$pkg" "$exe" "$params") || { stop_all; exit 2; }

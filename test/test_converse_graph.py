@@ -57,6 +57,8 @@ PLAYOUT = 3.5
 # s, the replies' own delay ahead of real time (the profile's default is measured for the shipped models: see
 # reports/latency.md); the tiny test models' first chunk needs less, this is headroom for a machine twice as slow
 AHEAD = 1.2
+# config/graph.yaml's converse profile: nodes started below the others in CPU priority (the rest at 0)
+NICE_OF = {"sim": 10, "recorder": 10, "aligner": 0, "generator": 0, "tokenizer": 0, "g1_bridge": 0}
 torch.set_num_threads(1)
 
 
@@ -387,6 +389,10 @@ def test_question_in_tagged_reply_and_gestures_out(tmp_path, model, question_wav
     up = subprocess.run(cmd, capture_output=True, text=True, timeout=300, env=os.environ.copy())
     try:
         assert up.returncode == 0, up.stderr[-3000:] + (run / "supervisor.log").read_text()[-3000:]
+        # the profile's nice: the stand-in robot and the logger give way to the model nodes
+        ours = os.getpriority(os.PRIO_PROCESS, 0)
+        nice = {n: os.getpriority(os.PRIO_PROCESS, int((run / f"{n}.pid").read_text())) - ours for n in NICE_OF}
+        assert nice == NICE_OF, nice
         listener_log = run / "logs" / "listener.log"
         probe.wait_for(
             lambda: probe.got[dt.SPEECH] and any(p["event"] == "end" for p in probe.payloads(dt.SPEECH)),

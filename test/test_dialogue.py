@@ -194,6 +194,18 @@ def _word_errors(ref: str, hyp: str) -> int:
 
 
 @pytest.mark.slow  # runs whisper-base (faster-whisper) on speech
+def test_a_beam_search_recognizer_judges_by_the_average_log_probability(short_context):
+    """beam_size > 1: CTranslate2 returns no per-step logits with a beam (it used to raise on every
+    utterance); the words are still recognized and judged by the average log probability."""
+    import dataclasses
+
+    beam = asr_mod.SpeechRecognizer(dataclasses.replace(short_context.config, beam_size=3))
+    tr = beam.transcribe(speech("Hello robot. What is the weather like today?"))
+    assert tr.status == "ok" and {"weather", "today"} <= set(re.findall(r"[a-z]+", tr.text.lower())), tr
+    assert tr.word_logprobs == [] and tr.avg_logprob > beam.config.min_avg_logprob
+
+
+@pytest.mark.slow  # runs whisper-base (faster-whisper) on speech
 def test_reduced_audio_context_hears_the_same_words(recognizer, short_context):
     """The listener's reduced audio context hears the reference words at least as well as the full
     30 s one. (Exact equality of the two transcripts held on one machine and not on another: 'Hello
@@ -504,3 +516,9 @@ def test_ahead_of_real_time_the_sentences_pause_once_the_first_chunks_audio_is_m
     out = list(st)
     st.close()
     assert out[2].ready_at - out[0].ready_at < 0.6
+    # first_credit_s: the first sentence counts with the pause the speaker may put after it (20 s of
+    # audio are never made here: only the credit makes sentence 1 complete the first chunk's audio)
+    st = SentenceStreamer(text, engine="espeak", lookahead=10, pause_after_s=20.0, pause_s=0.6, first_credit_s=20.0)
+    out = list(st)
+    st.close()
+    assert out[1].ready_at - out[0].ready_at >= 0.6 and out[2].ready_at - out[1].ready_at < 0.6

@@ -289,6 +289,7 @@ def test_profile_overrides_are_validated_and_listed(tmp_path):
 
     assert load_policy("robot").no_restart == ("g1_bridge",)  # a person restarts the real robot's bridge
     assert load_policy("sim").no_restart == () and load_policy("sim").heartbeat_timeout > 0
+    assert load_policy("converse").nice == (("sim", 10), ("recorder", 10)) and load_policy("robot").nice == ()
 
     bad = tmp_path / "graph.yaml"
     bad.write_text(
@@ -309,3 +310,16 @@ def test_profile_overrides_are_validated_and_listed(tmp_path):
     )
     with pytest.raises(KeyError, match="does not start"):
         load_policy("p", bad)
+    for nice, match in (
+        ("{g1_bridge: 5}", "does not start"),
+        ("{sim: 25}", "0-19"),
+        ("{sim: -5}", "0-19"),
+        ("{sim: high}", "0-19"),
+        ("[sim]", "map node names"),
+    ):
+        bad.write_text(
+            "nodes:\n  sim: {package: robogesture_sim, executable: sim, params: sim.yaml}\n"
+            f"profiles:\n  p: {{nodes: [sim], nice: {nice}}}\n"
+        )
+        with pytest.raises(KeyError, match=match):
+            load_policy("p", bad)

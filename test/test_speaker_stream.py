@@ -377,3 +377,79 @@ def test_ahead_the_next_reply_takes_the_delay_mpc_filter_proposes():
     assert rig.speaker.status()[2]["ahead_delay_next_s"] == 0.8
     proposed[0] = 99.0  # not a delay: the configured one
     assert rig.speaker.delay_ahead() == 0.45 and Rig().speaker.delay_ahead() == 0.0  # 0 = off, whatever is proposed
+
+
+def test_ahead_a_short_first_sentence_starts_the_reply_alone_with_a_pause_after_it():
+    # "Hmm, let me think." (1.5 s) + a pause of 0.6 s <= ahead_first_pause_max_s (1.0 s) covers the
+    # first chunk's 2.1 s: the reply starts when sentence 1 is made, not when sentence 2 is
+    rig = Rig(ahead_delay=0.5)
+    plan = [Planned("hmm let me think", 1.5, T + 0.2), Planned("did you check up high", 1.5, T + 0.9)]
+    rig.say("reply#13", plan, tempo=None)
+    rig.speaker.step()
+    sent_at, blocks = rig.of("reply#13~ahead500")
+    stamps, durs, steps = timeline(blocks)
+    assert stamps[0] == pytest.approx(T + 0.2, abs=0.011)  # not T + 0.9
+    assert np.all(np.abs(steps) < EPS)  # contiguous: the pause is silence blocks, not a gap in the stamps
+    x = np.concatenate([b.samples for b in blocks])
+    n0, n_pause = int(round(1.5 * SR)), int(round(0.6 * SR))
+    np.testing.assert_array_equal(x[:n0], audio(1.5, 0))
+    assert not np.any(x[n0 : n0 + n_pause]) and np.any(x[n0 + n_pause + 1 :])
+    # the first chunk's 2.1 s all went out at once, before the second sentence existed
+    first = [t for t, b in zip(sent_at, blocks, strict=True) if b.t0 < stamps[0] + 2.1 - EPS]
+    assert max(first) <= T + 0.2 + 0.011
+    second = next(e for e in rig.events if e["sentence"] == 1)
+    assert second["t_audio_start"] == pytest.approx(stamps[0] + 2.1, abs=0.021)  # the pause replaces the gap
+    assert second["words"][0][1] == pytest.approx(second["t_audio_start"], abs=1e-3)
+    c = rig.speaker.counts
+    assert c["first_pause_s"] == pytest.approx(0.6, abs=0.021) and c["silence_fill_s"] == 0
+    assert c["late_sentences"] == 0
+    assert rig.voice.calls[0]["first_credit_s"] == 1.0  # the TTS pauses after sentence 1 too
+    assert rig.speaker.status()[2]["first_pause_s"] == c["first_pause_s"]
+
+
+def test_ahead_a_first_sentence_too_short_for_the_pause_waits_for_the_next_one():
+    # 1.0 s + 1.0 s < 2.1 s: as before, the reply starts once sentence 2 is made, with the usual gap;
+    # likewise with the pause off (0) for a 1.5 s sentence, and for a reply of one short sentence
+    for kw, first_s in (({}, 1.0), ({"ahead_first_pause_max_s": 0.0}, 1.5)):
+        rig = Rig(ahead_delay=0.5, **kw)
+        rig.say("reply#14", [Planned("well", first_s, T + 0.2), Planned("let us see now", 1.5, T + 0.9)], tempo=None)
+        rig.speaker.step()
+        _, blocks = rig.of("reply#14~ahead500")
+        stamps, _, steps = timeline(blocks)
+        assert stamps[0] == pytest.approx(T + 0.9, abs=0.011)
+        assert steps[np.abs(steps) > EPS] == pytest.approx([GAP]) and rig.speaker.counts["first_pause_s"] == 0
+    rig = Rig(ahead_delay=0.5)
+    rig.say("reply#15", [Planned("yes indeed", 1.5, T + 0.2)], tempo=None)
+    rig.speaker.step()
+    _, blocks = rig.of("reply#15~ahead500")
+    assert sum(b.samples.size for b in blocks) == int(round(1.5 * SR)) and blocks[-1].end_of_utterance
+    assert rig.speaker.counts["first_pause_s"] == 0
+    with pytest.raises(ValueError, match="ahead_first_pause_max_s"):
+        Rig(ahead_delay=0.5, ahead_first_pause_max_s=-1.0)
+
+
+def test_a_reply_never_starts_on_top_of_the_previous_one_still_heard():
+    # ahead of real time a reply's audio is on the timeline seconds before it is heard: the next
+    # reply (a question asked meanwhile) starts where the first one ends + the gap, not at "now";
+    # a later reply after a quiet spell starts at once again
+    rig = Rig(ahead_delay=0.5)
+    rig.say("reply#16", [Planned("a long answer indeed", 3.0, T + 0.2)], tempo=None)
+    rig.speaker.step()
+    rig.say("reply#17", [Planned("and another one", 1.0, rig.clock.t + 0.2)], tempo=None)
+    rig.speaker.step()
+    _, first = rig.of("reply#16~ahead500")
+    sent_at, second = rig.of("reply#17~ahead500")
+    end1 = first[-1].t0 + len(first[-1].samples) / SR
+    assert end1 == pytest.approx(T + 0.2 + 3.0, abs=0.011) and rig.clock.t < end1 - 2.0  # made long before heard
+    assert second[0].t0 == pytest.approx(end1 + GAP, abs=1e-6)  # after it, not at the clock's time
+    assert max(sent_at) < second[0].t0 - 2.0  # still released ahead of real time
+    start2 = next(e for e in rig.events if e["reply_id"] == "reply#17" and e["event"] == "start")
+    assert start2["t_audio_start"] == pytest.approx(second[0].t0)
+    rig.clock.advance(10.0)
+    t_ready = rig.clock.t + 0.2
+    end2 = second[-1].t0 + len(second[-1].samples) / SR
+    assert t_ready > end2 + 0.5 + GAP  # reply#17 has been heard by then
+    rig.say("reply#18", [Planned("later", 0.5, t_ready)], tempo=None)
+    rig.speaker.step()
+    _, third = rig.of("reply#18~ahead500")
+    assert third[0].t0 == pytest.approx(t_ready, abs=0.011)  # at once: nothing is heard then

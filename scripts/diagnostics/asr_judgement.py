@@ -1,6 +1,7 @@
 """How the listener's speech judgement treats short, clear words and what it rejects (docs/DIALOGUE.md).
 
     python scripts/diagnostics/asr_judgement.py [--out reports/asr_judgement.json] [--limit N] [--threads N]
+                                                [--beam-size N]
 
 Recordings made here, none by the robot's own voice (Piper joe): espeak-ng voices (several
 languages' English variants, male and female, rates 140-220 wpm) speaking one to four words, in
@@ -102,10 +103,13 @@ def main() -> int:
     ap.add_argument("--out", default="reports/asr_judgement.json")
     ap.add_argument("--limit", type=int, default=0, help="phrases x voices to use (0 = all)")
     ap.add_argument("--threads", type=int, default=0, help="ASR threads (0 = listener.yaml's cpu_threads)")
+    ap.add_argument("--beam-size", type=int, default=0, help="decoder beam (0 = listener.yaml's beam_size)")
     args = ap.parse_args()
     params, _ = ros_parameters("listener")  # config/listener.yaml
     if args.threads:
         params["cpu_threads"] = args.threads
+    if args.beam_size:
+        params["beam_size"] = args.beam_size
     keys = set(AsrConfig.__dataclass_fields__)
     rec = SpeechRecognizer(AsrConfig(**{k: v for k, v in params.items() if k in keys}))
     rng = np.random.default_rng(0)

@@ -45,11 +45,16 @@ profiles:
     # speaker (TTS) -> the tokenizer's topic source, which also plays the reply on the speaker
     nodes: [[recorder, sim, g1_bridge, mpc_filter, generator, aligner, tokenizer, speaker, responder], listener]
     # the robot's replies go through ahead of real time with a playout delay of their own (speaker
-    # ahead_delay: the first chunk's measured need here, p99 0.83 s, + margin; reports/latency.md)
+    # ahead_delay: the first chunk's measured need here with the shipped models, p99 0.43-0.57 s,
+    # + margin; then mpc_filter's proposal; reports/latency.md)
     set: ["tokenizer:wait_for_subscribers:=2", "tokenizer:playback:=true", "aligner:semantics:=fused",
-          "speaker:ahead_delay:=1.0",
+          "speaker:ahead_delay:=0.7",
           "g1_bridge:return_to_rest:=true",
           "recorder:topics:=[/audio/chunk, /audio/tokens, /gesture/features, /gesture/motion_raw, /robot/joint_cmd, /robot/motor_cmd, /joint_states, /robot/estop, /diagnostics, /pipeline/timing, /pipeline/playout_delay, /pipeline/ahead_delay, /dialogue/utterance, /dialogue/reply, /dialogue/style, /dialogue/speech]"]
+    # niceness 0-19 (the rest run at 0): the stand-in robot and the logger, about half a core at
+    # 200-500 Hz, give way to the model nodes, whose first chunk of a reply is on the critical path
+    # of the reply's latency (reports/latency.md). The bridge keeps its priority: it is the safety chain.
+    nice: {sim: 10, recorder: 10}
   bridge:
     nodes: [sim, g1_bridge]                      # robot side only (tests, tuning)
     set: ["g1_bridge:return_to_rest:=true"]

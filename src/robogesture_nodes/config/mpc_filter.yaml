@@ -30,7 +30,8 @@ mpc_filter:
     # replies ahead of real time (speaker ahead_delay > 0) play with their own delay (in their id) and
     # are not learned above: the first chunk of each (and any late chunk) is, and with adaptive_playout
     # its p99 + ahead_margin is proposed latched on /pipeline/ahead_delay for the speaker's next replies
-    ahead_margin: 0.3         # s above the p99 need of the replies' first chunks
+    ahead_margin: 0.2         # s above the p99 need of the replies' first chunks (measured p99 0.43-0.57 s
+                              # with the shipped models, 0.7 s initial delay: reports/latency.md)
     ahead_min: 0.3            # s floor of that proposal (the first chunk's tokenizer + models + filter)
     ahead_adapt_after: 2      # replies measured before the first proposal
     ahead_release: 5          # replies a lower proposal must be the target in a row (higher: at once)

@@ -26,4 +26,6 @@ speaker:
     ahead_min_audio_s: 2.1    # s of audio made before an ahead reply starts: what its first chunk needs (1 s
                               # + the aligner's 0.5 s lookahead, which whisper_rvq's 1-s blocks round up to 2 s)
     ahead_max_s: 20.0         # s a block goes out at most ahead of its audio time (< mpc_filter max_lead)
+    ahead_first_pause_max_s: 1.0  # s: a shorter first sentence ("Hmm, let me think.") starts the reply alone
+                              # when a pause this long at most after it covers ahead_min_audio_s (0: off)
     diagnostics_period: 1.0   # s

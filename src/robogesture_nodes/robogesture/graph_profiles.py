@@ -1,7 +1,8 @@
 """Node graph profiles (config/graph.yaml) for the bash supervisor.
 
 ``python -m robogesture.graph_profiles PROFILE [--with NODE ...]`` prints the supervisor's settings
-(``heartbeat SECONDS``, one ``norestart NODE`` line per node the profile does not restart), the
+(``heartbeat SECONDS``, one ``norestart NODE`` line per node the profile does not restart, one
+``nice NODE N`` line per node it starts at a lower CPU priority), the
 profile's parameter overrides, one ``set NODE:PARAM:=VALUE`` line each, then one line per node, in
 start order: ``name package executable params_file wave``. Unknown profiles or missing files exit 2
 with a message.
@@ -10,6 +11,10 @@ Start waves: a profile's ``nodes`` list holds node names and lists of names; eac
 wave. The nodes of a wave start together (the model nodes load in parallel), and the next wave
 starts once all of them report ready: sources such as the tokenizer come last, so no audio flows
 before every stage downstream listens.
+
+A profile's ``nice`` mapping (node: niceness 0-19) starts those nodes below the rest in CPU
+priority: on a busy CPU the stand-in robot and the logger (sim, recorder) then give way to the
+model nodes, whose first chunk of a reply is on the critical path (reports/latency.md).
 
 ``--with NODE`` adds a node of config/graph.yaml's ``nodes`` that the profile does not list to its
 first wave (``graph.sh up --foxglove``: the live view, up before any audio flows).
@@ -35,6 +40,7 @@ class Policy:
     heartbeat_timeout: float = DEFAULT_HEARTBEAT_TIMEOUT  # s; a node silent longer is killed (then restarted or not)
     no_restart: tuple[str, ...] = ()  # nodes that come back only on `graph.sh restart NODE`
     hearing_timeout: float = DEFAULT_HEARING_TIMEOUT  # s; a node that cannot hear the graph that long leaves it
+    nice: tuple[tuple[str, int], ...] = ()  # (node, niceness 0-19): started below the others in CPU priority
 
 
 @dataclass(frozen=True)
@@ -81,7 +87,8 @@ def load_profile(
 
 
 def load_policy(profile: str, path: Path | None = None) -> Policy:
-    """The supervisor's policy for a profile: config/graph.yaml ``supervisor`` + the profile's ``no_restart``."""
+    """The supervisor's policy for a profile: config/graph.yaml ``supervisor`` + the profile's
+    ``no_restart`` and ``nice``."""
     raw, _ = read_mapping(path, "graph.yaml")
     specs, _ = load_profile(profile, path)
     sup = raw.get("supervisor", {}) or {}
@@ -95,7 +102,17 @@ def load_policy(profile: str, path: Path | None = None) -> Policy:
     unknown = sorted(set(no_restart) - {s.name for s in specs})
     if unknown:
         raise KeyError(f"profile {profile!r}: no_restart names {unknown}, which it does not start")
-    return Policy(timeout, no_restart, hearing)
+    raw_nice = (entry.get("nice") if isinstance(entry, dict) else None) or {}
+    if not isinstance(raw_nice, dict):
+        raise KeyError(f"profile {profile!r}: nice must map node names to a niceness 0-19, got {raw_nice!r}")
+    nice = []
+    for name, value in raw_nice.items():
+        if str(name) not in {s.name for s in specs}:
+            raise KeyError(f"profile {profile!r}: nice names {name!r}, which it does not start")
+        if isinstance(value, bool) or not isinstance(value, int) or not 0 <= value <= 19:
+            raise KeyError(f"profile {profile!r}: nice {name}: {value!r} is not an integer 0-19")
+        nice.append((str(name), value))
+    return Policy(timeout, no_restart, hearing, tuple(nice))
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -114,6 +131,8 @@ def main(argv: list[str] | None = None) -> int:
     print("hearing", f"{policy.hearing_timeout:g}")
     for name in policy.no_restart:
         print("norestart", name)
+    for name, value in policy.nice:
+        print("nice", name, value)
     for o in overrides:
         print("set", o)
     for s in specs:

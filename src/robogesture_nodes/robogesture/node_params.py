@@ -155,7 +155,7 @@ class MpcFilterParams:
         0.3, "s; the floor of the delay proposed for replies ahead of real time (/pipeline/ahead_delay)", lo=0.0
     )
     ahead_margin: float = param(
-        0.3, "s above the p99 need of the replies' first chunks, for the ahead delay proposed", lo=0.0
+        0.2, "s above the p99 need of the replies' first chunks, for the ahead delay proposed", lo=0.0
     )
     ahead_adapt_after: int = param(2, "replies ahead of real time measured before the first proposal", lo=1, hi=50)
     ahead_release: int = param(
@@ -572,6 +572,13 @@ class SpeakerParams:
     )
     ahead_max_s: float = param(
         20.0, "s a block is released at most ahead of its audio time (< mpc_filter max_lead)", lo=0.0
+    )
+    ahead_first_pause_max_s: float = param(
+        1.0,
+        "s: a first sentence shorter than ahead_min_audio_s starts the reply alone when a pause this long "
+        "at most after it covers the rest (0: wait for the next sentences)",
+        lo=0.0,
+        hi=2.0,
     )
     diagnostics_period: float = param(1.0, "s between /diagnostics reports", lo=0.0, lo_open=True)
 

@@ -63,6 +63,7 @@ class SpeakerNode(Node):
             ahead_proposed=lambda: self.delays.ahead,
             ahead_min_audio_s=prm.ahead_min_audio_s,
             ahead_max_s=prm.ahead_max_s,
+            ahead_first_pause_max_s=prm.ahead_first_pause_max_s,
             log=self.get_logger(),
         ).start()
         self.speaker.warm_up()

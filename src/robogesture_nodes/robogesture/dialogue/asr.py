@@ -231,10 +231,12 @@ class SpeechRecognizer:
                 return_no_speech_prob=True,
                 suppress_blank=True,
                 suppress_tokens=[-1],
-                return_logits_vocab=True,
+                # per-step logits (the per-word evidence) come with greedy decoding only; with a beam
+                # CTranslate2 returns none, and the judgement uses the average log probability
+                return_logits_vocab=cfg.beam_size <= 1,
             )[0]
         ids = [i for i in res.sequences_ids[0] if i < self._tokenizer.eot]
-        lps = _token_logprobs(res.logits[0], ids) if res.logits else []
+        lps = _token_logprobs(res.logits[0], ids) if cfg.beam_size <= 1 and res.logits else []
         ids = collapse_repeats(ids)  # "Help me Help me Help me ...": the phrase once
         text = self._tokenizer.decode(ids).strip()
         words = word_logprobs(ids, lps[: len(ids)], self._tokenizer.decode)

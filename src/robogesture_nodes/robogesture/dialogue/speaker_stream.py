@@ -10,7 +10,8 @@ reply's ``tempo`` sets the speaking rate with ``tempo_to_rate``). The node passe
 time: the mpc_filter's adaptive one). The rules:
 
 - **Timeline.** A reply is one audio utterance (its ``reply_id``, else ``reply@<received time>``).
-  Its first block is stamped with the clock's time at which the first sentence's audio is ready;
+  Its first block is stamped with the clock's time at which the first sentence's audio is ready
+  (or, while the previous reply is still heard, where that one ends plus ``sentence_gap``);
   each block is stamped contiguously after it and released ``lead_s`` before its audio time
   (paced like a live source, never more than a few blocks ahead of the tokenizer's 50-deep topic
   queue). Audio already due (this thread fell behind) goes out in few long blocks (at most 0.5 s
@@ -23,17 +24,20 @@ time: the mpc_filter's adaptive one). The rules:
   after such silence, or after its time, is counted (``late_sentences``).
 - **Ahead of real time** (``ahead_delay`` > 0; the converse profile's default). The whole reply's
   audio is known before it is heard, so it need not wait for its audio's real-time pace: the
-  sentences are synthesized as fast as the TTS can (all ahead, not one), the reply starts once
-  the audio made covers ``ahead_min_audio_s`` (what the first chunk needs: its 1 s plus the
-  aligner's 0.5 s lookahead, which whisper_rvq's 1-s encoder blocks round up to 2 s) or the reply
-  is complete, and each block is released as soon as it exists (at most ``ahead_max_s`` ahead
-  of its audio time, below the mpc_filter's ``max_lead``). The tokenizer, aligner and generator
-  then work through the reply as fast as they can, and the reply needs a playout delay of only
-  what its first chunk's compute takes plus a margin: ``ahead_delay`` at first, then what
-  mpc_filter proposes from the first chunks it measured (``ahead_proposed``; the TTS starts no next
-  sentence within half that delay, so the first chunk has the CPU), which the reply carries in
-  its utterance id (``<id>~ahead<ms>``, robogesture.utterance.ahead_id) so that every party plays
-  and times it with that delay (the live path's adaptive delay is untouched).
+  sentences are synthesized as fast as the TTS can (all ahead, not one), the reply starts once the
+  audio made covers ``ahead_min_audio_s`` (what the first chunk needs: its 1 s plus the aligner's
+  0.5 s lookahead, which whisper_rvq's 1-s encoder blocks round up to 2 s) or the reply is complete,
+  and each block is released as soon as it exists (at most ``ahead_max_s`` ahead of its audio time,
+  below the mpc_filter's ``max_lead``). A short first sentence ("Hmm, let me think.") need not wait
+  for the next one's synthesis: when a pause of at most ``ahead_first_pause_max_s`` after it covers
+  the rest of ``ahead_min_audio_s``, the reply starts with it alone and that pause (silence blocks,
+  released at once) before the next sentence. The tokenizer, aligner and generator then work through
+  the reply as fast as they can, and the reply needs a playout delay of only what its first chunk's
+  compute takes plus a margin: ``ahead_delay`` at first, then what mpc_filter proposes from the
+  first chunks it measured (``ahead_proposed``; the TTS starts no next sentence within half that
+  delay, so the first chunk has the CPU), which the reply carries in its utterance id
+  (``<id>~ahead<ms>``, robogesture.utterance.ahead_id) so that every party plays and times it with
+  that delay (the live path's adaptive delay is untouched).
 - **End.** The last block carries ``end_of_utterance``; when the last sentence failed or the
   speaker stopped, an empty block ends the utterance.
 - **Events.** start (the first sentence spoken), sentence (each next one) and end carry
@@ -121,6 +125,7 @@ class ReplySpeaker(StepWorker):
         ahead_delay: float = 0.0,
         ahead_min_audio_s: float = 2.1,
         ahead_max_s: float = 20.0,
+        ahead_first_pause_max_s: float = 1.0,
         ahead_proposed: Callable[[], float | None] = lambda: None,
         sentences: Callable[..., SentenceStreamer] = SentenceStreamer,
         log=None,
@@ -132,6 +137,9 @@ class ReplySpeaker(StepWorker):
         if not (math.isfinite(ahead_delay) and 0 <= ahead_delay <= MAX_AHEAD_DELAY_S):
             raise ValueError(f"ahead_delay must be in [0, {MAX_AHEAD_DELAY_S:g}] s (0 = off), got {ahead_delay!r}")
         self.ahead_delay, self.ahead_min_audio_s, self.ahead_max_s = ahead_delay, ahead_min_audio_s, ahead_max_s
+        if not (math.isfinite(ahead_first_pause_max_s) and ahead_first_pause_max_s >= 0):
+            raise ValueError(f"ahead_first_pause_max_s must be >= 0 s, got {ahead_first_pause_max_s!r}")
+        self.ahead_first_pause_max_s = ahead_first_pause_max_s
         self.ahead_proposed = ahead_proposed
         self.counts = {
             "replies": 0,
@@ -142,6 +150,7 @@ class ReplySpeaker(StepWorker):
             "interrupted": 0,
             "late_sentences": 0,
             "silence_fill_s": 0.0,
+            "first_pause_s": 0.0,  # ahead: silence after short first sentences (ahead_first_pause_max_s)
             "bad_input": 0,  # counted by the node: replies it could not read
             "blocks": 0,
         }
@@ -149,6 +158,7 @@ class ReplySpeaker(StepWorker):
         self.ahead_out_ms: deque[float] = deque(maxlen=200)  # ahead: first audio -> its first chunk's audio all out
         self.state = "idle"
         self.last_error = ""
+        self._heard_until: float | None = None  # the last reply's audio end + its playout delay
         self._queue: queue.Queue = queue.Queue()
         self._new_reply = threading.Event()
         self._stop = threading.Event()
@@ -203,7 +213,13 @@ class ReplySpeaker(StepWorker):
         delay = self.delay_ahead()
         if delay > 0:  # every sentence synthesized as soon as it can be, but none while the first
             # chunk's audio goes through the chain (half the delay: chunk 1's audio is then still early)
-            prosody.update(lookahead=1000, pause_after_s=self.ahead_min_audio_s, pause_s=delay / 2)
+            # (a short first sentence counts with the pause it may have after it)
+            prosody.update(
+                lookahead=1000,
+                pause_after_s=self.ahead_min_audio_s,
+                pause_s=delay / 2,
+                first_credit_s=self.ahead_first_pause_max_s,
+            )
         streamer = self.sentences(reply["text"].strip(), self.engine, self.voice, seed=self.seed, **prosody)
         if not streamer.sentences:
             self.log.warning(f"{u.uid}: reply has no words to speak")
@@ -216,6 +232,8 @@ class ReplySpeaker(StepWorker):
             for s in first:
                 if not self._sentence(u, s):
                     return
+            if first:
+                self._first_pause(u)  # a short first sentence alone: a pause covers the rest
             while (s := streamer.get(timeout=0.01)) is not None:
                 if s is streamer.WAITING:
                     if self._fill_while_waiting(u):
@@ -247,6 +265,8 @@ class ReplySpeaker(StepWorker):
         the reply is complete (sentences that failed are counted and left out)."""
         out: list[SpokenSentence] = []
         while sum(s.samples.size / s.sample_rate for s in out) < self.ahead_min_audio_s and not self._stop.is_set():
+            if len(out) == 1 and self._covered_by_pause(out[0]):
+                break
             s = streamer.get(timeout=0.01)
             if s is None:
                 break
@@ -257,6 +277,26 @@ class ReplySpeaker(StepWorker):
                 continue
             out.append(s)
         return out
+
+    def _covered_by_pause(self, first: SpokenSentence) -> bool:
+        """The first sentence and a pause of at most ``ahead_first_pause_max_s`` after it cover
+        ``ahead_min_audio_s``: the reply can start with it alone."""
+        seconds = first.samples.size / first.sample_rate
+        return not first.last and seconds + self.ahead_first_pause_max_s >= self.ahead_min_audio_s
+
+    def _first_pause(self, u: _Utterance) -> None:
+        """Silence after the first sentence up to ``ahead_min_audio_s`` from the reply's start (it
+        replaces the sentence gap): the first chunk's audio is all out without the next sentence."""
+        if u.ended or u.t0 is None or u.t_end is None or u.t_next is None or u.t_next >= u.t0 + self.ahead_min_audio_s:
+            return  # the reply is over, or its sentences cover the first chunk already
+        u.t_next, filled = u.t_end, self.counts["silence_fill_s"]
+        self._fill_silence(u, u.t0 + self.ahead_min_audio_s, False)
+        self.counts["first_pause_s"] += self.counts["silence_fill_s"] - filled  # not a late sentence's fill
+        self.counts["silence_fill_s"] = filled
+        u.t_end = u.t_next
+        if u.out_at is None:
+            u.out_at = self.clock.now()
+            self.ahead_out_ms.append((u.out_at - u.t0) * 1e3)
 
     def _fill_while_waiting(self, u: _Utterance) -> bool:
         """The next sentence is not made yet: once it is due (``fill_lead_s`` ahead), silence up to
@@ -275,7 +315,7 @@ class ReplySpeaker(StepWorker):
         """Publish sentence ``s`` block by block; False when the reply stops here (stopped, interrupted)."""
         now = self.clock.now()
         if u.t_next is None:
-            u.t0 = u.t_next = now
+            u.t0 = u.t_next = self._start_time(u, now)
             u.tts_first = self.clock.monotonic() - u.recv_mono
             self.first_audio_ms.append(u.tts_first * 1e3)
             self.state = "speaking"
@@ -329,9 +369,20 @@ class ReplySpeaker(StepWorker):
             self._publish(u, np.zeros(0, np.float32), SILENCE_RATE, 0.0, True)
         if blocks:
             self.counts["spoken"] += 1
+            if u.t_end is not None and u.t0 is not None:
+                self._heard_until = u.t_end + self.delay_for(u.t0, u.uid)
             until = (u.t_end or self.clock.now()) + self.delay_for(u.t0, u.uid) + UNTIL_MARGIN_S
             self._event(u, "end", t_audio_start=u.t0, t_audio_end=u.t_end, speaking_until=until)
             self.log.info(f"{u.uid} spoken: {blocks} blocks from t={u.t0:.3f}")
+
+    def _start_time(self, u: _Utterance, now: float) -> float:
+        """Audio time of a reply's first block: now, or later when the previous reply is still
+        heard then (its audio end + its playout delay, + ``sentence_gap``, minus this one's delay):
+        a reply released ahead of real time has its audio on the timeline before it is heard, and
+        the next reply must not start on top of it."""
+        if self._heard_until is None:
+            return now
+        return max(now, self._heard_until + self.sentence_gap - self.delay_for(now, u.uid))
 
     # ------------------------------------------------------------------ blocks
     def _cut(self) -> bool:

@@ -77,8 +77,9 @@ class SentenceStreamer:
     ``lookahead`` sentences are made ahead of the consumer (1: the next one while the current one
     plays). ``pause_after_s`` > 0: once the sentences made hold that much audio, the worker waits
     ``pause_s`` before it starts the next one (ahead of real time, the gesture chain's first chunk
-    of the audio already made needs the CPU first). :meth:`close` stops the worker after the sentence
-    in progress.
+    of the audio already made needs the CPU first); the first sentence counts ``first_credit_s``
+    more toward it (the pause the speaker may put after a short one). :meth:`close` stops the worker
+    after the sentence in progress.
     """
 
     def __init__(
@@ -91,6 +92,7 @@ class SentenceStreamer:
         max_words: int = 18,
         pause_after_s: float = 0.0,
         pause_s: float = 0.0,
+        first_credit_s: float = 0.0,
         **prosody,
     ) -> None:
         self.sentences = split_sentences(text, max_words)
@@ -100,6 +102,7 @@ class SentenceStreamer:
         self._queue: queue.Queue = queue.Queue(maxsize=max(1, int(lookahead)))
         self._stop = threading.Event()
         self.pause_after_s, self.pause_s = float(pause_after_s), float(pause_s)
+        self.first_credit_s = float(first_credit_s)
         self._resume_at = 0.0  # time.monotonic() before which no next sentence is started
         self._thread = threading.Thread(target=self._work, name="tts-sentences", daemon=True)
         self._thread.start()
@@ -134,7 +137,8 @@ class SentenceStreamer:
                 item = SpokenSentence(
                     i, s, np.zeros(0, np.float32), 22050, time.perf_counter() - t, time.monotonic(), i == n - 1
                 )
-            before, made_s = made_s, made_s + item.samples.size / item.sample_rate
+            credit = self.first_credit_s if i == 0 else 0.0
+            before, made_s = made_s, made_s + item.samples.size / item.sample_rate + credit
             if self.pause_after_s > 0 and before < self.pause_after_s <= made_s:
                 self._resume_at = time.monotonic() + self.pause_s
             while not self._stop.is_set():
