@@ -434,13 +434,15 @@ def speak_through_the_chain(model, ahead_delay: float, seconds: list[float]):
 
 def test_a_known_reply_is_generated_in_full_before_its_first_frame_plays(model):
     """Ahead of real time (#17 item 1): on a simulated clock (compute takes no time) the whole reply
-    (3.4 s of audio in two sentences: 4 chunks) is tokenized, aligned and generated at its first
-    audio time, before its first frame plays (its own 0.4 s delay later); at real-time pace the
-    last chunk waits for its audio, seconds later, and plays with the live delay."""
+    (two sentences, 1.2 s and 2.2 s; ahead, the first one is followed by the 0.9 s pause that
+    completes the first chunk's 2.1 s: 4.3 s, 5 chunks) is tokenized, aligned and generated at its
+    first audio time, before its first frame plays (its own 0.4 s delay later); at real-time pace
+    (3.35 s: 4 chunks) the last chunk waits for its audio, seconds later, and plays with the live
+    delay."""
     made, t0, delay, uid = speak_through_the_chain(model, 0.4, [1.2, 2.2])
     assert uid == "reply#1~ahead400" and delay == pytest.approx(0.4)
-    assert len(made) == 4 and [m[2] for m in made] == [uid] * 4
-    np.testing.assert_allclose([m[1] for m in made], t0 + np.arange(4) * 1.0, atol=1e-6)
+    assert len(made) == 5 and [m[2] for m in made] == [uid] * 5
+    np.testing.assert_allclose([m[1] for m in made], t0 + np.arange(5) * 1.0, atol=1e-6)
     assert max(m[0] for m in made) <= t0 + 1e-6 < t0 + delay  # all made before frame 0 plays
 
     made, t0, delay, uid = speak_through_the_chain(model, 0.0, [1.2, 2.2])
