@@ -25,10 +25,7 @@ def main() -> None:
     ap.add_argument("--threads", type=int, default=2)
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
-    cfg, _ = bench._model_config()
-    aligner, _ = bench._aligner_stage(cfg)
-    feats = bench._features_for(aligner, cfg)
-    stages = {rt: bench._generator_stage(cfg, rt)[0] for rt in ("torch", "onnx")}
+    cfg, feats, stages = bench.generator_ab()
     compiled, _ = bench._generator_stage(cfg, "torch")
     gen = compiled.model
     t0 = time.perf_counter()
@@ -38,12 +35,7 @@ def main() -> None:
     compiled.step(feats)
     print(f"torch.compile ({args.mode}) + warm-up: {time.perf_counter() - t0:.1f} s")
     stages["compiled"] = compiled
-    for st in stages.values():
-        st.reset()
-    result = bench._by_runtime(stages, lambda st: st.step(feats), args.calls)  # interleaved, as the bench
-    for n, r in result.items():
-        ms = r["per_chunk_ms"]
-        print(f"{n:9s} per chunk median {ms['median']:6.2f} ms, p99 {ms['p99']:6.2f} ms, speedup x{r['speedup']:.2f}")
+    bench.print_generator_ab(stages, feats, args.calls)
 
 
 if __name__ == "__main__":

@@ -31,12 +31,9 @@ def main() -> None:
     ap.add_argument("--chunks", type=int, default=6, help="chunks compared with the float stage")
     args = ap.parse_args()
     torch.set_num_threads(2)
-    cfg, _ = bench._model_config()
-    aligner, _ = bench._aligner_stage(cfg)
-    feats = bench._features_for(aligner, cfg)
-    ref = bench._generator_stage(cfg, "onnx")[0]
+    cfg, feats, stages = bench.generator_ab(("onnx",))
+    ref = stages["onnx"]
     source = ref._onnx.directory / "velocity.onnx"
-    stages = {"onnx": ref}
     with tempfile.TemporaryDirectory() as tmp:
         for name, per_channel in (("int8 per channel", True), ("int8 per tensor", False)):
             out = Path(tmp) / f"velocity_{per_channel}.onnx"
@@ -58,12 +55,7 @@ def main() -> None:
                 float(np.max(np.abs(ref.step(feats).positions - st.step(feats).positions))) for _ in range(args.chunks)
             ]
             print(f"{name}: largest joint difference per chunk (rad) {[round(x, 4) for x in diff]}")
-        for st in stages.values():
-            st.reset()
-        result = bench._by_runtime(stages, lambda st: st.step(feats), args.calls)
-    for name, r in result.items():
-        ms = r["per_chunk_ms"]
-        print(f"{name:17s} per chunk median {ms['median']:6.2f} ms, p99 {ms['p99']:6.2f} ms")
+        bench.print_generator_ab(stages, feats, args.calls)
 
 
 if __name__ == "__main__":

@@ -43,10 +43,7 @@ def main() -> None:
     ap.add_argument("--threads", type=int, default=2)
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
-    cfg, _ = bench._model_config()
-    aligner, _ = bench._aligner_stage(cfg)
-    feats = bench._features_for(aligner, cfg)
-    stages = {rt: bench._generator_stage(cfg, rt)[0] for rt in ("torch", "onnx")}
+    cfg, feats, stages = bench.generator_ab()
     ov_stage = bench._generator_stage(cfg, "onnx")[0]
     t0 = time.perf_counter()
     onnx = ov_stage._onnx
@@ -61,12 +58,7 @@ def main() -> None:
     for _ in range(4):
         diff = max(diff, float(np.max(np.abs(a.step(feats).positions - b.step(feats).positions))))
     print(f"largest output difference OpenVINO - ONNX Runtime over 4 chunks: {diff:.2e}")
-    for st in stages.values():
-        st.reset()
-    result = bench._by_runtime(stages, lambda st: st.step(feats), args.calls)
-    for n, r in result.items():
-        ms = r["per_chunk_ms"]
-        print(f"{n:9s} per chunk median {ms['median']:6.2f} ms, p99 {ms['p99']:6.2f} ms, speedup x{r['speedup']:.2f}")
+    bench.print_generator_ab(stages, feats, args.calls)
 
 
 if __name__ == "__main__":

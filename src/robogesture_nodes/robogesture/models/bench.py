@@ -80,6 +80,28 @@ def _by_runtime(stages: dict[str, Any], call, repeats: int) -> dict[str, Any]:
     }
 
 
+def generator_ab(runtimes: tuple[str, ...] = ("torch", "onnx")) -> tuple[ModelConfig, AlignerFeatures, dict]:
+    """What the runtime comparisons of scripts/diagnostics step: the model config, aligner features
+    of random codes (:func:`_features_for`) and the shipped (else random) generator stage per runtime."""
+    cfg, _ = _model_config()
+    aligner, _ = _aligner_stage(cfg)
+    return cfg, _features_for(aligner, cfg), {rt: _generator_stage(cfg, rt)[0] for rt in runtimes}
+
+
+def print_generator_ab(stages: dict[str, GeneratorStage], feats: AlignerFeatures, calls: int) -> dict[str, Any]:
+    """Every stage reset, then :func:`_by_runtime` on one chunk step each (interleaved, as the bench);
+    prints the per-chunk median, p99 and speedup against ``torch`` (if there is one) and returns them."""
+    for st in stages.values():
+        st.reset()
+    result = _by_runtime(stages, lambda st: st.step(feats), calls)
+    for n, r in result.items():
+        ms, up = r["per_chunk_ms"], r["speedup"]
+        print(
+            f"{n:17s} per chunk median {ms['median']:6.2f} ms, p99 {ms['p99']:6.2f} ms" + (f", x{up:.2f}" if up else "")
+        )
+    return result
+
+
 def _random_codes(cfg: ModelConfig, frames: int, seed: int = 0) -> np.ndarray:
     rng = np.random.default_rng(seed)
     return rng.integers(0, cfg.aligner.codebook_size, size=(frames, cfg.aligner.num_codebooks))
