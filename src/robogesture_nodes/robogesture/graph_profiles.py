@@ -98,8 +98,9 @@ def load_policy(profile: str, path: Path | None = None) -> Policy:
         if not value > 0:
             raise KeyError(f"supervisor.{key} must be positive, got {value}")
     entry = raw["profiles"][profile]
+    started = {s.name for s in specs}
     no_restart = tuple(str(n) for n in (entry.get("no_restart", []) if isinstance(entry, dict) else []))
-    unknown = sorted(set(no_restart) - {s.name for s in specs})
+    unknown = sorted(set(no_restart) - started)
     if unknown:
         raise KeyError(f"profile {profile!r}: no_restart names {unknown}, which it does not start")
     raw_nice = (entry.get("nice") if isinstance(entry, dict) else None) or {}
@@ -107,7 +108,7 @@ def load_policy(profile: str, path: Path | None = None) -> Policy:
         raise KeyError(f"profile {profile!r}: nice must map node names to a niceness 0-19, got {raw_nice!r}")
     nice = []
     for name, value in raw_nice.items():
-        if str(name) not in {s.name for s in specs}:
+        if str(name) not in started:
             raise KeyError(f"profile {profile!r}: nice names {name!r}, which it does not start")
         if isinstance(value, bool) or not isinstance(value, int) or not 0 <= value <= 19:
             raise KeyError(f"profile {profile!r}: nice {name}: {value!r} is not an integer 0-19")

@@ -222,6 +222,7 @@ class SpeechRecognizer:
             prompt = [*self._tokenizer.sot_sequence, self._tokenizer.no_timestamps]
             # at most ~8 tokens per second of audio (speech is 2-4 words/s): a decoder loop stops early
             max_length = min(160, 12 + int(8 * x.size / SAMPLE_RATE))
+            greedy = cfg.beam_size <= 1
             res = self.model.model.generate(
                 encoded,
                 [prompt],
@@ -233,10 +234,10 @@ class SpeechRecognizer:
                 suppress_tokens=[-1],
                 # per-step logits (the per-word evidence) come with greedy decoding only; with a beam
                 # CTranslate2 returns none, and the judgement uses the average log probability
-                return_logits_vocab=cfg.beam_size <= 1,
+                return_logits_vocab=greedy,
             )[0]
         ids = [i for i in res.sequences_ids[0] if i < self._tokenizer.eot]
-        lps = _token_logprobs(res.logits[0], ids) if cfg.beam_size <= 1 and res.logits else []
+        lps = _token_logprobs(res.logits[0], ids) if greedy and res.logits else []
         ids = collapse_repeats(ids)  # "Help me Help me Help me ...": the phrase once
         text = self._tokenizer.decode(ids).strip()
         words = word_logprobs(ids, lps[: len(ids)], self._tokenizer.decode)

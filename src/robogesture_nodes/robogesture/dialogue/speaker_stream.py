@@ -289,10 +289,8 @@ class ReplySpeaker(StepWorker):
         replaces the sentence gap): the first chunk's audio is all out without the next sentence."""
         if u.ended or u.t0 is None or u.t_end is None or u.t_next is None or u.t_next >= u.t0 + self.ahead_min_audio_s:
             return  # the reply is over, or its sentences cover the first chunk already
-        u.t_next, filled = u.t_end, self.counts["silence_fill_s"]
-        self._fill_silence(u, u.t0 + self.ahead_min_audio_s, False)
-        self.counts["first_pause_s"] += self.counts["silence_fill_s"] - filled  # not a late sentence's fill
-        self.counts["silence_fill_s"] = filled
+        u.t_next = u.t_end
+        self._fill_silence(u, u.t0 + self.ahead_min_audio_s, False, counter="first_pause_s")
         u.t_end = u.t_next
         if u.out_at is None:
             u.out_at = self.clock.now()
@@ -406,9 +404,10 @@ class ReplySpeaker(StepWorker):
         due = int((self.clock.now() + lead - t) * sr) // block * block
         return min(max(block, due), max(block, int(0.5 * sr) // block * block))
 
-    def _fill_silence(self, u: _Utterance, until: float, eou: bool) -> None:
+    def _fill_silence(self, u: _Utterance, until: float, eou: bool, counter: str = "silence_fill_s") -> None:
         """Blocks of silence from ``u.t_next`` to at least ``until`` (at least one block, each <= 0.5 s),
-        contiguous on the timeline; the last one ends the utterance when ``eou``."""
+        contiguous on the timeline; the last one ends the utterance when ``eou``; their seconds are
+        added to ``counts[counter]``."""
         sr, t = u.sr, u.t_next
         block = max(1, int(round(self.block_s * sr)))
         total = max(block, math.ceil((until - t) * sr / block - 1e-6) * block)
@@ -417,7 +416,7 @@ class ReplySpeaker(StepWorker):
             n = min(step, total - k)
             self._publish(u, np.zeros(n, np.float32), sr, t, eou and k + n >= total)
             t += n / sr
-            self.counts["silence_fill_s"] += n / sr
+            self.counts[counter] += n / sr
         u.t_next = t
 
     def _publish(self, u: _Utterance, x: np.ndarray, sr: int, t: float, eou: bool) -> None:
